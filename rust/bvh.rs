@@ -1,0 +1,457 @@
+//! Thin wrapper over an obvhs compressed wide BVH (CWBVH) with a watertight triangle test.
+//!
+//! `Bvh::build` takes world-space triangles, builds with obvhs's PLOC builder and stores the
+//! triangles in the BVH's leaf order, so traversal reads them without the `primitive_indices`
+//! indirection; `Hit::triangle` is always the index into the caller's input (the reorder stays
+//! hidden here). Triangles of exactly zero area are left out: they are never hit.
+//!
+//! The triangle test is Woop, Benthin and Wald (2013), "Watertight Ray/Triangle Intersection"
+//! (JCGT 2(1)): vertices are translated to the ray origin and sheared so the ray runs along +z;
+//! the 2D edge functions U, V, W are recomputed in f64 when one is exactly 0, so a ray through a
+//! shared edge or vertex hits at least one of the triangles around it. Barycentrics come out of
+//! the same computation (`U, V, W / det`).
+
+use std::time::{Duration, Instant};
+
+use glam::{DVec3, UVec2, Vec3A};
+use obvhs::{
+    bvh2::reinsertion::ReinsertionOptimizer,
+    cwbvh::{bvh2_to_cwbvh::bvh2_to_cwbvh, CwBvh},
+    ploc::PlocBuilder,
+    ray::Ray,
+    triangle::Triangle,
+    BvhBuildParams,
+};
+
+/// How much work the builder spends on tree quality (obvhs presets).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum BuildQuality {
+    /// `fastest_build`: PLOC search distance 1, no reinsertion.
+    Fastest,
+    /// `very_fast_build`.
+    VeryFast,
+    /// `fast_build`: the default, best total time for one frame at 1080p on the bunny.
+    #[default]
+    Fast,
+    /// `medium_build`.
+    Medium,
+    /// `slow_build`: spatial pre-splits, wider search.
+    Slow,
+    /// `very_slow_build`.
+    VerySlow,
+}
+
+impl BuildQuality {
+    /// Parses the user-facing preset name.
+    pub fn parse(name: &str) -> Option<Self> {
+        Some(match name {
+            "fastest" => Self::Fastest,
+            "very_fast" => Self::VeryFast,
+            "fast" => Self::Fast,
+            "medium" => Self::Medium,
+            "slow" => Self::Slow,
+            "very_slow" => Self::VerySlow,
+            _ => return None,
+        })
+    }
+
+    fn params(self) -> BvhBuildParams {
+        match self {
+            Self::Fastest => BvhBuildParams::fastest_build(),
+            Self::VeryFast => BvhBuildParams::very_fast_build(),
+            Self::Fast => BvhBuildParams::fast_build(),
+            Self::Medium => BvhBuildParams::medium_build(),
+            // Spatial pre-splits duplicate leaf references; our leaf-order copy of the triangles
+            // handles that, so the slow presets are used unchanged.
+            Self::Slow => BvhBuildParams::slow_build(),
+            Self::VerySlow => BvhBuildParams::very_slow_build(),
+        }
+    }
+}
+
+/// A closest hit: distance along the unit ray and barycentrics of vertices 1 and 2.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Hit {
+    /// Distance along the ray (the ray direction is unit length, so this is metric).
+    pub t: f32,
+    /// Barycentric weight of vertex 1.
+    pub u: f32,
+    /// Barycentric weight of vertex 2.
+    pub v: f32,
+    /// Index of the triangle in the input of `Bvh::build`.
+    pub triangle: u32,
+    /// Position of the triangle in the BVH's leaf order (for `Bvh::vertices`).
+    slot: u32,
+}
+
+/// The BVH and its triangles in leaf order.
+pub struct Bvh {
+    cwbvh: CwBvh,
+    /// Triangle vertices, in the order of `cwbvh.primitive_indices`.
+    leaf_tris: Vec<[Vec3A; 3]>,
+    /// Input index of each entry of `leaf_tris`.
+    leaf_ids: Vec<u32>,
+    /// Seconds spent building.
+    pub build_time: Duration,
+}
+
+/// A ray for this BVH: use this, not `Ray::new`, for every ray that is traced.
+///
+/// obvhs inverts a `-0.0` direction component to `-1/eps` but picks the slab order with
+/// `d < 0.0` (false for `-0.0`), so such a ray misses every box that is flat along that axis
+/// (a single quad, a floor). Adding `+0.0` turns `-0.0` into `+0.0` and changes nothing else.
+#[inline(always)]
+pub fn new_ray(origin: Vec3A, direction: Vec3A, tmin: f32, tmax: f32) -> Ray {
+    Ray::new(origin, direction + Vec3A::ZERO, tmin, tmax)
+}
+
+/// Per-ray constants of the watertight test: the axis permutation and the shear.
+#[derive(Clone, Copy, Debug)]
+struct RayShear {
+    kx: usize,
+    ky: usize,
+    kz: usize,
+    sx: f32,
+    sy: f32,
+    sz: f32,
+}
+
+impl RayShear {
+    #[inline(always)]
+    fn new(d: Vec3A) -> Self {
+        // kz = dominant axis of the direction; swap kx, ky to keep the winding when d[kz] < 0.
+        let a = d.abs();
+        let kz = if a.x > a.y {
+            if a.x > a.z {
+                0
+            } else {
+                2
+            }
+        } else if a.y > a.z {
+            1
+        } else {
+            2
+        };
+        let mut kx = (kz + 1) % 3;
+        let mut ky = (kx + 1) % 3;
+        if d[kz] < 0.0 {
+            std::mem::swap(&mut kx, &mut ky);
+        }
+        RayShear {
+            kx,
+            ky,
+            kz,
+            sx: d[kx] / d[kz],
+            sy: d[ky] / d[kz],
+            sz: 1.0 / d[kz],
+        }
+    }
+}
+
+/// Watertight ray/triangle test. Returns `(t, u, v)` for `t` in `(tmin, tmax)`.
+#[inline(always)]
+fn intersect(ray: &Ray, s: &RayShear, tri: &[Vec3A; 3]) -> Option<(f32, f32, f32)> {
+    let a = tri[0] - ray.origin;
+    let b = tri[1] - ray.origin;
+    let c = tri[2] - ray.origin;
+    // Shear and scale the vertices so the ray runs along +z from the origin.
+    let ax = a[s.kx] - s.sx * a[s.kz];
+    let ay = a[s.ky] - s.sy * a[s.kz];
+    let bx = b[s.kx] - s.sx * b[s.kz];
+    let by = b[s.ky] - s.sy * b[s.kz];
+    let cx = c[s.kx] - s.sx * c[s.kz];
+    let cy = c[s.ky] - s.sy * c[s.kz];
+    // Scaled barycentrics: U = C x B, V = A x C, W = B x A (2D cross products).
+    let mut u = cx * by - cy * bx;
+    let mut v = ax * cy - ay * cx;
+    let mut w = bx * ay - by * ax;
+    if u == 0.0 || v == 0.0 || w == 0.0 {
+        // Exactly on an edge in f32: decide in f64, where these products are exact.
+        let (ax, ay, bx, by, cx, cy) = (
+            f64::from(ax),
+            f64::from(ay),
+            f64::from(bx),
+            f64::from(by),
+            f64::from(cx),
+            f64::from(cy),
+        );
+        u = (cx * by - cy * bx) as f32;
+        v = (ax * cy - ay * cx) as f32;
+        w = (bx * ay - by * ax) as f32;
+    }
+    if (u < 0.0 || v < 0.0 || w < 0.0) && (u > 0.0 || v > 0.0 || w > 0.0) {
+        return None;
+    }
+    let det = u + v + w;
+    if det == 0.0 {
+        return None;
+    }
+    // Scaled distance T = U Az + V Bz + W Cz; compare T/det against (tmin, tmax] without dividing.
+    let t_scaled = s.sz * (u * a[s.kz] + v * b[s.kz] + w * c[s.kz]);
+    let sign = det.signum();
+    let (t_abs, det_abs) = (t_scaled * sign, det * sign);
+    if t_abs <= ray.tmin * det_abs || t_abs > ray.tmax * det_abs {
+        return None;
+    }
+    let inv = 1.0 / det;
+    Some((t_scaled * inv, v * inv, w * inv))
+}
+
+/// True when the triangle has exactly zero area (collinear or repeated vertices).
+///
+/// The cross product is taken in f64 from the f32 vertices: edge differences and products are
+/// exact there, so the test is exact.
+fn is_degenerate(tri: &[Vec3A; 3]) -> bool {
+    let p = |v: Vec3A| DVec3::new(f64::from(v.x), f64::from(v.y), f64::from(v.z));
+    let (a, b, c) = (p(tri[0]), p(tri[1]), p(tri[2]));
+    (b - a).cross(c - a) == DVec3::ZERO
+}
+
+impl Bvh {
+    /// Builds over `tris` (world space). Zero-area triangles are left out.
+    pub fn build(tris: &[[Vec3A; 3]], quality: BuildQuality) -> Bvh {
+        let start = Instant::now();
+        let kept: Vec<u32> = (0..tris.len() as u32)
+            .filter(|&i| !is_degenerate(&tris[i as usize]))
+            .collect();
+        let prims: Vec<Triangle> = kept
+            .iter()
+            .map(|&i| {
+                let [v0, v1, v2] = tris[i as usize];
+                Triangle { v0, v1, v2 }
+            })
+            .collect();
+        let cwbvh = if prims.is_empty() {
+            CwBvh::default()
+        } else {
+            build_cwbvh(&prims, quality.params())
+        };
+        let leaf_ids: Vec<u32> = cwbvh
+            .primitive_indices
+            .iter()
+            .map(|&p| kept[p as usize])
+            .collect();
+        let leaf_tris = leaf_ids.iter().map(|&i| tris[i as usize]).collect();
+        Bvh {
+            cwbvh,
+            leaf_tris,
+            leaf_ids,
+            build_time: start.elapsed(),
+        }
+    }
+
+    /// Number of triangles the BVH can hit (zero-area ones excluded).
+    pub fn triangle_count(&self) -> usize {
+        self.leaf_ids.len()
+    }
+
+    /// The closest hit along `ray` in `(ray.tmin, ray.tmax]`, if any.
+    #[inline]
+    pub fn closest_hit(&self, ray: &Ray) -> Option<Hit> {
+        if self.cwbvh.nodes.is_empty() {
+            return None;
+        }
+        let shear = RayShear::new(ray.direction);
+        let mut traverse_ray = *ray;
+        let mut best: Option<(f32, f32, f32, u32)> = None;
+        let mut state = self.cwbvh.new_traversal(ray.direction);
+        let mut node;
+        obvhs::traverse!(
+            self.cwbvh,
+            node,
+            state,
+            node.intersect_ray(&traverse_ray, state.oct_inv4),
+            {
+                let slot = state.primitive_id;
+                if let Some((t, u, v)) = intersect(&traverse_ray, &shear, &self.leaf_tris[slot as usize]) {
+                    traverse_ray.tmax = t;
+                    best = Some((t, u, v, slot));
+                }
+            }
+        );
+        best.map(|(t, u, v, slot)| Hit {
+            t,
+            u,
+            v,
+            triangle: self.leaf_ids[slot as usize],
+            slot,
+        })
+    }
+
+    /// The world-space vertices of the triangle that `hit` hit.
+    #[inline(always)]
+    pub fn vertices(&self, hit: &Hit) -> &[Vec3A; 3] {
+        &self.leaf_tris[hit.slot as usize]
+    }
+
+    /// True when anything lies along `ray` in `(ray.tmin, ray.tmax]` (early exit on the first hit).
+    #[inline]
+    pub fn occluded(&self, ray: &Ray) -> bool {
+        if self.cwbvh.nodes.is_empty() {
+            return false;
+        }
+        let shear = RayShear::new(ray.direction);
+        let mut state = self.cwbvh.new_traversal(ray.direction);
+        let mut node;
+        let mut hit = false;
+        obvhs::traverse!(
+            self.cwbvh,
+            node,
+            state,
+            node.intersect_ray(ray, state.oct_inv4),
+            {
+                if intersect(ray, &shear, &self.leaf_tris[state.primitive_id as usize]).is_some() {
+                    hit = true;
+                    break;
+                }
+            }
+        );
+        hit
+    }
+}
+
+/// obvhs's `build_cwbvh_from_tris` without its debug-build validation (which dominates test time
+/// on real meshes); tests call `CwBvh::validate` themselves on small inputs.
+fn build_cwbvh(prims: &[Triangle], params: BvhBuildParams) -> CwBvh {
+    use obvhs::splits::split_aabbs_preset;
+    let mut bvh2 = if params.pre_split {
+        let mut aabbs: Vec<_> = prims.iter().map(|t| t.aabb()).collect();
+        let areas = aabbs.iter().map(|a| a.half_area());
+        let largest = areas.clone().fold(0.0f32, f32::max);
+        let avg = areas.sum::<f32>() / aabbs.len() as f32;
+        let mut indices: Vec<u32> = (0..prims.len() as u32).collect();
+        split_aabbs_preset(&mut aabbs, &mut indices, prims, avg, largest);
+        PlocBuilder::with_capacity(aabbs.len()).build(
+            params.ploc_search_distance,
+            &aabbs,
+            indices,
+            params.sort_precision,
+            params.search_depth_threshold,
+        )
+    } else {
+        PlocBuilder::with_capacity(prims.len()).build(
+            params.ploc_search_distance,
+            prims,
+            (0..prims.len() as u32).collect(),
+            params.sort_precision,
+            params.search_depth_threshold,
+        )
+    };
+    bvh2.uses_spatial_splits = params.pre_split;
+    ReinsertionOptimizer::default().run(&mut bvh2, params.reinsertion_batch_ratio, None);
+    bvh2_to_cwbvh(&bvh2, params.max_prims_per_leaf.clamp(1, 3), true, false)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Deterministic xorshift for seeded rays.
+    pub(crate) struct Rng(u64);
+    impl Rng {
+        pub(crate) fn f32(&mut self) -> f32 {
+            self.0 ^= self.0 << 13;
+            self.0 ^= self.0 >> 7;
+            self.0 ^= self.0 << 17;
+            (self.0 >> 40) as f32 / (1u64 << 24) as f32
+        }
+    }
+
+    fn brute_force(tris: &[[Vec3A; 3]], ray: &Ray) -> Option<(f32, u32)> {
+        let shear = RayShear::new(ray.direction);
+        let mut best: Option<(f32, u32)> = None;
+        for (i, tri) in tris.iter().enumerate() {
+            if is_degenerate(tri) {
+                continue;
+            }
+            if let Some((t, _, _)) = intersect(ray, &shear, tri) {
+                if best.is_none_or(|(bt, _)| t < bt) {
+                    best = Some((t, i as u32));
+                }
+            }
+        }
+        best
+    }
+
+    fn sphere_tris(n: usize) -> Vec<[Vec3A; 3]> {
+        // UV sphere of radius 1: n rings x 2n segments.
+        let p = |i: usize, j: usize| {
+            let th = std::f32::consts::PI * i as f32 / n as f32;
+            let ph = std::f32::consts::PI * j as f32 / n as f32;
+            Vec3A::new(th.sin() * ph.cos(), th.cos(), th.sin() * ph.sin())
+        };
+        let mut tris = Vec::new();
+        for i in 0..n {
+            for j in 0..2 * n {
+                tris.push([p(i, j), p(i + 1, j), p(i + 1, j + 1)]);
+                tris.push([p(i, j), p(i + 1, j + 1), p(i, j + 1)]);
+            }
+        }
+        tris
+    }
+
+    #[test]
+    fn closest_hit_equals_brute_force() {
+        let tris = sphere_tris(24);
+        for quality in [BuildQuality::Fastest, BuildQuality::Fast, BuildQuality::Slow] {
+            let bvh = Bvh::build(&tris, quality);
+            let mut rng = Rng(0x9e3779b97f4a7c15);
+            for _ in 0..2000 {
+                let o = Vec3A::new(rng.f32() * 6.0 - 3.0, rng.f32() * 6.0 - 3.0, rng.f32() * 6.0 - 3.0);
+                let target = Vec3A::new(rng.f32() - 0.5, rng.f32() - 0.5, rng.f32() - 0.5);
+                let ray = new_ray(o, (target - o).normalize(), 0.0, f32::INFINITY);
+                let got = bvh.closest_hit(&ray).map(|h| (h.t, h.triangle));
+                assert_eq!(got, brute_force(&tris, &ray), "{quality:?} {ray:?}");
+            }
+        }
+    }
+
+    #[test]
+    fn centre_ray_hits_with_barycentrics() {
+        let tri = [Vec3A::ZERO, Vec3A::X, Vec3A::Y];
+        let bvh = Bvh::build(&[tri], BuildQuality::Fast);
+        let ray = new_ray(Vec3A::new(0.25, 0.5, 2.0), -Vec3A::Z, 0.0, f32::INFINITY);
+        let h = bvh.closest_hit(&ray).unwrap();
+        assert!((h.t - 2.0).abs() < 1e-6);
+        assert!((h.u - 0.25).abs() < 1e-6 && (h.v - 0.5).abs() < 1e-6, "{h:?}");
+        assert!(bvh.occluded(&ray));
+        let short = Ray::new(ray.origin, ray.direction, 0.0, 1.0);
+        assert!(!bvh.occluded(&short));
+    }
+
+    #[test]
+    fn degenerate_triangles_are_never_hit() {
+        let tris = [
+            [Vec3A::ZERO, Vec3A::ZERO, Vec3A::ZERO],
+            [Vec3A::ZERO, Vec3A::X, Vec3A::X * 2.0],
+            [Vec3A::ZERO, Vec3A::X, Vec3A::X],
+        ];
+        let bvh = Bvh::build(&tris, BuildQuality::Fast);
+        assert_eq!(bvh.triangle_count(), 0);
+        let ray = new_ray(Vec3A::new(0.5, 0.0, 1.0), -Vec3A::Z, 0.0, f32::INFINITY);
+        assert!(bvh.closest_hit(&ray).is_none());
+    }
+
+    #[test]
+    fn rays_through_shared_edges_and_vertices_do_not_escape() {
+        // A closed octahedron; rays from outside aimed exactly at its vertices and edge midpoints.
+        let v = [Vec3A::X, -Vec3A::X, Vec3A::Y, -Vec3A::Y, Vec3A::Z, -Vec3A::Z];
+        let faces = [[0, 2, 4], [2, 1, 4], [1, 3, 4], [3, 0, 4], [2, 0, 5], [1, 2, 5], [3, 1, 5], [0, 3, 5]];
+        let tris: Vec<_> = faces.iter().map(|f| [v[f[0]], v[f[1]], v[f[2]]]).collect();
+        let bvh = Bvh::build(&tris, BuildQuality::Fast);
+        let mut targets: Vec<Vec3A> = v.to_vec();
+        for f in &faces {
+            for k in 0..3 {
+                targets.push((v[f[k]] + v[f[(k + 1) % 3]]) * 0.5);
+            }
+        }
+        for t in targets {
+            // Origins along the outward radial line (slightly perturbed), so the ray enters the solid
+            // exactly through the vertex or edge, rather than grazing it.
+            for o in [t * 4.0, t * 4.0 + Vec3A::new(0.01, 0.02, -0.03), t * 3.0 - Vec3A::new(0.02, -0.01, 0.01)] {
+                let ray = new_ray(o, (t - o).normalize(), 0.0, f32::INFINITY);
+                assert!(bvh.closest_hit(&ray).is_some(), "escaped at {t:?} from {o:?}");
+            }
+        }
+    }
+}

@@ -1,0 +1,165 @@
+//! Pinhole camera: validated once, then one ray per (continuous) pixel position.
+//!
+//! Conventions (README "Conventions"): right-handed world; `forward = normalize(target - eye)`,
+//! `right = normalize(forward x up)`, `true_up = right x forward`; `fov_deg` is vertical. Row 0 is
+//! the top row. A pixel position `(x, y)` is in pixels from the top-left corner, so the centre of
+//! pixel (row i, column j) is `(j + 0.5, i + 0.5)` and its ray direction is
+//! `normalize(forward + sx right + sy true_up)` with `sx = (2x/W - 1) tan(fov/2) W/H` and
+//! `sy = (1 - 2y/H) tan(fov/2)`. The basis is computed in f64 and stored in f32.
+
+use glam::{DVec3, Vec3A};
+use obvhs::ray::Ray;
+
+use crate::bvh::new_ray;
+
+use crate::error::{Error, Result};
+
+/// Largest width or height accepted, in pixels.
+pub const MAX_SIDE: u32 = 1 << 15;
+/// Largest pixel count accepted (W * H): 2^28 pixels is about 3 GiB of colour alone.
+pub const MAX_PIXELS: u64 = 1 << 28;
+
+/// A validated pinhole camera with its precomputed image-plane basis.
+#[derive(Clone, Debug)]
+pub struct Camera {
+    /// Eye position in world space.
+    pub eye: Vec3A,
+    /// Direction through the top-left corner of the image, before normalisation.
+    top_left: Vec3A,
+    /// Step of the unnormalised direction per pixel to the right.
+    du: Vec3A,
+    /// Step of the unnormalised direction per pixel down.
+    dv: Vec3A,
+    /// Image width in pixels.
+    pub width: u32,
+    /// Image height in pixels.
+    pub height: u32,
+}
+
+fn finite3(name: &str, v: [f64; 3]) -> Result<DVec3> {
+    if v.iter().all(|c| c.is_finite()) {
+        Ok(DVec3::from_array(v))
+    } else {
+        Err(Error::value(
+            name,
+            format!("must be three finite numbers, got {v:?}"),
+        ))
+    }
+}
+
+impl Camera {
+    /// Validates the description and precomputes the basis.
+    pub fn new(
+        eye: [f64; 3],
+        target: [f64; 3],
+        up: [f64; 3],
+        fov_deg: f64,
+        width: u32,
+        height: u32,
+    ) -> Result<Self> {
+        let eye = finite3("eye", eye)?;
+        let target = finite3("target", target)?;
+        let up = finite3("up", up)?;
+        if !(fov_deg.is_finite() && fov_deg > 0.0 && fov_deg < 180.0) {
+            return Err(Error::value(
+                "fov",
+                format!("must be in (0, 180) degrees, got {fov_deg}"),
+            ));
+        }
+        for (name, side) in [("width", width), ("height", height)] {
+            if side == 0 || side > MAX_SIDE {
+                return Err(Error::value(
+                    name,
+                    format!("must be in 1..={MAX_SIDE} pixels, got {side}"),
+                ));
+            }
+        }
+        let pixels = u64::from(width) * u64::from(height);
+        if pixels > MAX_PIXELS {
+            return Err(Error::value(
+                "width",
+                format!("width x height must be at most {MAX_PIXELS} pixels, got {width} x {height} = {pixels}"),
+            ));
+        }
+        let view = target - eye;
+        if view.length() <= 1e-12 * eye.length().max(1.0) {
+            return Err(Error::value(
+                "target",
+                format!("must differ from eye, both are {:?}", eye.to_array()),
+            ));
+        }
+        let forward = view.normalize();
+        let side = forward.cross(up);
+        // |forward x up| = |up| sin(angle): refuse angles below about 1e-6 rad.
+        if up.length() == 0.0 || side.length() <= 1e-6 * up.length() {
+            return Err(Error::value(
+                "up",
+                format!(
+                    "must not be parallel to the view direction {:?}, got {:?}",
+                    forward.to_array(),
+                    up.to_array()
+                ),
+            ));
+        }
+        let right = side.normalize();
+        let true_up = right.cross(forward);
+        let th = (fov_deg.to_radians() * 0.5).tan();
+        let tw = th * f64::from(width) / f64::from(height);
+        let f = |v: DVec3| Vec3A::new(v.x as f32, v.y as f32, v.z as f32);
+        Ok(Camera {
+            eye: f(eye),
+            top_left: f(forward - tw * right + th * true_up),
+            du: f(right * (2.0 * tw / f64::from(width))),
+            dv: f(true_up * (-2.0 * th / f64::from(height))),
+            width,
+            height,
+        })
+    }
+
+    /// The unit direction through pixel position `(x, y)` (pixels from the top-left corner).
+    #[inline(always)]
+    pub fn direction(&self, x: f32, y: f32) -> Vec3A {
+        (self.top_left + x * self.du + y * self.dv).normalize()
+    }
+
+    /// The camera ray through pixel position `(x, y)`, unbounded.
+    #[inline(always)]
+    pub fn ray(&self, x: f32, y: f32) -> Ray {
+        new_ray(self.eye, self.direction(x, y), 0.0, f32::INFINITY)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn centre_pixel_looks_at_target() {
+        let cam = Camera::new([0.0, 1.0, 4.0], [0.0, 1.0, 0.0], [0.0, 1.0, 0.0], 45.0, 3, 3).unwrap();
+        let d = cam.direction(1.5, 1.5);
+        assert!((d - Vec3A::new(0.0, 0.0, -1.0)).length() < 1e-6);
+    }
+
+    #[test]
+    fn top_left_pixel_points_up_and_left() {
+        let cam = Camera::new([0.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0], 90.0, 2, 2).unwrap();
+        let d = cam.direction(0.5, 0.5);
+        // x = (2 * 0.5 / 2 - 1) * tan(45) = -0.5, y = +0.5.
+        let want = Vec3A::new(-0.5, 0.5, -1.0).normalize();
+        assert!((d - want).length() < 1e-6, "{d:?}");
+    }
+
+    #[test]
+    fn rejects_bad_descriptions() {
+        let ok = |e, t, u, f, w, h| Camera::new(e, t, u, f, w, h).is_ok();
+        let (e, t, u) = ([0.0; 3], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]);
+        assert!(ok(e, t, u, 45.0, 4, 4));
+        assert!(!ok(e, e, u, 45.0, 4, 4));
+        assert!(!ok(e, t, [0.0, 0.0, 1.0], 45.0, 4, 4));
+        assert!(!ok(e, t, u, 0.0, 4, 4));
+        assert!(!ok(e, t, u, 180.0, 4, 4));
+        assert!(!ok(e, t, u, 45.0, 0, 4));
+        assert!(!ok([f64::NAN, 0.0, 0.0], t, u, 45.0, 4, 4));
+        assert!(!ok(e, t, u, 45.0, MAX_SIDE, MAX_SIDE));
+    }
+}

@@ -1,0 +1,97 @@
+//! The film: one buffer per requested output, and the disjoint row bands the workers fill.
+//!
+//! Buffers are plain row-major `Vec`s (row 0 at the top) so `python.rs` hands them to NumPy
+//! without a copy. An output that was not requested has an empty buffer and costs nothing.
+
+use crate::effects::Outputs;
+
+/// The rendered arrays; unrequested ones are empty.
+#[derive(Clone, Debug, Default)]
+pub struct Frame {
+    /// Image width in pixels.
+    pub width: usize,
+    /// Image height in pixels.
+    pub height: usize,
+    /// `3 W H` linear RGB.
+    pub color: Vec<f32>,
+    /// `W H` distances, infinite on a miss.
+    pub depth: Vec<f32>,
+    /// `3 W H` unit normals, zero on a miss.
+    pub normal: Vec<f32>,
+    /// `W H` instance ids, -1 on a miss.
+    pub instance_id: Vec<i32>,
+    /// `W H` face indices within their mesh, -1 on a miss.
+    pub primitive_id: Vec<i32>,
+}
+
+/// The rows `[row0, row0 + rows)` of every buffer, for one worker.
+pub struct Band<'a> {
+    /// First row of the band.
+    pub row0: usize,
+    /// Number of rows.
+    pub rows: usize,
+    /// Colour of the band's pixels (empty if not requested).
+    pub color: &'a mut [f32],
+    /// Depth of the band's pixels.
+    pub depth: &'a mut [f32],
+    /// Normals of the band's pixels.
+    pub normal: &'a mut [f32],
+    /// Instance ids of the band's pixels.
+    pub instance_id: &'a mut [i32],
+    /// Face indices of the band's pixels.
+    pub primitive_id: &'a mut [i32],
+}
+
+/// `n` consecutive slices of `per` elements each (all empty when `buf` is empty).
+fn split<T>(buf: &mut [T], per: usize, n: usize) -> Vec<&mut [T]> {
+    if buf.is_empty() {
+        return (0..n).map(|_| <&mut [T]>::default()).collect();
+    }
+    buf.chunks_mut(per).collect()
+}
+
+impl Frame {
+    /// Allocates the requested buffers, filled with their miss values.
+    pub fn new(width: usize, height: usize, outputs: Outputs) -> Self {
+        let n = width * height;
+        let take = |on: bool, len: usize| if on { len } else { 0 };
+        Frame {
+            width,
+            height,
+            color: vec![0.0; take(outputs.color, 3 * n)],
+            depth: vec![f32::INFINITY; take(outputs.depth, n)],
+            normal: vec![0.0; take(outputs.normal, 3 * n)],
+            instance_id: vec![-1; take(outputs.instance_id, n)],
+            primitive_id: vec![-1; take(outputs.primitive_id, n)],
+        }
+    }
+
+    /// Splits every buffer into bands of `band_rows` rows (the last may be shorter).
+    pub fn bands(&mut self, band_rows: usize) -> Vec<Band<'_>> {
+        let w = self.width;
+        let n = self.height.div_ceil(band_rows);
+        let color = split(&mut self.color, 3 * w * band_rows, n);
+        let depth = split(&mut self.depth, w * band_rows, n);
+        let normal = split(&mut self.normal, 3 * w * band_rows, n);
+        let instance_id = split(&mut self.instance_id, w * band_rows, n);
+        let primitive_id = split(&mut self.primitive_id, w * band_rows, n);
+        let parts = color
+            .into_iter()
+            .zip(depth)
+            .zip(normal)
+            .zip(instance_id)
+            .zip(primitive_id);
+        parts
+            .enumerate()
+            .map(|(i, ((((color, depth), normal), instance_id), primitive_id))| Band {
+                row0: i * band_rows,
+                rows: band_rows.min(self.height - i * band_rows),
+                color,
+                depth,
+                normal,
+                instance_id,
+                primitive_id,
+            })
+            .collect()
+    }
+}

@@ -1,0 +1,38 @@
+//! phongtrace: Blinn-Phong ray tracing of triangle meshes.
+//!
+//! ```text
+//!  Mesh (object space) ──┐                                   ┌─> Frame (color, depth, normal, ids)
+//!  transform per instance├─> scene::Geometry ──┐             │
+//!                        │   (world tris, BVH) ├─> render ───┘   rows in parallel, 8x8 tiles:
+//!  Camera ───────────────┘                     │                 generate -> trace -> shade
+//!  Lights, Materials, options ─> effects::Plan ┘
+//! ```
+//! Everything that validates, allocates or builds happens before `render::render`; the loop
+//! only traces and shades. `python.rs` (feature `python`) is the only file that knows PyO3.
+
+pub mod bvh;
+pub mod camera;
+pub mod effects;
+pub mod error;
+pub mod image;
+pub mod light;
+pub mod material;
+pub mod mesh;
+pub mod obj;
+pub mod render;
+pub mod sample;
+pub mod scene;
+
+#[cfg(feature = "python")]
+mod python;
+
+pub use bvh::{BuildQuality, Bvh, Hit};
+pub use camera::Camera;
+pub use effects::{Outputs, Plan};
+pub use error::{Error, Result};
+pub use image::Frame;
+pub use light::Light;
+pub use material::{Material, SpecularModel};
+pub use mesh::Mesh;
+pub use render::{render, with_threads, Progress, Stats};
+pub use scene::{check_transform, Geometry, Instance};

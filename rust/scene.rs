@@ -1,0 +1,196 @@
+//! Turns scene descriptions into the immutable runtime geometry the renderer traces.
+//!
+//! Data flow: `Mesh` (object space, shared) + `world_from_object` per instance -> `Geometry`:
+//! every instance's triangles transformed to world space (positions in f64, then stored as f32),
+//! normals by the inverse transpose and renormalised, and one BVH over all of them. Triangles
+//! are numbered instance by instance (`first_triangle[i] + face`). A `Geometry` is built once and
+//! reused by every render until the meshes or transforms change; lights, materials and the
+//! camera are not part of it.
+
+use std::sync::Arc;
+
+use glam::{DMat3, DMat4, DVec3, Vec3A};
+
+use crate::bvh::{BuildQuality, Bvh, Hit};
+use crate::error::{Error, Result};
+use crate::mesh::Mesh;
+
+/// One placement of a mesh in the world.
+#[derive(Clone, Debug)]
+pub struct Instance {
+    /// The mesh, shared between instances.
+    pub mesh: Arc<Mesh>,
+    /// Affine object-to-world transform (column vectors: `p_world = M p_object`).
+    pub world_from_object: DMat4,
+}
+
+/// Validates a row-major 4x4 matrix: finite, affine (last row `0 0 0 1`) and invertible.
+pub fn check_transform(rows: [[f64; 4]; 4]) -> Result<DMat4> {
+    let flat: Vec<f64> = rows.iter().flatten().copied().collect();
+    if !flat.iter().all(|x| x.is_finite()) {
+        return Err(Error::value(
+            "transform",
+            format!("must be finite, got {rows:?}"),
+        ));
+    }
+    if rows[3] != [0.0, 0.0, 0.0, 1.0] {
+        return Err(Error::value(
+            "transform",
+            format!("must be affine with last row [0, 0, 0, 1], got {:?}", rows[3]),
+        ));
+    }
+    let m = DMat4::from_cols_array_2d(&rows).transpose();
+    let linear = DMat3::from_mat4(m);
+    // Singular when the determinant is tiny relative to the scale of the matrix.
+    let scale = linear.x_axis.length() * linear.y_axis.length() * linear.z_axis.length();
+    let det = linear.determinant();
+    if scale == 0.0 || det.abs() <= 1e-12 * scale {
+        return Err(Error::value(
+            "transform",
+            format!("must be invertible, its 3x3 part has determinant {det:e}"),
+        ));
+    }
+    Ok(m)
+}
+
+/// World-space triangles of every instance, their normals and the BVH over them.
+pub struct Geometry {
+    /// The BVH; `Hit::triangle` indexes the flattened triangles.
+    pub bvh: Bvh,
+    /// Index of each instance's first triangle, plus the total at the end.
+    first_triangle: Vec<u32>,
+    /// The instances as given (faces are read from their meshes).
+    instances: Vec<Instance>,
+    /// Per instance: world-space unit vertex normals (zero where a supplied normal is unusable).
+    normals: Vec<Option<Vec<Vec3A>>>,
+}
+
+fn to_f32(v: DVec3) -> Vec3A {
+    Vec3A::new(v.x as f32, v.y as f32, v.z as f32)
+}
+
+/// A unit vector, or zero when `v` is zero or not finite (shading then uses the geometric normal).
+fn unit_or_zero(v: DVec3) -> Vec3A {
+    let len = v.length();
+    if len.is_finite() && len > 0.0 {
+        to_f32(v / len)
+    } else {
+        Vec3A::ZERO
+    }
+}
+
+impl Geometry {
+    /// Flattens the instances into world space and builds the BVH.
+    pub fn build(instances: &[Instance], quality: BuildQuality) -> Result<Self> {
+        let total: usize = instances.iter().map(|i| i.mesh.triangle_count()).sum();
+        if total > u32::MAX as usize / 2 {
+            return Err(Error::value(
+                "meshes",
+                format!("at most {} triangles in all, got {total}", u32::MAX / 2),
+            ));
+        }
+        let mut tris = Vec::with_capacity(total);
+        let mut first_triangle = Vec::with_capacity(instances.len() + 1);
+        let mut normals = Vec::with_capacity(instances.len());
+        for inst in instances {
+            first_triangle.push(tris.len() as u32);
+            let m = inst.world_from_object;
+            let world: Vec<Vec3A> = inst
+                .mesh
+                .positions
+                .iter()
+                .map(|p| to_f32(m.transform_point3(p.as_dvec3())))
+                .collect();
+            tris.extend(inst.mesh.faces.iter().map(|f| {
+                [world[f[0] as usize], world[f[1] as usize], world[f[2] as usize]]
+            }));
+            // Normals transform by the inverse transpose of the linear part.
+            let normal_from_object = DMat3::from_mat4(m).inverse().transpose();
+            normals.push(inst.mesh.normals.as_ref().map(|ns| {
+                ns.iter()
+                    .map(|n| unit_or_zero(normal_from_object * n.as_dvec3()))
+                    .collect()
+            }));
+        }
+        first_triangle.push(tris.len() as u32);
+        let bvh = Bvh::build(&tris, quality);
+        Ok(Geometry {
+            bvh,
+            first_triangle,
+            instances: instances.to_vec(),
+            normals,
+        })
+    }
+
+    /// Total triangles over all instances (including zero-area ones the BVH leaves out).
+    pub fn triangle_count(&self) -> usize {
+        *self.first_triangle.last().unwrap_or(&0) as usize
+    }
+
+    /// `(instance, face within its mesh)` of a flattened triangle index.
+    #[inline(always)]
+    pub fn locate(&self, triangle: u32) -> (usize, usize) {
+        let instance = self.first_triangle.partition_point(|&f| f <= triangle) - 1;
+        (instance, (triangle - self.first_triangle[instance]) as usize)
+    }
+
+    /// The interpolated unit shading normal at a hit, if the instance has usable vertex normals.
+    #[inline(always)]
+    pub fn shading_normal(&self, instance: usize, face: usize, hit: &Hit) -> Option<Vec3A> {
+        let ns = self.normals[instance].as_ref()?;
+        let f = self.instances[instance].mesh.faces[face];
+        let w0 = 1.0 - hit.u - hit.v;
+        let n = w0 * ns[f[0] as usize] + hit.u * ns[f[1] as usize] + hit.v * ns[f[2] as usize];
+        let len2 = n.length_squared();
+        // Opposite normals at the vertices can cancel; below this the direction means nothing.
+        if len2 > 1e-12 {
+            Some(n / len2.sqrt())
+        } else {
+            None
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn transforms_are_validated() {
+        let id = [[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0], [0.0, 0.0, 0.0, 1.0]];
+        assert!(check_transform(id).is_ok());
+        let mut singular = id;
+        singular[2][2] = 0.0;
+        assert!(check_transform(singular).is_err());
+        let mut projective = id;
+        projective[3][0] = 1.0;
+        assert!(check_transform(projective).is_err());
+        let mut nan = id;
+        nan[0][3] = f64::NAN;
+        assert!(check_transform(nan).is_err());
+    }
+
+    #[test]
+    fn locates_faces_across_instances_and_scales_normals() {
+        let v = [0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0, 0.0];
+        let n = [1.0, 0.0, 1.0, 1.0, 0.0, 1.0, 1.0, 0.0, 1.0];
+        let mesh = Arc::new(Mesh::new(&v, &[0, 1, 2], Some(&n)).unwrap());
+        // Non-uniform scale: x by 2. The normal (1, 0, 1) becomes (1/2, 0, 1) before renormalising.
+        let scale = check_transform([[2.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0], [0.0, 0.0, 1.0, 5.0], [0.0, 0.0, 0.0, 1.0]]).unwrap();
+        let insts = vec![
+            Instance { mesh: mesh.clone(), world_from_object: DMat4::IDENTITY },
+            Instance { mesh, world_from_object: scale },
+        ];
+        let g = Geometry::build(&insts, BuildQuality::Fast).unwrap();
+        assert_eq!(g.triangle_count(), 2);
+        assert_eq!(g.locate(0), (0, 0));
+        assert_eq!(g.locate(1), (1, 0));
+        let ray = crate::bvh::new_ray(Vec3A::new(0.4, 0.2, 10.0), -Vec3A::Z, 0.0, f32::INFINITY);
+        let hit = g.bvh.closest_hit(&ray).unwrap();
+        assert_eq!(g.locate(hit.triangle), (1, 0));
+        assert!((hit.t - 5.0).abs() < 1e-6 && (hit.u - 0.2).abs() < 1e-6, "{hit:?}");
+        let ns = g.shading_normal(1, 0, &hit).unwrap();
+        let want = Vec3A::new(0.5, 0.0, 1.0).normalize();
+        assert!((ns - want).length() < 1e-6, "{ns:?}");
+    }
+}
