@@ -1,0 +1,44 @@
+"""phongtrace: Blinn-Phong ray tracing of triangle meshes, with NumPy arrays out.
+
+>>> import phongtrace as pt
+>>> scene, camera = pt.default_scene(64, 48)
+>>> pt.render(scene, camera).color.shape
+(48, 64, 3)
+"""
+
+from importlib.metadata import PackageNotFoundError, version
+
+from .camera import Camera
+from .defaults import add_default_rig, default_scene, frame_camera
+from .light import AmbientLight, DirectionalLight, PointLight, SpotLight
+from .material import PRESETS, Material, brdf
+from .mesh import Mesh, load_obj
+from .render import OUTPUTS, Frame, render
+from .scene import BVH_PRESETS, Scene
+
+try:
+    __version__ = version("phongtrace")
+except PackageNotFoundError:  # running from a source tree without an install
+    __version__ = "0.0.0"
+
+__all__ = [
+    "BVH_PRESETS",
+    "OUTPUTS",
+    "PRESETS",
+    "AmbientLight",
+    "Camera",
+    "DirectionalLight",
+    "Frame",
+    "Material",
+    "Mesh",
+    "PointLight",
+    "Scene",
+    "SpotLight",
+    "__version__",
+    "add_default_rig",
+    "brdf",
+    "default_scene",
+    "frame_camera",
+    "load_obj",
+    "render",
+]

@@ -1,0 +1,114 @@
+"""Lights. Directions are the way light travels; intensities are scalars (white) or RGB."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from ._validate import number, rgb, vec3
+
+RGB = tuple[float, float, float]
+_ZERO = (0.0, 0.0, 0.0)
+
+
+def _attenuation(value: object) -> RGB:
+    a = vec3("attenuation", value)
+    if min(a) < 0:
+        raise ValueError(f"attenuation must be >= 0 (a, b, c of 1/(a + b r + c r^2)), got {a}")
+    return a
+
+
+def _direction(value: object) -> RGB:
+    d = vec3("direction", value)
+    if d == _ZERO:
+        raise ValueError("direction must not be the zero vector, got (0.0, 0.0, 0.0)")
+    return d
+
+
+@dataclass(frozen=True, init=False)
+class AmbientLight:
+    """Uniform light from everywhere; every ambient intensity adds to ``Ia``."""
+
+    intensity: RGB
+
+    def __init__(self, intensity: object = 0.1) -> None:
+        object.__setattr__(self, "intensity", rgb("intensity", intensity))
+
+    def _args(self) -> tuple:
+        return ("ambient", self.intensity, _ZERO, _ZERO, _ZERO, 0.0, 0.0)
+
+
+@dataclass(frozen=True, init=False)
+class DirectionalLight:
+    """Parallel light travelling along ``direction`` (so ``L = -normalize(direction)``)."""
+
+    direction: RGB
+    intensity: RGB
+
+    def __init__(self, direction: object = (0.0, -1.0, 0.0), intensity: object = 1.0) -> None:
+        object.__setattr__(self, "direction", _direction(direction))
+        object.__setattr__(self, "intensity", rgb("intensity", intensity))
+
+    def _args(self) -> tuple:
+        return ("directional", self.intensity, _ZERO, self.direction, _ZERO, 0.0, 0.0)
+
+
+@dataclass(frozen=True, init=False)
+class PointLight:
+    """Light from ``position`` in all directions, ``fatten = 1/(a + b r + c r^2)``.
+
+    ``attenuation=(0, 0, 0)`` means no attenuation.
+    """
+
+    position: RGB
+    intensity: RGB
+    attenuation: RGB
+
+    def __init__(self, position: object, intensity: object = 1.0, attenuation: object = (1.0, 0.0, 0.0)) -> None:
+        object.__setattr__(self, "position", vec3("position", position))
+        object.__setattr__(self, "intensity", rgb("intensity", intensity))
+        object.__setattr__(self, "attenuation", _attenuation(attenuation))
+
+    def _args(self) -> tuple:
+        return ("point", self.intensity, self.position, _ZERO, self.attenuation, 0.0, 0.0)
+
+
+@dataclass(frozen=True, init=False)
+class SpotLight:
+    """A point light limited to a cone around ``direction``: ``fspot = ((-L).S)^exponent``
+    where ``(-L).S >= cos(cutoff)``, else no light. ``cutoff`` is the half-angle in degrees."""
+
+    position: RGB
+    direction: RGB
+    intensity: RGB
+    cutoff: float
+    exponent: float
+    attenuation: RGB
+
+    def __init__(
+        self,
+        position: object,
+        direction: object,
+        intensity: object = 1.0,
+        cutoff: object = 30.0,
+        exponent: object = 8.0,
+        attenuation: object = (1.0, 0.0, 0.0),
+    ) -> None:
+        cut = number("cutoff", cutoff)
+        if not 0 <= cut <= 180:
+            raise ValueError(f"cutoff must be in [0, 180] degrees, got {cut}")
+        exp = number("exponent", exponent)
+        if exp < 0:
+            raise ValueError(f"exponent must be >= 0, got {exp}")
+        set_ = object.__setattr__
+        set_(self, "position", vec3("position", position))
+        set_(self, "direction", _direction(direction))
+        set_(self, "intensity", rgb("intensity", intensity))
+        set_(self, "cutoff", cut)
+        set_(self, "exponent", exp)
+        set_(self, "attenuation", _attenuation(attenuation))
+
+    def _args(self) -> tuple:
+        return ("spot", self.intensity, self.position, self.direction, self.attenuation, self.cutoff, self.exponent)
+
+
+Light = (AmbientLight, DirectionalLight, PointLight, SpotLight)

@@ -1,0 +1,121 @@
+"""Materials: the coefficients of the Blinn-Phong (or Phong) model, and the BRDF they define."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import _core
+from ._validate import number, rgb
+
+RGB = tuple[float, float, float]
+
+#: Presets for :meth:`Material.preset`, as multiples of the colour passed in (``"white"`` = 1, 1, 1).
+#: ``kd + ks <= 1`` per channel for any colour in [0, 1], and ``ka = 0.1 * colour``.
+PRESETS: dict[str, dict[str, object]] = {
+    # A metal reflects its own colour in the highlight, and little diffusely.
+    "metal": {"ambient": 0.1, "diffuse": 0.2, "specular": 0.8, "specular_tint": True, "shininess": 128.0},
+    # Plastic: coloured diffuse body, white (uncoloured) highlight.
+    "plastic": {"ambient": 0.1, "diffuse": 0.6, "specular": 0.3, "specular_tint": False, "shininess": 32.0},
+    # Matte and planet surfaces: Lambertian only.
+    "matte": {"ambient": 0.1, "diffuse": 0.9, "specular": 0.0, "specular_tint": False, "shininess": 1.0},
+    "planet": {"ambient": 0.1, "diffuse": 0.9, "specular": 0.0, "specular_tint": False, "shininess": 1.0},
+}
+
+
+@dataclass(frozen=True)
+class Material:
+    """Reflection coefficients of a surface; scalars are grey, triples are RGB.
+
+    ``I = emissive + ambient * Ia + sum over lights of
+    fspot * fatten * I_light * [diffuse (N.L) + specular spec^shininess]`` where ``N.L > 0``, with
+    ``spec = N.H`` (``specular_model="blinn"``) or ``R.V`` (``"phong"``).
+    """
+
+    emissive: RGB = (0.0, 0.0, 0.0)
+    ambient: RGB = (0.1, 0.1, 0.1)
+    diffuse: RGB = (0.7, 0.7, 0.7)
+    specular: RGB = (0.2, 0.2, 0.2)
+    shininess: float = 32.0
+    specular_model: str = "blinn"
+
+    def __init__(
+        self,
+        emissive: object = 0.0,
+        ambient: object = 0.1,
+        diffuse: object = 0.7,
+        specular: object = 0.2,
+        shininess: object = 32.0,
+        specular_model: str = "blinn",
+    ) -> None:
+        set_ = object.__setattr__
+        set_(self, "emissive", rgb("emissive", emissive))
+        set_(self, "ambient", rgb("ambient", ambient))
+        set_(self, "diffuse", rgb("diffuse", diffuse))
+        set_(self, "specular", rgb("specular", specular))
+        ns = number("shininess", shininess)
+        if ns < 0:
+            raise ValueError(f"shininess must be >= 0, got {ns}")
+        set_(self, "shininess", ns)
+        if not isinstance(specular_model, str):
+            raise TypeError(f"specular_model must be a str, got {type(specular_model).__name__}")
+        if specular_model not in ("blinn", "phong"):
+            raise ValueError(f'specular_model must be "blinn" or "phong", got {specular_model!r}')
+        set_(self, "specular_model", specular_model)
+
+    @classmethod
+    def preset(cls, name: str, color: object = (1.0, 1.0, 1.0), **overrides: object) -> Material:
+        """A textbook starting point: ``"metal"``, ``"plastic"``, ``"matte"`` or ``"planet"``.
+
+        ``color`` (RGB in [0, 1]) tints the ambient and diffuse terms, and the specular term of
+        metals; see :data:`PRESETS` for the factors. Keyword ``overrides`` replace any field.
+        """
+        if name not in PRESETS:
+            raise ValueError(f"preset name must be one of {sorted(PRESETS)}, got {name!r}")
+        c = np.array(rgb("color", color))
+        if c.max() > 1:
+            raise ValueError(f"color must be in [0, 1], got {tuple(c)}")
+        p = PRESETS[name]
+        spec = float(p["specular"]) * (c if p["specular_tint"] else np.ones(3))  # type: ignore[arg-type]
+        fields: dict[str, object] = {
+            "ambient": tuple(float(p["ambient"]) * c),  # type: ignore[arg-type]
+            "diffuse": tuple(float(p["diffuse"]) * c),  # type: ignore[arg-type]
+            "specular": tuple(spec),
+            "shininess": p["shininess"],
+        }
+        fields.update(overrides)
+        return cls(**fields)  # type: ignore[arg-type]
+
+    def _args(self) -> tuple:
+        return (self.emissive, self.ambient, self.diffuse, self.specular, self.shininess, self.specular_model)
+
+
+def _directions(name: str, value: object) -> np.ndarray:
+    arr = np.asarray(value, dtype=np.float64)
+    if arr.shape[-1:] != (3,):
+        raise ValueError(f"{name} must have shape (..., 3), got {arr.shape}")
+    norm = np.linalg.norm(arr, axis=-1, keepdims=True)
+    if not np.all(np.isfinite(arr)) or np.any(norm == 0):
+        raise ValueError(f"{name} must be finite, non-zero directions")
+    return arr / norm
+
+
+def brdf(material: Material, w_in: object, w_out: object, normal: object = (0.0, 0.0, 1.0)) -> np.ndarray:
+    """The material as a BRDF, ``f_r(w_in -> w_out)``, for arrays of directions.
+
+    ``w_in`` points from the surface toward the light, ``w_out`` toward the viewer (both are
+    normalised here); shapes ``(..., 3)`` broadcast together with ``normal``. Returns RGB of shape
+    ``(..., 3)``: ``[kd (N.L) + ks spec^ns] / (N.L)``, so ``f_r * (N.L) * I`` is exactly what the
+    renderer adds for a light of intensity ``I``; zero where either direction is on or below the
+    surface. There is no ``1/pi`` normalisation: this is the textbook local model.
+    """
+    if not isinstance(material, Material):
+        raise TypeError(f"material must be a Material, got {type(material).__name__}")
+    wi, wo, n = np.broadcast_arrays(
+        _directions("w_in", w_in), _directions("w_out", w_out), _directions("normal", normal)
+    )
+    shape = wi.shape
+    flat = [np.ascontiguousarray(a.reshape(-1, 3)) for a in (wi, wo, n)]
+    out = _core.brdf(material._args(), *flat)
+    return out.reshape(shape)

@@ -1,0 +1,111 @@
+"""``render()`` and the ``Frame`` it returns."""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable, Iterable
+
+import numpy as np
+
+from . import _core
+from ._validate import integer
+from .camera import Camera
+from .scene import Scene
+
+#: Output names ``render`` accepts.
+OUTPUTS = tuple(_core.OUTPUTS)
+
+
+def _srgb_encode(linear: np.ndarray) -> np.ndarray:
+    """IEC 61966-2-1 sRGB transfer function on values already clamped to [0, 1]."""
+    return np.where(linear <= 0.0031308, 12.92 * linear, 1.055 * np.power(linear, 1 / 2.4) - 0.055)
+
+
+class Frame:
+    """The arrays of one render; outputs that were not requested are ``None``.
+
+    - ``color``: (H, W, 3) float32 linear RGB, not clamped
+    - ``depth``: (H, W) float32 distance from the eye along the unit ray, ``inf`` on a miss
+    - ``normal``: (H, W, 3) float32 world-space unit shading normal facing the viewer, zeros on a miss
+    - ``instance_id``: (H, W) int32 instance id, -1 on a miss
+    - ``primitive_id``: (H, W) int32 face index within its mesh, -1 on a miss
+    - ``stats``: seconds per phase (``build_s``, ``trace_s``, ``shade_s`` summed over threads,
+      ``render_s`` wall clock), rays traced, triangles, threads
+    """
+
+    def __init__(self, arrays: dict) -> None:
+        self.stats: dict = arrays.pop("stats")
+        self.color: np.ndarray | None = arrays.get("color")
+        self.depth: np.ndarray | None = arrays.get("depth")
+        self.normal: np.ndarray | None = arrays.get("normal")
+        self.instance_id: np.ndarray | None = arrays.get("instance_id")
+        self.primitive_id: np.ndarray | None = arrays.get("primitive_id")
+
+    def to_srgb8(self) -> np.ndarray:
+        """Colour clamped to [0, 1], sRGB-encoded, as (H, W, 3) uint8."""
+        if self.color is None:
+            raise ValueError('this frame has no color output; render with outputs=["color", ...]')
+        c = np.clip(np.nan_to_num(self.color, nan=0.0), 0.0, 1.0)
+        return np.round(_srgb_encode(c) * 255.0).astype(np.uint8)
+
+    def save(self, path: str | os.PathLike) -> None:
+        """Writes the colour as an 8-bit sRGB PNG (clamped to [0, 1])."""
+        from PIL import Image
+
+        Image.fromarray(self.to_srgb8(), mode="RGB").save(os.fspath(path), format="PNG")
+
+    def __repr__(self) -> str:
+        present = [n for n in OUTPUTS if getattr(self, n) is not None]
+        shape = next(getattr(self, n).shape[:2] for n in present)
+        return f"Frame({shape[1]}x{shape[0]}, outputs={present})"
+
+
+def render(
+    scene: Scene,
+    camera: Camera,
+    spp: int = 1,
+    outputs: Iterable[str] = ("color",),
+    *,
+    seed: int = 0,
+    threads: int | None = None,
+    progress: Callable[[int, int], object] | None = None,
+) -> Frame:
+    """Ray traces ``scene`` through ``camera`` and returns a :class:`Frame`.
+
+    ``spp=1`` traces one ray through each pixel centre; ``spp=N`` averages N stratified
+    (correlated multi-jittered) samples with a box filter, deterministic for a given ``seed``.
+    Only the ``outputs`` named are computed (see :data:`OUTPUTS`). ``threads`` sets the worker
+    count (``None`` = one per core); the image is the same for any count. ``progress`` is called
+    as ``progress(rows_done, rows_total)`` about 20 times a second. The GIL is released while
+    rendering, and Ctrl-C stops the render with KeyboardInterrupt.
+    """
+    if not isinstance(scene, Scene):
+        raise TypeError(f"scene must be a phongtrace.Scene, got {type(scene).__name__}")
+    if not isinstance(camera, Camera):
+        raise TypeError(f"camera must be a phongtrace.Camera, got {type(camera).__name__}")
+    spp = integer("spp", spp, minimum=1)
+    if spp > _core.MAX_SPP:
+        raise ValueError(f"spp must be at most {_core.MAX_SPP}, got {spp}")
+    if isinstance(outputs, str):
+        outputs = (outputs,)
+    names = list(outputs)
+    unknown = [n for n in names if n not in OUTPUTS]
+    if unknown or not names:
+        raise ValueError(f"outputs must be a non-empty list of {list(OUTPUTS)}, got {names}")
+    seed = integer("seed", seed, minimum=0)
+    nthreads = 0 if threads is None else integer("threads", threads, minimum=1)
+    if progress is not None and not callable(progress):
+        raise TypeError(f"progress must be callable or None, got {type(progress).__name__}")
+    arrays = scene._native.render(
+        camera._args(),
+        [light._args() for light in scene.lights],
+        [m._args() for m in scene._materials],
+        scene.background,
+        names,
+        spp=spp,
+        seed=seed % (1 << 64),
+        threads=nthreads,
+        bvh=scene.bvh,
+        progress=progress,
+    )
+    return Frame(arrays)

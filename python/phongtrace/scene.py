@@ -1,0 +1,115 @@
+"""The scene: mesh instances with materials and transforms, lights, and a background."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from . import _core
+from ._validate import rgb
+from .light import Light
+from .material import Material
+from .mesh import Mesh
+
+#: BVH build presets, fastest build first; they change build and trace time, never the image.
+BVH_PRESETS = ("fastest", "very_fast", "fast", "medium", "slow", "very_slow")
+
+
+def _transform(value: object) -> np.ndarray:
+    if value is None:
+        return np.eye(4)
+    try:
+        m = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise TypeError(f"transform must be a 4x4 array of numbers, got {type(value).__name__}") from exc
+    if m.shape != (4, 4):
+        raise ValueError(f"transform must have shape (4, 4), got {m.shape}")
+    if not np.all(np.isfinite(m)):
+        raise ValueError("transform must be finite, got NaN or inf entries")
+    if not np.array_equal(m[3], [0, 0, 0, 1]):
+        raise ValueError(f"transform must be affine with last row [0, 0, 0, 1], got {m[3].tolist()}")
+    return m
+
+
+class Scene:
+    """Meshes placed in the world, lights and a background colour.
+
+    The BVH is built on the first render and reused until meshes are added; lights, materials,
+    the background and the camera can change freely without a rebuild.
+    """
+
+    def __init__(self, bvh: str = "fast") -> None:
+        if bvh not in BVH_PRESETS:
+            raise ValueError(f"bvh must be one of {BVH_PRESETS}, got {bvh!r}")
+        self.bvh = bvh
+        self._native = _core.Scene()
+        self._meshes: list[Mesh] = []
+        self._materials: list[Material] = []
+        self._transforms: list[np.ndarray] = []
+        self.lights: list = []
+        self._background = (0.0, 0.0, 0.0)
+
+    @property
+    def background(self) -> tuple[float, float, float]:
+        """RGB of pixels whose ray hits nothing."""
+        return self._background
+
+    @background.setter
+    def background(self, value: object) -> None:
+        self._background = rgb("background", value, nonnegative=False)
+
+    def add_mesh(self, mesh: Mesh, material: Material | None = None, transform: object = None) -> int:
+        """Places ``mesh`` in the world by the 4x4 affine ``transform`` (object -> world, acting
+        on column vectors); returns the instance id reported in ``frame.instance_id``."""
+        if not isinstance(mesh, Mesh):
+            raise TypeError(f"mesh must be a phongtrace.Mesh, got {type(mesh).__name__}")
+        if material is None:
+            material = Material()
+        if not isinstance(material, Material):
+            raise TypeError(f"material must be a phongtrace.Material, got {type(material).__name__}")
+        m = _transform(transform)
+        iid = self._native.add_instance(mesh._native, m.tolist())
+        self._meshes.append(mesh)
+        self._materials.append(material)
+        self._transforms.append(m)
+        return iid
+
+    def add_light(self, light: object) -> int:
+        """Adds a light; returns its index in ``scene.lights``."""
+        if not isinstance(light, Light):
+            raise TypeError(f"light must be one of {[c.__name__ for c in Light]}, got {type(light).__name__}")
+        self.lights.append(light)
+        return len(self.lights) - 1
+
+    def set_material(self, instance_id: int, material: Material) -> None:
+        """Replaces the material of one instance (no BVH rebuild)."""
+        if not isinstance(material, Material):
+            raise TypeError(f"material must be a phongtrace.Material, got {type(material).__name__}")
+        self._materials[instance_id] = material
+
+    @property
+    def instances(self) -> list[tuple[Mesh, Material, np.ndarray]]:
+        """``(mesh, material, transform)`` per instance id."""
+        return list(zip(self._meshes, self._materials, [t.copy() for t in self._transforms]))
+
+    @property
+    def triangle_count(self) -> int:
+        """Triangles over all instances."""
+        return sum(m.triangle_count for m in self._meshes)
+
+    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """World-space (min, max) of every instance's transformed bounding box."""
+        if not self._meshes:
+            raise ValueError("the scene has no meshes")
+        corners = []
+        for mesh, t in zip(self._meshes, self._transforms):
+            lo, hi = mesh.bounds()
+            box = np.array([[x, y, z, 1.0] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
+            corners.append((box @ t.T)[:, :3])
+        pts = np.concatenate(corners)
+        return pts.min(axis=0), pts.max(axis=0)
+
+    def __repr__(self) -> str:
+        return (
+            f"Scene({len(self._meshes)} instances, {self.triangle_count} triangles, "
+            f"{len(self.lights)} lights, bvh={self.bvh!r})"
+        )

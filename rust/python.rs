@@ -1,0 +1,426 @@
+//! All PyO3: the `phongtrace._core` module, NumPy in and out, and the one error mapping.
+//!
+//! The Python package (`python/phongtrace/`) validates and normalises user input, then calls
+//! these functions with plain tuples; this file turns them into core types (which validate
+//! again), releases the GIL for BVH builds and renders, and hands the output buffers to NumPy
+//! without copying them. While a render runs on the worker pool, the calling thread wakes every
+//! 50 ms to check for Ctrl-C (KeyboardInterrupt) and to report progress.
+
+use std::path::PathBuf;
+use std::sync::atomic::Ordering;
+use std::sync::{mpsc, Arc};
+use std::time::{Duration, Instant};
+
+use glam::Vec3A;
+use numpy::ndarray::{Array2, Array3};
+use numpy::{IntoPyArray, PyArray2, PyReadonlyArray2};
+use pyo3::exceptions::{PyKeyboardInterrupt, PyOSError, PyValueError};
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+
+use crate::bvh::BuildQuality;
+use crate::camera::Camera;
+use crate::effects::{Outputs, Plan};
+use crate::error::Error;
+use crate::light::Light;
+use crate::material::{self, Material, SpecularModel};
+use crate::mesh::Mesh;
+use crate::render::{self, Progress};
+use crate::scene::{check_transform, Geometry, Instance};
+
+impl From<Error> for PyErr {
+    fn from(e: Error) -> PyErr {
+        match e {
+            Error::Value { .. } | Error::Parse { .. } => PyValueError::new_err(e.to_string()),
+            Error::Io { .. } => PyOSError::new_err(e.to_string()),
+            Error::Cancelled => PyKeyboardInterrupt::new_err("render cancelled"),
+        }
+    }
+}
+
+type Rgb = [f64; 3];
+/// `(emissive, ambient, diffuse, specular, shininess, specular_model)`.
+type MaterialArgs = (Rgb, Rgb, Rgb, Rgb, f64, String);
+/// `(kind, intensity, position, direction, attenuation, cutoff_deg, exponent)`.
+type LightArgs = (String, Rgb, Rgb, Rgb, Rgb, f64, f64);
+/// `(eye, target, up, fov_deg, width, height)`.
+type CameraArgs = (Rgb, Rgb, Rgb, f64, u32, u32);
+
+fn vec3(v: Rgb) -> Vec3A {
+    Vec3A::new(v[0] as f32, v[1] as f32, v[2] as f32)
+}
+
+fn material_from(args: MaterialArgs) -> PyResult<Material> {
+    let (emissive, ambient, diffuse, specular, shininess, model) = args;
+    let model = match model.as_str() {
+        "blinn" => SpecularModel::Blinn,
+        "phong" => SpecularModel::Phong,
+        other => {
+            return Err(Error::value(
+                "specular_model",
+                format!("must be \"blinn\" or \"phong\", got {other:?}"),
+            )
+            .into())
+        }
+    };
+    let m = Material {
+        emissive: vec3(emissive),
+        ambient: vec3(ambient),
+        diffuse: vec3(diffuse),
+        specular: vec3(specular),
+        shininess: shininess as f32,
+        model,
+    };
+    m.validate()?;
+    Ok(m)
+}
+
+fn material_to(m: &Material) -> MaterialArgs {
+    let f = |v: Vec3A| v.to_array().map(f64::from);
+    let model = match m.model {
+        SpecularModel::Blinn => "blinn",
+        SpecularModel::Phong => "phong",
+    };
+    (
+        f(m.emissive),
+        f(m.ambient),
+        f(m.diffuse),
+        f(m.specular),
+        f64::from(m.shininess),
+        model.to_string(),
+    )
+}
+
+fn light_from(args: LightArgs) -> PyResult<Light> {
+    let (kind, intensity, position, direction, attenuation, cutoff, exponent) = args;
+    Ok(match kind.as_str() {
+        "ambient" => Light::ambient(intensity)?,
+        "directional" => Light::directional(direction, intensity)?,
+        "point" => Light::point(position, intensity, attenuation)?,
+        "spot" => Light::spot(position, direction, intensity, attenuation, cutoff, exponent)?,
+        other => {
+            return Err(Error::value(
+                "light",
+                format!("unknown kind {other:?}; expected ambient, directional, point or spot"),
+            )
+            .into())
+        }
+    })
+}
+
+fn quality_from(name: &str) -> PyResult<BuildQuality> {
+    BuildQuality::parse(name).ok_or_else(|| {
+        Error::value(
+            "bvh",
+            format!(
+                "unknown preset {name:?}; expected fastest, very_fast, fast, medium, slow or very_slow"
+            ),
+        )
+        .into()
+    })
+}
+
+/// A validated mesh in object space, shared by every instance of it.
+#[pyclass(name = "Mesh", module = "phongtrace._core", frozen)]
+struct PyMesh {
+    inner: Arc<Mesh>,
+}
+
+fn rows3<T: numpy::Element + Copy>(name: &str, a: &PyReadonlyArray2<T>) -> PyResult<Vec<T>> {
+    let shape = a.as_array().shape().to_vec();
+    if shape[1] != 3 {
+        return Err(Error::value(
+            name,
+            format!("must have shape (N, 3), got ({}, {})", shape[0], shape[1]),
+        )
+        .into());
+    }
+    Ok(a.as_array().iter().copied().collect())
+}
+
+#[pymethods]
+impl PyMesh {
+    #[new]
+    #[pyo3(signature = (vertices, faces, normals=None))]
+    fn new(
+        vertices: PyReadonlyArray2<f32>,
+        faces: PyReadonlyArray2<i64>,
+        normals: Option<PyReadonlyArray2<f32>>,
+    ) -> PyResult<Self> {
+        let v = rows3("vertices", &vertices)?;
+        let f = rows3("faces", &faces)?;
+        let n = normals.as_ref().map(|n| rows3("normals", n)).transpose()?;
+        Ok(PyMesh {
+            inner: Arc::new(Mesh::new(&v, &f, n.as_deref())?),
+        })
+    }
+
+    /// Number of vertices.
+    #[getter]
+    fn vertex_count(&self) -> usize {
+        self.inner.positions.len()
+    }
+
+    /// Number of triangles.
+    #[getter]
+    fn triangle_count(&self) -> usize {
+        self.inner.triangle_count()
+    }
+}
+
+/// The scene's geometry: instances of meshes, and the BVH built over them on demand.
+#[pyclass(name = "Scene", module = "phongtrace._core")]
+struct PyScene {
+    instances: Vec<Instance>,
+    /// The built geometry and the preset it was built with; `None` after any change.
+    built: Option<(Arc<Geometry>, BuildQuality)>,
+}
+
+impl PyScene {
+    /// The geometry for `quality`, building it (without the GIL) if needed; and the build time.
+    fn geometry(&mut self, py: Python<'_>, quality: BuildQuality, threads: usize) -> PyResult<(Arc<Geometry>, f64)> {
+        if let Some((g, q)) = &self.built {
+            if *q == quality {
+                return Ok((g.clone(), 0.0));
+            }
+        }
+        let instances = self.instances.clone();
+        let start = Instant::now();
+        let g = py.detach(move || render::with_threads(threads, || Geometry::build(&instances, quality)))?;
+        let g = Arc::new(g);
+        self.built = Some((g.clone(), quality));
+        Ok((g, start.elapsed().as_secs_f64()))
+    }
+}
+
+#[pymethods]
+impl PyScene {
+    #[new]
+    fn new() -> Self {
+        PyScene {
+            instances: Vec::new(),
+            built: None,
+        }
+    }
+
+    /// Adds an instance of `mesh` placed by the row-major 4x4 `transform`; returns its id.
+    fn add_instance(&mut self, mesh: &PyMesh, transform: [[f64; 4]; 4]) -> PyResult<usize> {
+        let world_from_object = check_transform(transform)?;
+        self.instances.push(Instance {
+            mesh: mesh.inner.clone(),
+            world_from_object,
+        });
+        self.built = None;
+        Ok(self.instances.len() - 1)
+    }
+
+    /// Number of instances.
+    #[getter]
+    fn instance_count(&self) -> usize {
+        self.instances.len()
+    }
+
+    /// True when a BVH is built and current.
+    #[getter]
+    fn is_built(&self) -> bool {
+        self.built.is_some()
+    }
+
+    /// Builds the BVH now if it is missing or was built with another preset; returns seconds.
+    #[pyo3(signature = (bvh="fast", threads=0))]
+    fn build(&mut self, py: Python<'_>, bvh: &str, threads: usize) -> PyResult<f64> {
+        let quality = quality_from(bvh)?;
+        Ok(self.geometry(py, quality, threads)?.1)
+    }
+
+    /// Renders; returns a dict of NumPy arrays plus `"stats"`.
+    #[allow(clippy::too_many_arguments)]
+    #[pyo3(signature = (camera, lights, materials, background, outputs, spp=1, seed=0, threads=0, bvh="fast", progress=None))]
+    fn render<'py>(
+        &mut self,
+        py: Python<'py>,
+        camera: CameraArgs,
+        lights: Vec<LightArgs>,
+        materials: Vec<MaterialArgs>,
+        background: Rgb,
+        outputs: Vec<String>,
+        spp: u32,
+        seed: u64,
+        threads: usize,
+        bvh: &str,
+        progress: Option<Bound<'py, PyAny>>,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        // Validate everything before any work.
+        let (eye, target, up, fov, width, height) = camera;
+        let camera = Camera::new(eye, target, up, fov, width, height)?;
+        let lights = lights.into_iter().map(light_from).collect::<PyResult<Vec<_>>>()?;
+        let materials = materials.into_iter().map(material_from).collect::<PyResult<Vec<_>>>()?;
+        if materials.len() != self.instances.len() {
+            return Err(Error::value(
+                "materials",
+                format!("need one per instance ({}), got {}", self.instances.len(), materials.len()),
+            )
+            .into());
+        }
+        let outputs = Outputs::parse(&outputs)?;
+        let plan = Plan::new(outputs, spp, seed, &lights, materials, background)?;
+        let quality = quality_from(bvh)?;
+        let (geometry, build_s) = self.geometry(py, quality, threads)?;
+
+        // Render on the pool; this thread polls for Ctrl-C and reports progress.
+        let state = Arc::new(Progress::default());
+        let (tx, rx) = mpsc::channel();
+        // A Receiver is not Sync; the Mutex lets `detach` borrow it (only this thread locks it).
+        let rx = std::sync::Mutex::new(rx);
+        let recv = |timeout: Option<Duration>| {
+            let rx = rx.lock().unwrap_or_else(|e| e.into_inner());
+            match timeout {
+                Some(t) => rx.recv_timeout(t),
+                None => rx.recv().map_err(|_| mpsc::RecvTimeoutError::Disconnected),
+            }
+        };
+        let worker = {
+            let (geometry, state) = (geometry.clone(), state.clone());
+            std::thread::spawn(move || {
+                let r = render::with_threads(threads, || render::render(&geometry, &camera, &plan, &state));
+                let _ = tx.send(r);
+            })
+        };
+        let rows = height as usize;
+        let result = loop {
+            match py.detach(|| recv(Some(Duration::from_millis(50)))) {
+                Ok(r) => break r,
+                Err(mpsc::RecvTimeoutError::Disconnected) => {
+                    break Err(Error::value("render", "the render thread stopped unexpectedly"))
+                }
+                Err(mpsc::RecvTimeoutError::Timeout) => {}
+            }
+            let polled = py.check_signals().and_then(|_| match &progress {
+                Some(cb) => cb.call1((state.rows_done.load(Ordering::Relaxed), rows)).map(drop),
+                None => Ok(()),
+            });
+            if let Err(e) = polled {
+                state.cancel.store(true, Ordering::Relaxed);
+                let _ = py.detach(|| recv(None));
+                let _ = worker.join();
+                return Err(e);
+            }
+        };
+        let _ = worker.join();
+        let (frame, stats) = result?;
+
+        let out = PyDict::new(py);
+        let (h, w) = (frame.height, frame.width);
+        let shape_err = |e: numpy::ndarray::ShapeError| PyValueError::new_err(e.to_string());
+        if outputs.color {
+            out.set_item("color", Array3::from_shape_vec((h, w, 3), frame.color).map_err(shape_err)?.into_pyarray(py))?;
+        }
+        if outputs.depth {
+            out.set_item("depth", Array2::from_shape_vec((h, w), frame.depth).map_err(shape_err)?.into_pyarray(py))?;
+        }
+        if outputs.normal {
+            out.set_item("normal", Array3::from_shape_vec((h, w, 3), frame.normal).map_err(shape_err)?.into_pyarray(py))?;
+        }
+        if outputs.instance_id {
+            out.set_item("instance_id", Array2::from_shape_vec((h, w), frame.instance_id).map_err(shape_err)?.into_pyarray(py))?;
+        }
+        if outputs.primitive_id {
+            out.set_item("primitive_id", Array2::from_shape_vec((h, w), frame.primitive_id).map_err(shape_err)?.into_pyarray(py))?;
+        }
+        let s = PyDict::new(py);
+        s.set_item("build_s", build_s)?;
+        s.set_item("bvh_reused", build_s == 0.0)?;
+        s.set_item("trace_s", stats.trace.as_secs_f64())?;
+        s.set_item("shade_s", stats.shade.as_secs_f64())?;
+        s.set_item("render_s", stats.wall.as_secs_f64())?;
+        s.set_item("rays", stats.camera_rays)?;
+        s.set_item("camera_rays", stats.camera_rays)?;
+        s.set_item("triangles", geometry.triangle_count())?;
+        s.set_item("bvh_triangles", geometry.bvh.triangle_count())?;
+        s.set_item("threads", render::with_threads(threads, rayon::current_num_threads))?;
+        s.set_item("spp", spp)?;
+        s.set_item("bvh", bvh)?;
+        out.set_item("stats", s)?;
+        Ok(out)
+    }
+}
+
+/// One OBJ object: `(name, vertices, faces, normals or None, material tuple or None)`.
+type LoadedArgs<'py> = (
+    String,
+    Bound<'py, PyArray2<f32>>,
+    Bound<'py, PyArray2<i64>>,
+    Option<Bound<'py, PyArray2<f32>>>,
+    Option<MaterialArgs>,
+);
+
+/// Loads an OBJ file (and its MTL); returns the objects and a list of warnings.
+#[pyfunction]
+fn load_obj(py: Python<'_>, path: PathBuf) -> PyResult<(Vec<LoadedArgs<'_>>, Vec<String>)> {
+    let loaded = py.detach(|| crate::obj::load(&path))?;
+    let mut out = Vec::with_capacity(loaded.meshes.len());
+    for m in loaded.meshes {
+        let nv = m.mesh.positions.len();
+        let flat = |v: &[glam::Vec3]| v.iter().flat_map(|p| p.to_array()).collect::<Vec<f32>>();
+        let shape_err = |e: numpy::ndarray::ShapeError| PyValueError::new_err(e.to_string());
+        let vertices = Array2::from_shape_vec((nv, 3), flat(&m.mesh.positions)).map_err(shape_err)?;
+        let faces: Vec<i64> = m.mesh.faces.iter().flat_map(|f| f.map(i64::from)).collect();
+        let faces = Array2::from_shape_vec((m.mesh.faces.len(), 3), faces).map_err(shape_err)?;
+        let normals = match &m.mesh.normals {
+            Some(n) => Some(Array2::from_shape_vec((nv, 3), flat(n)).map_err(shape_err)?.into_pyarray(py)),
+            None => None,
+        };
+        out.push((
+            m.name,
+            vertices.into_pyarray(py),
+            faces.into_pyarray(py),
+            normals,
+            m.material.as_ref().map(material_to),
+        ));
+    }
+    Ok((out, loaded.warnings))
+}
+
+/// Evaluates the BRDF for rows of directions: `(N, 3)` arrays in, `(N, 3)` RGB out.
+#[pyfunction]
+fn brdf<'py>(
+    py: Python<'py>,
+    material: MaterialArgs,
+    w_in: PyReadonlyArray2<'py, f64>,
+    w_out: PyReadonlyArray2<'py, f64>,
+    normal: PyReadonlyArray2<'py, f64>,
+) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    let m = material_from(material)?;
+    let (wi, wo, n) = (w_in.as_array(), w_out.as_array(), normal.as_array());
+    let rows = wi.nrows();
+    for (name, a) in [("w_in", &wi), ("w_out", &wo), ("normal", &n)] {
+        if a.ncols() != 3 || a.nrows() != rows {
+            return Err(Error::value(
+                name,
+                format!("must have shape ({rows}, 3), got {:?}", a.shape()),
+            )
+            .into());
+        }
+    }
+    let row = |a: &numpy::ndarray::ArrayView2<f64>, i: usize| Vec3A::new(a[[i, 0]] as f32, a[[i, 1]] as f32, a[[i, 2]] as f32);
+    let mut out = Array2::<f64>::zeros((rows, 3));
+    for i in 0..rows {
+        let f = material::brdf(&m, row(&wi, i), row(&wo, i), row(&n, i));
+        for c in 0..3 {
+            out[[i, c]] = f64::from(f[c]);
+        }
+    }
+    Ok(out.into_pyarray(py))
+}
+
+/// The native core of phongtrace.
+#[pymodule]
+fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<PyMesh>()?;
+    m.add_class::<PyScene>()?;
+    m.add_function(wrap_pyfunction!(load_obj, m)?)?;
+    m.add_function(wrap_pyfunction!(brdf, m)?)?;
+    m.add("MAX_SPP", crate::effects::MAX_SPP)?;
+    m.add("OUTPUTS", crate::effects::Outputs::NAMES.to_vec())?;
+    Ok(())
+}
