@@ -263,7 +263,9 @@ impl Bvh {
             node.intersect_ray(&traverse_ray, state.oct_inv4),
             {
                 let slot = state.primitive_id;
-                if let Some((t, u, v)) = intersect(&traverse_ray, &shear, &self.leaf_tris[slot as usize]) {
+                if let Some((t, u, v)) =
+                    intersect(&traverse_ray, &shear, &self.leaf_tris[slot as usize])
+                {
                     traverse_ray.tmax = t;
                     best = Some((t, u, v, slot));
                 }
@@ -343,11 +345,11 @@ fn build_cwbvh(prims: &[Triangle], params: BvhBuildParams) -> CwBvh {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
 
     /// Deterministic xorshift for seeded rays.
-    pub(crate) struct Rng(u64);
+    pub(crate) struct Rng(pub(crate) u64);
     impl Rng {
         pub(crate) fn f32(&mut self) -> f32 {
             self.0 ^= self.0 << 13;
@@ -357,7 +359,7 @@ mod tests {
         }
     }
 
-    fn brute_force(tris: &[[Vec3A; 3]], ray: &Ray) -> Option<(f32, u32)> {
+    pub(crate) fn brute_force(tris: &[[Vec3A; 3]], ray: &Ray) -> Option<(f32, u32)> {
         let shear = RayShear::new(ray.direction);
         let mut best: Option<(f32, u32)> = None;
         for (i, tri) in tris.iter().enumerate() {
@@ -393,11 +395,19 @@ mod tests {
     #[test]
     fn closest_hit_equals_brute_force() {
         let tris = sphere_tris(24);
-        for quality in [BuildQuality::Fastest, BuildQuality::Fast, BuildQuality::Slow] {
+        for quality in [
+            BuildQuality::Fastest,
+            BuildQuality::Fast,
+            BuildQuality::Slow,
+        ] {
             let bvh = Bvh::build(&tris, quality);
             let mut rng = Rng(0x9e3779b97f4a7c15);
             for _ in 0..2000 {
-                let o = Vec3A::new(rng.f32() * 6.0 - 3.0, rng.f32() * 6.0 - 3.0, rng.f32() * 6.0 - 3.0);
+                let o = Vec3A::new(
+                    rng.f32() * 6.0 - 3.0,
+                    rng.f32() * 6.0 - 3.0,
+                    rng.f32() * 6.0 - 3.0,
+                );
                 let target = Vec3A::new(rng.f32() - 0.5, rng.f32() - 0.5, rng.f32() - 0.5);
                 let ray = new_ray(o, (target - o).normalize(), 0.0, f32::INFINITY);
                 let got = bvh.closest_hit(&ray).map(|h| (h.t, h.triangle));
@@ -413,7 +423,10 @@ mod tests {
         let ray = new_ray(Vec3A::new(0.25, 0.5, 2.0), -Vec3A::Z, 0.0, f32::INFINITY);
         let h = bvh.closest_hit(&ray).unwrap();
         assert!((h.t - 2.0).abs() < 1e-6);
-        assert!((h.u - 0.25).abs() < 1e-6 && (h.v - 0.5).abs() < 1e-6, "{h:?}");
+        assert!(
+            (h.u - 0.25).abs() < 1e-6 && (h.v - 0.5).abs() < 1e-6,
+            "{h:?}"
+        );
         assert!(bvh.occluded(&ray));
         let short = Ray::new(ray.origin, ray.direction, 0.0, 1.0);
         assert!(!bvh.occluded(&short));
@@ -435,8 +448,24 @@ mod tests {
     #[test]
     fn rays_through_shared_edges_and_vertices_do_not_escape() {
         // A closed octahedron; rays from outside aimed exactly at its vertices and edge midpoints.
-        let v = [Vec3A::X, -Vec3A::X, Vec3A::Y, -Vec3A::Y, Vec3A::Z, -Vec3A::Z];
-        let faces = [[0, 2, 4], [2, 1, 4], [1, 3, 4], [3, 0, 4], [2, 0, 5], [1, 2, 5], [3, 1, 5], [0, 3, 5]];
+        let v = [
+            Vec3A::X,
+            -Vec3A::X,
+            Vec3A::Y,
+            -Vec3A::Y,
+            Vec3A::Z,
+            -Vec3A::Z,
+        ];
+        let faces = [
+            [0, 2, 4],
+            [2, 1, 4],
+            [1, 3, 4],
+            [3, 0, 4],
+            [2, 0, 5],
+            [1, 2, 5],
+            [3, 1, 5],
+            [0, 3, 5],
+        ];
         let tris: Vec<_> = faces.iter().map(|f| [v[f[0]], v[f[1]], v[f[2]]]).collect();
         let bvh = Bvh::build(&tris, BuildQuality::Fast);
         let mut targets: Vec<Vec3A> = v.to_vec();
@@ -448,9 +477,16 @@ mod tests {
         for t in targets {
             // Origins along the outward radial line (slightly perturbed), so the ray enters the solid
             // exactly through the vertex or edge, rather than grazing it.
-            for o in [t * 4.0, t * 4.0 + Vec3A::new(0.01, 0.02, -0.03), t * 3.0 - Vec3A::new(0.02, -0.01, 0.01)] {
+            for o in [
+                t * 4.0,
+                t * 4.0 + Vec3A::new(0.01, 0.02, -0.03),
+                t * 3.0 - Vec3A::new(0.02, -0.01, 0.01),
+            ] {
                 let ray = new_ray(o, (t - o).normalize(), 0.0, f32::INFINITY);
-                assert!(bvh.closest_hit(&ray).is_some(), "escaped at {t:?} from {o:?}");
+                assert!(
+                    bvh.closest_hit(&ray).is_some(),
+                    "escaped at {t:?} from {o:?}"
+                );
             }
         }
     }

@@ -135,14 +135,30 @@ mod tests {
 
     #[test]
     fn centre_pixel_looks_at_target() {
-        let cam = Camera::new([0.0, 1.0, 4.0], [0.0, 1.0, 0.0], [0.0, 1.0, 0.0], 45.0, 3, 3).unwrap();
+        let cam = Camera::new(
+            [0.0, 1.0, 4.0],
+            [0.0, 1.0, 0.0],
+            [0.0, 1.0, 0.0],
+            45.0,
+            3,
+            3,
+        )
+        .unwrap();
         let d = cam.direction(1.5, 1.5);
         assert!((d - Vec3A::new(0.0, 0.0, -1.0)).length() < 1e-6);
     }
 
     #[test]
     fn top_left_pixel_points_up_and_left() {
-        let cam = Camera::new([0.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0], 90.0, 2, 2).unwrap();
+        let cam = Camera::new(
+            [0.0, 0.0, 0.0],
+            [0.0, 0.0, -1.0],
+            [0.0, 1.0, 0.0],
+            90.0,
+            2,
+            2,
+        )
+        .unwrap();
         let d = cam.direction(0.5, 0.5);
         // x = (2 * 0.5 / 2 - 1) * tan(45) = -0.5, y = +0.5.
         let want = Vec3A::new(-0.5, 0.5, -1.0).normalize();

@@ -30,7 +30,8 @@ pub struct Outputs {
 
 impl Outputs {
     /// The output names users may request, in the order of the fields.
-    pub const NAMES: [&'static str; 5] = ["color", "depth", "normal", "instance_id", "primitive_id"];
+    pub const NAMES: [&'static str; 5] =
+        ["color", "depth", "normal", "instance_id", "primitive_id"];
 
     /// Parses a list of output names.
     pub fn parse<S: AsRef<str>>(names: &[S]) -> Result<Self> {
@@ -45,7 +46,10 @@ impl Outputs {
                 other => {
                     return Err(Error::value(
                         "outputs",
-                        format!("unknown output {other:?}; expected some of {:?}", Self::NAMES),
+                        format!(
+                            "unknown output {other:?}; expected some of {:?}",
+                            Self::NAMES
+                        ),
                     ))
                 }
             }
@@ -121,7 +125,11 @@ impl Plan {
             ambient,
             lights: direct,
             materials,
-            background: Vec3A::new(background[0] as f32, background[1] as f32, background[2] as f32),
+            background: Vec3A::new(
+                background[0] as f32,
+                background[1] as f32,
+                background[2] as f32,
+            ),
         })
     }
 }

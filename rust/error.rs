@@ -10,7 +10,8 @@ use thiserror::Error;
 #[derive(Debug, Error)]
 pub enum Error {
     /// A value is outside its allowed range or malformed (maps to ValueError).
-    #[error("{name}: {message}")]
+    /// Shown as `name must ...` when the message states a rule, else `name: message`.
+    #[error("{name}{} {message}", if message.starts_with("must") { "" } else { ":" })]
     Value {
         /// The argument or field at fault, as the user spelled it.
         name: String,

@@ -83,15 +83,17 @@ impl Frame {
             .zip(primitive_id);
         parts
             .enumerate()
-            .map(|(i, ((((color, depth), normal), instance_id), primitive_id))| Band {
-                row0: i * band_rows,
-                rows: band_rows.min(self.height - i * band_rows),
-                color,
-                depth,
-                normal,
-                instance_id,
-                primitive_id,
-            })
+            .map(
+                |(i, ((((color, depth), normal), instance_id), primitive_id))| Band {
+                    row0: i * band_rows,
+                    rows: band_rows.min(self.height - i * band_rows),
+                    color,
+                    depth,
+                    normal,
+                    instance_id,
+                    primitive_id,
+                },
+            )
             .collect()
     }
 }

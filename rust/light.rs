@@ -228,8 +228,15 @@ mod tests {
 
     #[test]
     fn spot_cone_and_falloff() {
-        let l = Light::spot([0.0, 0.0, 1.0], [0.0, 0.0, -1.0], [1.0; 3], [1.0, 0.0, 0.0], 45.0, 2.0)
-            .unwrap();
+        let l = Light::spot(
+            [0.0, 0.0, 1.0],
+            [0.0, 0.0, -1.0],
+            [1.0; 3],
+            [1.0, 0.0, 0.0],
+            45.0,
+            2.0,
+        )
+        .unwrap();
         let on_axis = l.incident(Vec3A::ZERO).unwrap();
         assert!((on_axis.intensity.x - 1.0).abs() < 1e-6);
         // 30 degrees off axis: cos^2 = 0.75.
@@ -242,7 +249,15 @@ mod tests {
     fn rejects_bad_parameters() {
         assert!(Light::directional([0.0; 3], [1.0; 3]).is_err());
         assert!(Light::point([0.0; 3], [1.0; 3], [-1.0, 0.0, 0.0]).is_err());
-        assert!(Light::spot([0.0; 3], [0.0, 0.0, 1.0], [1.0; 3], [1.0, 0.0, 0.0], 200.0, 1.0).is_err());
+        assert!(Light::spot(
+            [0.0; 3],
+            [0.0, 0.0, 1.0],
+            [1.0; 3],
+            [1.0, 0.0, 0.0],
+            200.0,
+            1.0
+        )
+        .is_err());
         assert!(Light::ambient([f64::NAN, 0.0, 0.0]).is_err());
     }
 }

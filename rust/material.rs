@@ -186,7 +186,10 @@ mod tests {
         assert_eq!(lobe_power(-1e-7, 2.5), 0.0);
         assert_eq!(lobe_power(0.0, 0.0), 1.0);
         assert_eq!(lobe_power(0.5, 1e4), 0.0);
-        assert_eq!(specular_cosine(SpecularModel::Blinn, Vec3A::Z, Vec3A::X, -Vec3A::X, 0.0), 0.0);
+        assert_eq!(
+            specular_cosine(SpecularModel::Blinn, Vec3A::Z, Vec3A::X, -Vec3A::X, 0.0),
+            0.0
+        );
     }
 
     #[test]

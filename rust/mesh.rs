@@ -26,7 +26,10 @@ impl Mesh {
         if positions.len() % 3 != 0 {
             return Err(Error::value(
                 "vertices",
-                format!("must hold 3 floats per vertex, got {} floats", positions.len()),
+                format!(
+                    "must hold 3 floats per vertex, got {} floats",
+                    positions.len()
+                ),
             ));
         }
         if faces.len() % 3 != 0 {
@@ -39,7 +42,10 @@ impl Mesh {
         if let Some(bad) = positions.iter().position(|p| !p.is_finite()) {
             return Err(Error::value(
                 "vertices",
-                format!("must be finite, vertex {bad} is {:?}", positions[bad].to_array()),
+                format!(
+                    "must be finite, vertex {bad} is {:?}",
+                    positions[bad].to_array()
+                ),
             ));
         }
         let count = positions.len() as i64;

@@ -9,6 +9,7 @@
 
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::path::Path;
+use std::sync::Mutex;
 
 use glam::Vec3A;
 
@@ -52,29 +53,52 @@ fn material(m: &tobj::Material) -> Material {
     }
 }
 
+/// Runs `f`, turning a panic into `Err(its message)` without printing it.
+///
+/// The default panic hook prints to stderr; it is swapped for a silent one while `f` runs
+/// (under a lock, as the hook is process-wide), so a malformed file shows only the Python error.
+fn quiet_catch_unwind<T>(f: impl FnOnce() -> T) -> std::result::Result<T, String> {
+    static HOOK: Mutex<()> = Mutex::new(());
+    let _guard = HOOK.lock().unwrap_or_else(|e| e.into_inner());
+    let previous = std::panic::take_hook();
+    std::panic::set_hook(Box::new(|_| {}));
+    let result = catch_unwind(AssertUnwindSafe(f));
+    std::panic::set_hook(previous);
+    result.map_err(|payload| {
+        payload
+            .downcast_ref::<&str>()
+            .map(|s| s.to_string())
+            .or_else(|| payload.downcast_ref::<String>().cloned())
+            .unwrap_or_else(|| "unknown error".into())
+    })
+}
+
 /// Loads every object of an OBJ file with its MTL materials.
 pub fn load(path: &Path) -> Result<Loaded> {
     let shown = path.display().to_string();
-    // Check the file first so a missing one is an I/O error, not a parse error.
-    if let Err(e) = std::fs::metadata(path) {
-        return Err(Error::Io {
-            path: shown,
-            message: e.to_string(),
-        });
+    // Open the file first so a missing or unreadable one is an I/O error, not a parse error.
+    let io_error = |message: String| Error::Io {
+        path: shown.clone(),
+        message,
+    };
+    let meta = std::fs::metadata(path).map_err(|e| io_error(e.to_string()))?;
+    if !meta.is_file() {
+        return Err(io_error("not a regular file".into()));
     }
+    std::fs::File::open(path).map_err(|e| io_error(e.to_string()))?;
     let options = tobj::LoadOptions {
         triangulate: true,
         single_index: true,
         ignore_points: true,
         ignore_lines: true,
-        ..Default::default()
     };
-    let parsed = catch_unwind(AssertUnwindSafe(|| tobj::load_obj(path, &options)));
-    let (models, materials) = match parsed {
-        Err(_) => {
+    let (models, materials) = match quiet_catch_unwind(|| tobj::load_obj(path, &options)) {
+        Err(why) => {
             return Err(Error::Parse {
                 path: shown,
-                message: "malformed OBJ or MTL data (the parser stopped on a bad line)".into(),
+                message: format!(
+                    "malformed OBJ or MTL data (the parser stopped on a bad line: {why})"
+                ),
             })
         }
         Ok(Err(e)) => {
@@ -82,16 +106,24 @@ pub fn load(path: &Path) -> Result<Loaded> {
             let io = matches!(e, tobj::LoadError::OpenFileFailed);
             let message = format!("could not load OBJ: {e}");
             return Err(if io {
-                Error::Io { path: shown, message }
+                Error::Io {
+                    path: shown,
+                    message,
+                }
             } else {
-                Error::Parse { path: shown, message }
+                Error::Parse {
+                    path: shown,
+                    message,
+                }
             });
         }
         Ok(Ok(pair)) => pair,
     };
     let mut warnings = Vec::new();
     let materials = materials.unwrap_or_else(|e| {
-        warnings.push(format!("{shown}: materials not loaded ({e}); using defaults"));
+        warnings.push(format!(
+            "{shown}: materials not loaded ({e}); using defaults"
+        ));
         Vec::new()
     });
     let mut meshes = Vec::with_capacity(models.len());
@@ -137,7 +169,10 @@ mod tests {
 
     #[test]
     fn loads_a_quad_with_material() {
-        write("quad.mtl", b"newmtl red\nKa 0.1 0 0\nKd 0.8 0 0\nKs 0.2 0.2 0.2\nNs 16\nKe 0 0 1\n");
+        write(
+            "quad.mtl",
+            b"newmtl red\nKa 0.1 0 0\nKd 0.8 0 0\nKs 0.2 0.2 0.2\nNs 16\nKe 0 0 1\n",
+        );
         let p = write(
             "quad.obj",
             b"mtllib quad.mtl\nv 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nusemtl red\nf 1 2 3 4\n",
@@ -154,15 +189,24 @@ mod tests {
 
     #[test]
     fn missing_file_is_io_and_garbage_is_parse() {
-        assert!(matches!(load(Path::new("/nonexistent/x.obj")), Err(Error::Io { .. })));
+        assert!(matches!(
+            load(Path::new("/nonexistent/x.obj")),
+            Err(Error::Io { .. })
+        ));
         let p = write("bad.obj", b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 9\n");
         let r = load(&p);
         assert!(matches!(r, Err(Error::Parse { .. })), "{r:?}");
-        let p = write("garbage.obj", &[0xff, 0xfe, 0x00, 0x13, 0x37, b'\n', b'f', b' ']);
+        let p = write(
+            "garbage.obj",
+            &[0xff, 0xfe, 0x00, 0x13, 0x37, b'\n', b'f', b' '],
+        );
         let r = load(&p);
         assert!(matches!(r, Err(Error::Parse { .. })), "{r:?}");
         write("short.mtl", b"newmtl a\nKd 0.5 0.5\n");
-        let p = write("short.obj", b"mtllib short.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\nusemtl a\nf 1 2 3\n");
+        let p = write(
+            "short.obj",
+            b"mtllib short.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\nusemtl a\nf 1 2 3\n",
+        );
         // A malformed MTL either fails loading or is reported; it never panics out of `load`.
         if let Ok(l) = load(&p) {
             assert!(!l.warnings.is_empty());

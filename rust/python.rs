@@ -97,7 +97,14 @@ fn light_from(args: LightArgs) -> PyResult<Light> {
         "ambient" => Light::ambient(intensity)?,
         "directional" => Light::directional(direction, intensity)?,
         "point" => Light::point(position, intensity, attenuation)?,
-        "spot" => Light::spot(position, direction, intensity, attenuation, cutoff, exponent)?,
+        "spot" => Light::spot(
+            position,
+            direction,
+            intensity,
+            attenuation,
+            cutoff,
+            exponent,
+        )?,
         other => {
             return Err(Error::value(
                 "light",
@@ -178,7 +185,12 @@ struct PyScene {
 
 impl PyScene {
     /// The geometry for `quality`, building it (without the GIL) if needed; and the build time.
-    fn geometry(&mut self, py: Python<'_>, quality: BuildQuality, threads: usize) -> PyResult<(Arc<Geometry>, f64)> {
+    fn geometry(
+        &mut self,
+        py: Python<'_>,
+        quality: BuildQuality,
+        threads: usize,
+    ) -> PyResult<(Arc<Geometry>, f64)> {
         if let Some((g, q)) = &self.built {
             if *q == quality {
                 return Ok((g.clone(), 0.0));
@@ -186,7 +198,9 @@ impl PyScene {
         }
         let instances = self.instances.clone();
         let start = Instant::now();
-        let g = py.detach(move || render::with_threads(threads, || Geometry::build(&instances, quality)))?;
+        let g = py.detach(move || {
+            render::with_threads(threads, || Geometry::build(&instances, quality))
+        })?;
         let g = Arc::new(g);
         self.built = Some((g.clone(), quality));
         Ok((g, start.elapsed().as_secs_f64()))
@@ -253,12 +267,22 @@ impl PyScene {
         // Validate everything before any work.
         let (eye, target, up, fov, width, height) = camera;
         let camera = Camera::new(eye, target, up, fov, width, height)?;
-        let lights = lights.into_iter().map(light_from).collect::<PyResult<Vec<_>>>()?;
-        let materials = materials.into_iter().map(material_from).collect::<PyResult<Vec<_>>>()?;
+        let lights = lights
+            .into_iter()
+            .map(light_from)
+            .collect::<PyResult<Vec<_>>>()?;
+        let materials = materials
+            .into_iter()
+            .map(material_from)
+            .collect::<PyResult<Vec<_>>>()?;
         if materials.len() != self.instances.len() {
             return Err(Error::value(
                 "materials",
-                format!("need one per instance ({}), got {}", self.instances.len(), materials.len()),
+                format!(
+                    "need one per instance ({}), got {}",
+                    self.instances.len(),
+                    materials.len()
+                ),
             )
             .into());
         }
@@ -282,7 +306,9 @@ impl PyScene {
         let worker = {
             let (geometry, state) = (geometry.clone(), state.clone());
             std::thread::spawn(move || {
-                let r = render::with_threads(threads, || render::render(&geometry, &camera, &plan, &state));
+                let r = render::with_threads(threads, || {
+                    render::render(&geometry, &camera, &plan, &state)
+                });
                 let _ = tx.send(r);
             })
         };
@@ -291,12 +317,17 @@ impl PyScene {
             match py.detach(|| recv(Some(Duration::from_millis(50)))) {
                 Ok(r) => break r,
                 Err(mpsc::RecvTimeoutError::Disconnected) => {
-                    break Err(Error::value("render", "the render thread stopped unexpectedly"))
+                    break Err(Error::value(
+                        "render",
+                        "the render thread stopped unexpectedly",
+                    ))
                 }
                 Err(mpsc::RecvTimeoutError::Timeout) => {}
             }
             let polled = py.check_signals().and_then(|_| match &progress {
-                Some(cb) => cb.call1((state.rows_done.load(Ordering::Relaxed), rows)).map(drop),
+                Some(cb) => cb
+                    .call1((state.rows_done.load(Ordering::Relaxed), rows))
+                    .map(drop),
                 None => Ok(()),
             });
             if let Err(e) = polled {
@@ -313,19 +344,44 @@ impl PyScene {
         let (h, w) = (frame.height, frame.width);
         let shape_err = |e: numpy::ndarray::ShapeError| PyValueError::new_err(e.to_string());
         if outputs.color {
-            out.set_item("color", Array3::from_shape_vec((h, w, 3), frame.color).map_err(shape_err)?.into_pyarray(py))?;
+            out.set_item(
+                "color",
+                Array3::from_shape_vec((h, w, 3), frame.color)
+                    .map_err(shape_err)?
+                    .into_pyarray(py),
+            )?;
         }
         if outputs.depth {
-            out.set_item("depth", Array2::from_shape_vec((h, w), frame.depth).map_err(shape_err)?.into_pyarray(py))?;
+            out.set_item(
+                "depth",
+                Array2::from_shape_vec((h, w), frame.depth)
+                    .map_err(shape_err)?
+                    .into_pyarray(py),
+            )?;
         }
         if outputs.normal {
-            out.set_item("normal", Array3::from_shape_vec((h, w, 3), frame.normal).map_err(shape_err)?.into_pyarray(py))?;
+            out.set_item(
+                "normal",
+                Array3::from_shape_vec((h, w, 3), frame.normal)
+                    .map_err(shape_err)?
+                    .into_pyarray(py),
+            )?;
         }
         if outputs.instance_id {
-            out.set_item("instance_id", Array2::from_shape_vec((h, w), frame.instance_id).map_err(shape_err)?.into_pyarray(py))?;
+            out.set_item(
+                "instance_id",
+                Array2::from_shape_vec((h, w), frame.instance_id)
+                    .map_err(shape_err)?
+                    .into_pyarray(py),
+            )?;
         }
         if outputs.primitive_id {
-            out.set_item("primitive_id", Array2::from_shape_vec((h, w), frame.primitive_id).map_err(shape_err)?.into_pyarray(py))?;
+            out.set_item(
+                "primitive_id",
+                Array2::from_shape_vec((h, w), frame.primitive_id)
+                    .map_err(shape_err)?
+                    .into_pyarray(py),
+            )?;
         }
         let s = PyDict::new(py);
         s.set_item("build_s", build_s)?;
@@ -337,7 +393,10 @@ impl PyScene {
         s.set_item("camera_rays", stats.camera_rays)?;
         s.set_item("triangles", geometry.triangle_count())?;
         s.set_item("bvh_triangles", geometry.bvh.triangle_count())?;
-        s.set_item("threads", render::with_threads(threads, rayon::current_num_threads))?;
+        s.set_item(
+            "threads",
+            render::with_threads(threads, rayon::current_num_threads),
+        )?;
         s.set_item("spp", spp)?;
         s.set_item("bvh", bvh)?;
         out.set_item("stats", s)?;
@@ -363,11 +422,16 @@ fn load_obj(py: Python<'_>, path: PathBuf) -> PyResult<(Vec<LoadedArgs<'_>>, Vec
         let nv = m.mesh.positions.len();
         let flat = |v: &[glam::Vec3]| v.iter().flat_map(|p| p.to_array()).collect::<Vec<f32>>();
         let shape_err = |e: numpy::ndarray::ShapeError| PyValueError::new_err(e.to_string());
-        let vertices = Array2::from_shape_vec((nv, 3), flat(&m.mesh.positions)).map_err(shape_err)?;
+        let vertices =
+            Array2::from_shape_vec((nv, 3), flat(&m.mesh.positions)).map_err(shape_err)?;
         let faces: Vec<i64> = m.mesh.faces.iter().flat_map(|f| f.map(i64::from)).collect();
         let faces = Array2::from_shape_vec((m.mesh.faces.len(), 3), faces).map_err(shape_err)?;
         let normals = match &m.mesh.normals {
-            Some(n) => Some(Array2::from_shape_vec((nv, 3), flat(n)).map_err(shape_err)?.into_pyarray(py)),
+            Some(n) => Some(
+                Array2::from_shape_vec((nv, 3), flat(n))
+                    .map_err(shape_err)?
+                    .into_pyarray(py),
+            ),
             None => None,
         };
         out.push((
@@ -402,7 +466,9 @@ fn brdf<'py>(
             .into());
         }
     }
-    let row = |a: &numpy::ndarray::ArrayView2<f64>, i: usize| Vec3A::new(a[[i, 0]] as f32, a[[i, 1]] as f32, a[[i, 2]] as f32);
+    let row = |a: &numpy::ndarray::ArrayView2<f64>, i: usize| {
+        Vec3A::new(a[[i, 0]] as f32, a[[i, 1]] as f32, a[[i, 2]] as f32)
+    };
     let mut out = Array2::<f64>::zeros((rows, 3));
     for i in 0..rows {
         let f = material::brdf(&m, row(&wi, i), row(&wo, i), row(&n, i));

@@ -76,9 +76,7 @@ fn surface(geometry: &Geometry, ray: &Ray, hit: &Hit) -> Surface {
     if ng.dot(to_eye) < 0.0 {
         ng = -ng;
     }
-    let mut normal = geometry
-        .shading_normal(instance, face, hit)
-        .unwrap_or(ng);
+    let mut normal = geometry.shading_normal(instance, face, hit).unwrap_or(ng);
     if normal.dot(to_eye) < 0.0 {
         normal = -normal;
     }
@@ -226,9 +224,13 @@ pub fn render(
 
 /// Runs `f` on a rayon pool of `threads` workers (0 = one per core); pools are kept per size.
 pub fn with_threads<R: Send>(threads: usize, f: impl FnOnce() -> R + Send) -> R {
-    static POOLS: OnceLock<Mutex<Vec<(usize, Arc<rayon::ThreadPool>)>>> = OnceLock::new();
+    type Pools = Mutex<Vec<(usize, Arc<rayon::ThreadPool>)>>;
+    static POOLS: OnceLock<Pools> = OnceLock::new();
     let pool = {
-        let mut pools = POOLS.get_or_init(Default::default).lock().unwrap_or_else(|e| e.into_inner());
+        let mut pools = POOLS
+            .get_or_init(Default::default)
+            .lock()
+            .unwrap_or_else(|e| e.into_inner());
         match pools.iter().find(|(n, _)| *n == threads) {
             Some((_, p)) => p.clone(),
             None => {

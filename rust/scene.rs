@@ -36,7 +36,10 @@ pub fn check_transform(rows: [[f64; 4]; 4]) -> Result<DMat4> {
     if rows[3] != [0.0, 0.0, 0.0, 1.0] {
         return Err(Error::value(
             "transform",
-            format!("must be affine with last row [0, 0, 0, 1], got {:?}", rows[3]),
+            format!(
+                "must be affine with last row [0, 0, 0, 1], got {:?}",
+                rows[3]
+            ),
         ));
     }
     let m = DMat4::from_cols_array_2d(&rows).transpose();
@@ -102,7 +105,11 @@ impl Geometry {
                 .map(|p| to_f32(m.transform_point3(p.as_dvec3())))
                 .collect();
             tris.extend(inst.mesh.faces.iter().map(|f| {
-                [world[f[0] as usize], world[f[1] as usize], world[f[2] as usize]]
+                [
+                    world[f[0] as usize],
+                    world[f[1] as usize],
+                    world[f[2] as usize],
+                ]
             }));
             // Normals transform by the inverse transpose of the linear part.
             let normal_from_object = DMat3::from_mat4(m).inverse().transpose();
@@ -131,7 +138,10 @@ impl Geometry {
     #[inline(always)]
     pub fn locate(&self, triangle: u32) -> (usize, usize) {
         let instance = self.first_triangle.partition_point(|&f| f <= triangle) - 1;
-        (instance, (triangle - self.first_triangle[instance]) as usize)
+        (
+            instance,
+            (triangle - self.first_triangle[instance]) as usize,
+        )
     }
 
     /// The interpolated unit shading normal at a hit, if the instance has usable vertex normals.
@@ -155,9 +165,131 @@ impl Geometry {
 mod tests {
     use super::*;
 
+    use crate::bvh::new_ray;
+    use crate::bvh::tests::{brute_force, Rng};
+
+    /// Seeded rays from around the bounds toward points inside them; BVH == brute force.
+    fn check_against_brute_force(g: &Geometry, tris: &[[Vec3A; 3]], rays: usize) {
+        let (lo, hi) = tris
+            .iter()
+            .flatten()
+            .fold((Vec3A::INFINITY, Vec3A::NEG_INFINITY), |(lo, hi), v| {
+                (lo.min(*v), hi.max(*v))
+            });
+        let (centre, extent) = ((lo + hi) * 0.5, hi - lo);
+        let mut rng = Rng(0x2545f4914f6cdd1d);
+        let mut hits = 0;
+        for _ in 0..rays {
+            let mut r3 = || Vec3A::new(rng.f32(), rng.f32(), rng.f32()) - 0.5;
+            let o = centre + r3() * extent * 3.0;
+            let target = centre + r3() * extent;
+            let ray = new_ray(o, (target - o).normalize(), 0.0, f32::INFINITY);
+            let got = g.bvh.closest_hit(&ray).map(|h| (h.t, h.triangle));
+            assert_eq!(got, brute_force(tris, &ray), "{ray:?}");
+            hits += usize::from(got.is_some());
+        }
+        assert!(
+            hits > rays / 4,
+            "too few rays hit ({hits} of {rays}) to test anything"
+        );
+    }
+
+    fn flat(insts: &[Instance]) -> Vec<[Vec3A; 3]> {
+        insts
+            .iter()
+            .flat_map(|i| {
+                let m = i.world_from_object;
+                let w = move |k: u32| {
+                    to_f32(m.transform_point3(i.mesh.positions[k as usize].as_dvec3()))
+                };
+                i.mesh
+                    .faces
+                    .iter()
+                    .map(move |f| [w(f[0]), w(f[1]), w(f[2])])
+            })
+            .collect()
+    }
+
+    #[test]
+    fn bvh_equals_brute_force_on_the_spot_mesh() {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("python/phongtrace/data/spot.obj");
+        let loaded = crate::obj::load(&path).unwrap();
+        let mesh = Arc::new(loaded.meshes.into_iter().next().unwrap().mesh);
+        assert_eq!(mesh.triangle_count(), 5856);
+        let placed = check_transform([
+            [2.0, 0.0, 0.0, 1.0],
+            [0.0, 1.0, 0.5, 0.0],
+            [0.0, 0.0, 0.5, -3.0],
+            [0.0, 0.0, 0.0, 1.0],
+        ])
+        .unwrap();
+        let insts = vec![
+            Instance {
+                mesh: mesh.clone(),
+                world_from_object: DMat4::IDENTITY,
+            },
+            Instance {
+                mesh,
+                world_from_object: placed,
+            },
+        ];
+        for quality in [
+            BuildQuality::Fastest,
+            BuildQuality::Fast,
+            BuildQuality::VerySlow,
+        ] {
+            let g = Geometry::build(&insts, quality).unwrap();
+            check_against_brute_force(&g, &flat(&insts), 2000);
+        }
+    }
+
+    #[test]
+    fn bvh_equals_brute_force_on_a_generated_torus() {
+        // A torus of 64 x 32 quads (4,096 triangles), major radius 1, minor 0.3.
+        let (nu, nv) = (64usize, 32usize);
+        let mut v = Vec::new();
+        for i in 0..nu {
+            for j in 0..nv {
+                let (a, b) = (
+                    i as f32 / nu as f32 * std::f32::consts::TAU,
+                    j as f32 / nv as f32 * std::f32::consts::TAU,
+                );
+                let r = 1.0 + 0.3 * b.cos();
+                v.extend([r * a.cos(), 0.3 * b.sin(), r * a.sin()]);
+            }
+        }
+        let mut f = Vec::new();
+        for i in 0..nu {
+            for j in 0..nv {
+                let k = |i: usize, j: usize| ((i % nu) * nv + j % nv) as i64;
+                f.extend([
+                    k(i, j),
+                    k(i + 1, j),
+                    k(i + 1, j + 1),
+                    k(i, j),
+                    k(i + 1, j + 1),
+                    k(i, j + 1),
+                ]);
+            }
+        }
+        let mesh = Arc::new(Mesh::new(&v, &f, None).unwrap());
+        let insts = vec![Instance {
+            mesh,
+            world_from_object: DMat4::IDENTITY,
+        }];
+        let g = Geometry::build(&insts, BuildQuality::Fast).unwrap();
+        check_against_brute_force(&g, &flat(&insts), 3000);
+    }
+
     #[test]
     fn transforms_are_validated() {
-        let id = [[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0], [0.0, 0.0, 0.0, 1.0]];
+        let id = [
+            [1.0, 0.0, 0.0, 0.0],
+            [0.0, 1.0, 0.0, 0.0],
+            [0.0, 0.0, 1.0, 0.0],
+            [0.0, 0.0, 0.0, 1.0],
+        ];
         assert!(check_transform(id).is_ok());
         let mut singular = id;
         singular[2][2] = 0.0;
@@ -176,10 +308,22 @@ mod tests {
         let n = [1.0, 0.0, 1.0, 1.0, 0.0, 1.0, 1.0, 0.0, 1.0];
         let mesh = Arc::new(Mesh::new(&v, &[0, 1, 2], Some(&n)).unwrap());
         // Non-uniform scale: x by 2. The normal (1, 0, 1) becomes (1/2, 0, 1) before renormalising.
-        let scale = check_transform([[2.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0], [0.0, 0.0, 1.0, 5.0], [0.0, 0.0, 0.0, 1.0]]).unwrap();
+        let scale = check_transform([
+            [2.0, 0.0, 0.0, 0.0],
+            [0.0, 1.0, 0.0, 0.0],
+            [0.0, 0.0, 1.0, 5.0],
+            [0.0, 0.0, 0.0, 1.0],
+        ])
+        .unwrap();
         let insts = vec![
-            Instance { mesh: mesh.clone(), world_from_object: DMat4::IDENTITY },
-            Instance { mesh, world_from_object: scale },
+            Instance {
+                mesh: mesh.clone(),
+                world_from_object: DMat4::IDENTITY,
+            },
+            Instance {
+                mesh,
+                world_from_object: scale,
+            },
         ];
         let g = Geometry::build(&insts, BuildQuality::Fast).unwrap();
         assert_eq!(g.triangle_count(), 2);
@@ -188,7 +332,10 @@ mod tests {
         let ray = crate::bvh::new_ray(Vec3A::new(0.4, 0.2, 10.0), -Vec3A::Z, 0.0, f32::INFINITY);
         let hit = g.bvh.closest_hit(&ray).unwrap();
         assert_eq!(g.locate(hit.triangle), (1, 0));
-        assert!((hit.t - 5.0).abs() < 1e-6 && (hit.u - 0.2).abs() < 1e-6, "{hit:?}");
+        assert!(
+            (hit.t - 5.0).abs() < 1e-6 && (hit.u - 0.2).abs() < 1e-6,
+            "{hit:?}"
+        );
         let ns = g.shading_normal(1, 0, &hit).unwrap();
         let want = Vec3A::new(0.5, 0.0, 1.0).normalize();
         assert!((ns - want).length() < 1e-6, "{ns:?}");
