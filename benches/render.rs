@@ -22,8 +22,7 @@ use phongtrace::{
 /// The benchmark scene, parsed from the peers' JSON.
 struct Bench {
     instances: Vec<Instance>,
-    camera: Camera,
-    plan: Plan,
+    spec: Value,
 }
 
 fn arr3(v: &Value) -> [f64; 3] {
@@ -59,10 +58,17 @@ fn load_bench() -> Bench {
             world_from_object: transform,
         })
         .collect();
+    Bench { instances, spec }
+}
+
+/// The camera and plan of the benchmark, placed in the render space of `g`.
+fn place(bench: &Bench, g: &Geometry) -> (Camera, Plan) {
+    let spec = &bench.spec;
+    let at = |v: &Value| g.to_render_space(arr3(v));
     let c = &spec["camera"];
     let camera = Camera::new(
-        arr3(&c["eye"]),
-        arr3(&c["look_at"]),
+        at(&c["eye"]),
+        at(&c["look_at"]),
         arr3(&c["up"]),
         c["vfov_deg"].as_f64().unwrap(),
         c["width"].as_u64().unwrap() as u32,
@@ -76,16 +82,16 @@ fn load_bench() -> Bench {
                 Light::directional(arr3(&l["direction"]), arr3(&l["intensity"])).unwrap()
             }
             "point" => Light::point(
-                arr3(&l["position"]),
+                at(&l["position"]),
                 arr3(&l["intensity"]),
-                arr3(&l["attenuation"]),
+                g.attenuation_to_render_space(arr3(&l["attenuation"])),
             )
             .unwrap(),
             _ => Light::spot(
-                arr3(&l["position"]),
+                at(&l["position"]),
                 arr3(&l["direction"]),
                 arr3(&l["intensity"]),
-                arr3(&l["attenuation"]),
+                g.attenuation_to_render_space(arr3(&l["attenuation"])),
                 l["cutoff_deg"].as_f64().unwrap(),
                 l["exponent"].as_f64().unwrap(),
             )
@@ -106,13 +112,26 @@ fn load_bench() -> Bench {
         color: true,
         ..Outputs::default()
     };
-    let materials = vec![material; instances.len()];
+    let materials = vec![material; bench.instances.len()];
     let plan = Plan::new(outputs, 1, 0, &lights, materials, arr3(&spec["background"])).unwrap();
-    Bench {
-        instances,
-        camera,
-        plan,
-    }
+    (camera, plan)
+}
+
+/// Traces every pixel-centre ray with obvhs's Moller-Trumbore test (the baseline of the
+/// watertight test's cost); returns how many hit.
+fn trace_all_moller_trumbore(g: &Geometry, camera: &Camera) -> usize {
+    let (w, h) = (camera.width as usize, camera.height as usize);
+    (0..h)
+        .into_par_iter()
+        .map(|row| {
+            (0..w)
+                .filter(|&col| {
+                    let ray = camera.ray(col as f32 + 0.5, row as f32 + 0.5);
+                    g.bvh.closest_hit_moller_trumbore(&ray).is_some()
+                })
+                .count()
+        })
+        .sum()
 }
 
 /// Traces every pixel-centre ray; returns how many hit.
@@ -141,13 +160,14 @@ fn benches(c: &mut Criterion) {
         Geometry::build(&bench.instances, BuildQuality::Fast)
     })
     .unwrap();
+    let (camera, plan) = place(&bench, &geometry);
 
     // Correctness first: the peers report 20.42% of the 1920x1080 rays hit the bunny.
-    let hits = with_threads(threads, || trace_all(&geometry, &bench.camera));
+    let hits = with_threads(threads, || trace_all(&geometry, &camera));
     let frac = hits as f64 / (1920.0 * 1080.0);
     assert!((frac - 0.2042).abs() < 0.0005, "hit fraction {frac}");
     let (frame, _) = with_threads(threads, || {
-        render(&geometry, &bench.camera, &bench.plan, &Progress::default())
+        render(&geometry, &camera, &plan, &Progress::default())
     })
     .unwrap();
     assert!(frame.color.iter().all(|c| c.is_finite() && *c >= 0.0));
@@ -167,12 +187,15 @@ fn benches(c: &mut Criterion) {
         });
     }
     group.bench_function("trace", |b| {
-        b.iter(|| with_threads(threads, || trace_all(&geometry, &bench.camera)))
+        b.iter(|| with_threads(threads, || trace_all(&geometry, &camera)))
+    });
+    group.bench_function("trace_moller_trumbore", |b| {
+        b.iter(|| with_threads(threads, || trace_all_moller_trumbore(&geometry, &camera)))
     });
     group.bench_function("render", |b| {
         b.iter(|| {
             with_threads(threads, || {
-                render(&geometry, &bench.camera, &bench.plan, &Progress::default())
+                render(&geometry, &camera, &plan, &Progress::default())
             })
             .unwrap()
         })

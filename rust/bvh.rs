@@ -105,6 +105,31 @@ pub fn new_ray(origin: Vec3A, direction: Vec3A, tmin: f32, tmax: f32) -> Ray {
     Ray::new(origin, direction + Vec3A::ZERO, tmin, tmax)
 }
 
+/// Origin for a secondary ray leaving a surface at `p` on the side of the unit normal `n`.
+///
+/// Wachter and Binder, "A Fast and Robust Method for Avoiding Self-Intersection" (Ray Tracing
+/// Gems, ch. 6): each coordinate moves by `256 n_i` units in the last place of its float (so the
+/// offset grows with |p|, like the rounding error of `p`), and by `n_i / 65536` absolute near 0,
+/// where ulps are too small to cover the error of the hit point. At |p| = 1 the offset is about
+/// 3e-5; at 1e5 about 2; it scales with the magnitude of the coordinates, not the scene.
+#[inline(always)]
+pub fn offset_origin(p: Vec3A, n: Vec3A) -> Vec3A {
+    const ORIGIN: f32 = 1.0 / 32.0;
+    const FLOAT_SCALE: f32 = 1.0 / 65536.0;
+    const INT_SCALE: f32 = 256.0;
+    let bump = |p: f32, n: f32| {
+        if p.abs() < ORIGIN {
+            p + FLOAT_SCALE * n
+        } else {
+            let of = (INT_SCALE * n) as i32;
+            // Moving the bits of a negative float up makes it more negative: flip the step.
+            let of = if p < 0.0 { -of } else { of };
+            f32::from_bits((p.to_bits() as i32).wrapping_add(of) as u32)
+        }
+    };
+    Vec3A::new(bump(p.x, n.x), bump(p.y, n.y), bump(p.z, n.z))
+}
+
 /// Per-ray constants of the watertight test: the axis permutation and the shear.
 #[derive(Clone, Copy, Debug)]
 struct RayShear {
@@ -280,6 +305,22 @@ impl Bvh {
         })
     }
 
+    /// Benchmark baseline only: closest hit with obvhs's Moller-Trumbore test (not watertight,
+    /// no barycentrics), over the same tree; `benches/render.rs` times it against `closest_hit`.
+    #[doc(hidden)]
+    pub fn closest_hit_moller_trumbore(&self, ray: &Ray) -> Option<f32> {
+        if self.cwbvh.nodes.is_empty() {
+            return None;
+        }
+        let mut hit = obvhs::ray::RayHit::none();
+        self.cwbvh
+            .ray_traverse(*ray, &mut hit, |r, slot| {
+                let [v0, v1, v2] = self.leaf_tris[slot];
+                Triangle { v0, v1, v2 }.intersect(r)
+            })
+            .then_some(hit.t)
+    }
+
     /// The world-space vertices of the triangle that `hit` hit.
     #[inline(always)]
     pub fn vertices(&self, hit: &Hit) -> &[Vec3A; 3] {
@@ -430,6 +471,36 @@ pub(crate) mod tests {
         assert!(bvh.occluded(&ray));
         let short = Ray::new(ray.origin, ray.direction, 0.0, 1.0);
         assert!(!bvh.occluded(&short));
+    }
+
+    #[test]
+    fn offset_origins_leave_the_surface_at_every_scale() {
+        // A tilted triangle at several distances from the origin; a ray from the offset
+        // origin along the normal must not hit the triangle it starts on.
+        let mut rng = Rng(77);
+        for scale in [1e-4f32, 1.0, 1e3, 1e5, 1e6] {
+            for _ in 0..200 {
+                let base = Vec3A::new(rng.f32(), rng.f32(), rng.f32()) * scale;
+                let tri = [
+                    base,
+                    base + Vec3A::new(1.0, 0.1, 0.2) * scale,
+                    base + Vec3A::new(0.2, 1.0, 0.7) * scale,
+                ];
+                let n = (tri[1] - tri[0]).cross(tri[2] - tri[0]).normalize();
+                let (u, v) = (rng.f32() * 0.5, rng.f32() * 0.5);
+                let p = (1.0 - u - v) * tri[0] + u * tri[1] + v * tri[2];
+                for dir in [n, (n + Vec3A::new(0.3, -0.2, 0.1)).normalize()] {
+                    let o = offset_origin(p, n);
+                    let ray = new_ray(o, dir, 0.0, f32::INFINITY);
+                    assert!(
+                        intersect(&ray, &RayShear::new(dir), &tri).is_none(),
+                        "self-hit at scale {scale}"
+                    );
+                }
+                // And the offset is small: within 1e-3 of the scale of the coordinates.
+                assert!((offset_origin(p, n) - p).length() <= 1e-3 * scale.max(1.0 / 32.0));
+            }
+        }
     }
 
     #[test]

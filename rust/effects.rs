@@ -83,6 +83,8 @@ pub struct Plan {
     pub materials: Vec<Material>,
     /// Colour of pixels whose ray hits nothing.
     pub background: Vec3A,
+    /// World length of one render-space unit (`1 / Geometry::scale`), for the depth output.
+    pub depth_scale: f32,
 }
 
 impl Plan {
@@ -130,6 +132,7 @@ impl Plan {
                 background[1] as f32,
                 background[2] as f32,
             ),
+            depth_scale: 1.0,
         })
     }
 }

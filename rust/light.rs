@@ -9,6 +9,9 @@
 //! - spot: `fspot = ((-L).S)^e` where `(-L).S >= cos(cutoff)`, else 0 (the light is skipped);
 //! - directional: `fatten = fspot = 1`.
 //!
+//! `fatten` and `fspot * fatten * I` saturate at the largest f32 (3.4e38) instead of overflowing,
+//! so a colour is always finite and never NaN (`0 * inf`).
+//!
 //! Ambient lights carry no direction: `scene.rs` sums them once into `Ia`.
 
 use glam::{DVec3, Vec3A};
@@ -170,7 +173,7 @@ impl Light {
                 attenuation,
             } => toward(position, x, attenuation).map(|(l, r, f)| Incident {
                 to_light: l,
-                intensity: intensity * f,
+                intensity: saturate(intensity * f),
                 distance: r,
             }),
             Light::Spot {
@@ -187,15 +190,21 @@ impl Light {
                 if cos < cos_cutoff {
                     return None;
                 }
-                let fspot = cos.max(0.0).powf(exponent);
+                let fspot = cos.clamp(0.0, 1.0).powf(exponent);
                 Some(Incident {
                     to_light: l,
-                    intensity: intensity * (f * fspot),
+                    intensity: saturate(intensity * (f * fspot)),
                     distance: r,
                 })
             }
         }
     }
+}
+
+/// Clamps each channel to the largest f32: products of huge but finite factors stay finite.
+#[inline(always)]
+pub fn saturate(v: Vec3A) -> Vec3A {
+    v.min(Vec3A::splat(f32::MAX))
 }
 
 /// Unit direction from `x` to `position`, the distance, and `fatten`; `None` at `r = 0`.
@@ -206,9 +215,14 @@ fn toward(position: Vec3A, x: Vec3A, [a, b, c]: [f32; 3]) -> Option<(Vec3A, f32,
     if r <= 0.0 {
         return None;
     }
-    // fatten = 1 / (a + b r + c r^2); all-zero coefficients mean no attenuation.
+    // fatten = 1 / (a + b r + c r^2); all-zero coefficients mean no attenuation. The
+    // clamp keeps 1/denom finite when denom is subnormal, so `0 * fatten` is never NaN.
     let denom = a + r * (b + r * c);
-    let fatten = if denom > 0.0 { 1.0 / denom } else { 1.0 };
+    let fatten = if denom > 0.0 {
+        (1.0 / denom).min(f32::MAX)
+    } else {
+        1.0
+    };
     Some((d / r, r, fatten))
 }
 

@@ -91,8 +91,13 @@ fn material_to(m: &Material) -> MaterialArgs {
     )
 }
 
-fn light_from(args: LightArgs) -> PyResult<Light> {
-    let (kind, intensity, position, direction, attenuation, cutoff, exponent) = args;
+/// A core light from its tuple, in the render space of `geometry` (world space if `None`).
+fn light_from(args: LightArgs, geometry: Option<&Geometry>) -> PyResult<Light> {
+    let (kind, intensity, mut position, direction, mut attenuation, cutoff, exponent) = args;
+    if let Some(g) = geometry {
+        position = g.to_render_space(position);
+        attenuation = g.attenuation_to_render_space(attenuation);
+    }
     Ok(match kind.as_str() {
         "ambient" => Light::ambient(intensity)?,
         "directional" => Light::directional(direction, intensity)?,
@@ -264,13 +269,13 @@ impl PyScene {
         bvh: &str,
         progress: Option<Bound<'py, PyAny>>,
     ) -> PyResult<Bound<'py, PyDict>> {
-        // Validate everything before any work.
+        // Validate everything before any work; the BVH is built (or reused) first because
+        // the camera and lights are placed in its render space (world - geometry origin).
         let (eye, target, up, fov, width, height) = camera;
-        let camera = Camera::new(eye, target, up, fov, width, height)?;
-        let lights = lights
-            .into_iter()
-            .map(light_from)
-            .collect::<PyResult<Vec<_>>>()?;
+        Camera::new(eye, target, up, fov, width, height)?;
+        for l in &lights {
+            light_from(l.clone(), None)?;
+        }
         let materials = materials
             .into_iter()
             .map(material_from)
@@ -287,9 +292,16 @@ impl PyScene {
             .into());
         }
         let outputs = Outputs::parse(&outputs)?;
-        let plan = Plan::new(outputs, spp, seed, &lights, materials, background)?;
         let quality = quality_from(bvh)?;
         let (geometry, build_s) = self.geometry(py, quality, threads)?;
+        let place = |p: Rgb| geometry.to_render_space(p);
+        let camera = Camera::new(place(eye), place(target), up, fov, width, height)?;
+        let lights = lights
+            .into_iter()
+            .map(|l| light_from(l, Some(&geometry)))
+            .collect::<PyResult<Vec<_>>>()?;
+        let mut plan = Plan::new(outputs, spp, seed, &lights, materials, background)?;
+        plan.depth_scale = (1.0 / geometry.scale()) as f32;
 
         // Render on the pool; this thread polls for Ctrl-C and reports progress.
         let state = Arc::new(Progress::default());

@@ -20,6 +20,7 @@ use crate::camera::Camera;
 use crate::effects::Plan;
 use crate::error::{Error, Result};
 use crate::image::{Band, Frame};
+use crate::light::saturate;
 use crate::material::reflect;
 use crate::sample;
 use crate::scene::Geometry;
@@ -89,7 +90,8 @@ fn surface(geometry: &Geometry, ray: &Ray, hit: &Hit) -> Surface {
     }
 }
 
-/// `I = ke + ka Ia + sum_i fspot_i fatten_i I_i B_i [kd (N.L_i) + ks spec_i^ns]`.
+/// `I = ke + ka Ia + sum_i fspot_i fatten_i I_i B_i [kd (N.L_i) + ks spec_i^ns]`, saturated at
+/// the largest f32 (every term is >= 0 and finite factors never make NaN).
 #[inline(always)]
 fn radiance(plan: &Plan, s: &Surface) -> Vec3A {
     let m = &plan.materials[s.instance];
@@ -100,7 +102,7 @@ fn radiance(plan: &Plan, s: &Surface) -> Vec3A {
             color += inc.intensity * (diffuse + specular);
         }
     }
-    color
+    saturate(color)
 }
 
 /// Renders one band: its tiles left to right, each sample index in turn.
@@ -161,7 +163,7 @@ fn render_band(geometry: &Geometry, camera: &Camera, plan: &Plan, band: &mut Ban
                     let (row, col) = pixel(k);
                     let i = (row - band.row0) * width + col;
                     if outputs.depth {
-                        band.depth[i] = hit.t;
+                        band.depth[i] = hit.t * plan.depth_scale;
                     }
                     if outputs.normal {
                         band.normal[3 * i..3 * i + 3].copy_from_slice(&surf.normal.to_array());

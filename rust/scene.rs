@@ -1,7 +1,9 @@
 //! Turns scene descriptions into the immutable runtime geometry the renderer traces.
 //!
 //! Data flow: `Mesh` (object space, shared) + `world_from_object` per instance -> `Geometry`:
-//! every instance's triangles transformed to world space (positions in f64, then stored as f32),
+//! every instance's triangles transformed to world space in f64, then stored in f32 relative to
+//! the centre of the geometry's bounds and scaled by a power of two ("render space", see
+//! `Geometry::to_render_space`),
 //! normals by the inverse transpose and renormalised, and one BVH over all of them. Triangles
 //! are numbered instance by instance (`first_triangle[i] + face`). A `Geometry` is built once and
 //! reused by every render until the meshes or transforms change; lights, materials and the
@@ -60,6 +62,11 @@ pub fn check_transform(rows: [[f64; 4]; 4]) -> Result<DMat4> {
 pub struct Geometry {
     /// The BVH; `Hit::triangle` indexes the flattened triangles.
     pub bvh: Bvh,
+    /// World position of render space's origin: every f32 position here is
+    /// `(world - origin) * scale`.
+    origin: DVec3,
+    /// Power-of-two factor from world to render-space lengths.
+    scale: f64,
     /// Index of each instance's first triangle, plus the total at the end.
     first_triangle: Vec<u32>,
     /// The instances as given (faces are read from their meshes).
@@ -92,27 +99,61 @@ impl Geometry {
                 format!("at most {} triangles in all, got {total}", u32::MAX / 2),
             ));
         }
+        // World positions in f64, and their bounds over the vertices faces use.
+        let world: Vec<Vec<DVec3>> = instances
+            .iter()
+            .map(|inst| {
+                let m = inst.world_from_object;
+                inst.mesh
+                    .positions
+                    .iter()
+                    .map(|p| m.transform_point3(p.as_dvec3()))
+                    .collect()
+            })
+            .collect();
+        let (mut lo, mut hi) = (DVec3::INFINITY, DVec3::NEG_INFINITY);
+        for (inst, w) in instances.iter().zip(&world) {
+            for &i in inst.mesh.faces.iter().flatten() {
+                lo = lo.min(w[i as usize]);
+                hi = hi.max(w[i as usize]);
+            }
+        }
+        // Render space = (world - origin) * scale, origin at the centre of the bounds and scale a
+        // power of two (exact in floating point) that brings the bounds' radius into (0.5, 1]:
+        // f32 keeps its full precision for a model far from the world origin (CAD at 1e6), and
+        // obvhs's fixed 1e-4 node epsilon stays small against the model (a model of 1e-4).
+        let radius = if lo.x <= hi.x {
+            (hi - lo).length() * 0.5
+        } else {
+            0.0
+        };
+        let scale = if radius > 0.0 && radius.is_finite() {
+            (-radius.log2().ceil()).exp2()
+        } else {
+            1.0
+        };
+        let origin = if lo.x <= hi.x {
+            (lo + hi) * 0.5
+        } else {
+            DVec3::ZERO
+        };
         let mut tris = Vec::with_capacity(total);
         let mut first_triangle = Vec::with_capacity(instances.len() + 1);
         let mut normals = Vec::with_capacity(instances.len());
-        for inst in instances {
+        for (inst, w) in instances.iter().zip(&world) {
             first_triangle.push(tris.len() as u32);
-            let m = inst.world_from_object;
-            let world: Vec<Vec3A> = inst
-                .mesh
-                .positions
-                .iter()
-                .map(|p| to_f32(m.transform_point3(p.as_dvec3())))
-                .collect();
+            let local: Vec<Vec3A> = w.iter().map(|&p| to_f32((p - origin) * scale)).collect();
             tris.extend(inst.mesh.faces.iter().map(|f| {
                 [
-                    world[f[0] as usize],
-                    world[f[1] as usize],
-                    world[f[2] as usize],
+                    local[f[0] as usize],
+                    local[f[1] as usize],
+                    local[f[2] as usize],
                 ]
             }));
             // Normals transform by the inverse transpose of the linear part.
-            let normal_from_object = DMat3::from_mat4(m).inverse().transpose();
+            let normal_from_object = DMat3::from_mat4(inst.world_from_object)
+                .inverse()
+                .transpose();
             normals.push(inst.mesh.normals.as_ref().map(|ns| {
                 ns.iter()
                     .map(|n| unit_or_zero(normal_from_object * n.as_dvec3()))
@@ -123,10 +164,34 @@ impl Geometry {
         let bvh = Bvh::build(&tris, quality);
         Ok(Geometry {
             bvh,
+            origin,
+            scale,
             first_triangle,
             instances: instances.to_vec(),
             normals,
         })
+    }
+
+    /// World position of the render-space origin (the centre of the geometry's bounds).
+    pub fn origin(&self) -> DVec3 {
+        self.origin
+    }
+
+    /// Render-space length of one world unit (a power of two).
+    pub fn scale(&self) -> f64 {
+        self.scale
+    }
+
+    /// A world-space point in render space (`(p - origin) * scale`, in f64); cameras and
+    /// lights are given to the renderer in render space.
+    pub fn to_render_space(&self, p: [f64; 3]) -> [f64; 3] {
+        ((DVec3::from_array(p) - self.origin) * self.scale).to_array()
+    }
+
+    /// World attenuation coefficients `(a, b, c)` for render-space distances `r' = r scale`:
+    /// `a + b r + c r^2 = a + (b / scale) r' + (c / scale^2) r'^2`.
+    pub fn attenuation_to_render_space(&self, [a, b, c]: [f64; 3]) -> [f64; 3] {
+        [a, b / self.scale, c / (self.scale * self.scale)]
     }
 
     /// Total triangles over all instances (including zero-area ones the BVH leaves out).
@@ -194,13 +259,17 @@ mod tests {
         );
     }
 
-    fn flat(insts: &[Instance]) -> Vec<[Vec3A; 3]> {
+    fn flat(g: &Geometry, insts: &[Instance]) -> Vec<[Vec3A; 3]> {
+        let (origin, scale) = (g.origin(), g.scale());
         insts
             .iter()
             .flat_map(|i| {
                 let m = i.world_from_object;
                 let w = move |k: u32| {
-                    to_f32(m.transform_point3(i.mesh.positions[k as usize].as_dvec3()))
+                    to_f32(
+                        (m.transform_point3(i.mesh.positions[k as usize].as_dvec3()) - origin)
+                            * scale,
+                    )
                 };
                 i.mesh
                     .faces
@@ -240,7 +309,7 @@ mod tests {
             BuildQuality::VerySlow,
         ] {
             let g = Geometry::build(&insts, quality).unwrap();
-            check_against_brute_force(&g, &flat(&insts), 2000);
+            check_against_brute_force(&g, &flat(&g, &insts), 2000);
         }
     }
 
@@ -279,7 +348,7 @@ mod tests {
             world_from_object: DMat4::IDENTITY,
         }];
         let g = Geometry::build(&insts, BuildQuality::Fast).unwrap();
-        check_against_brute_force(&g, &flat(&insts), 3000);
+        check_against_brute_force(&g, &flat(&g, &insts), 3000);
     }
 
     #[test]
@@ -329,11 +398,12 @@ mod tests {
         assert_eq!(g.triangle_count(), 2);
         assert_eq!(g.locate(0), (0, 0));
         assert_eq!(g.locate(1), (1, 0));
-        let ray = crate::bvh::new_ray(Vec3A::new(0.4, 0.2, 10.0), -Vec3A::Z, 0.0, f32::INFINITY);
+        let o = g.to_render_space([0.4, 0.2, 10.0]).map(|c| c as f32);
+        let ray = crate::bvh::new_ray(Vec3A::from_array(o), -Vec3A::Z, 0.0, f32::INFINITY);
         let hit = g.bvh.closest_hit(&ray).unwrap();
         assert_eq!(g.locate(hit.triangle), (1, 0));
         assert!(
-            (hit.t - 5.0).abs() < 1e-6 && (hit.u - 0.2).abs() < 1e-6,
+            (f64::from(hit.t) - 5.0 * g.scale()).abs() < 1e-6 && (hit.u - 0.2).abs() < 1e-6,
             "{hit:?}"
         );
         let ns = g.shading_normal(1, 0, &hit).unwrap();
