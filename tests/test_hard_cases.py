@@ -8,9 +8,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import SPOT, icosphere, quad
 
 import phongtrace as pt
+from conftest import SPOT, icosphere
 
 ALL = ["color", "depth", "normal", "instance_id", "primitive_id"]
 
