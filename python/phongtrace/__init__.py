@@ -8,13 +8,15 @@
 
 from importlib.metadata import PackageNotFoundError, version
 
+from .batch import View, orbit_cameras, render_many, render_view, turntable
 from .camera import Camera
 from .defaults import add_default_rig, default_scene, frame_camera
 from .light import AmbientLight, DirectionalLight, PointLight, SpotLight
 from .material import PRESETS, Material, brdf
 from .mesh import Mesh, load_obj
-from .render import OUTPUTS, Frame, render
+from .render import OUTPUTS, TERMS, Frame, explain, render
 from .scene import BVH_PRESETS, Scene
+from .scenefile import SceneFile, load_scene, save_scene
 
 try:
     __version__ = version("phongtrace")
@@ -24,6 +26,7 @@ except PackageNotFoundError:  # running from a source tree without an install
 __all__ = [
     "BVH_PRESETS",
     "OUTPUTS",
+    "TERMS",
     "PRESETS",
     "AmbientLight",
     "Camera",
@@ -33,12 +36,21 @@ __all__ = [
     "Mesh",
     "PointLight",
     "Scene",
+    "SceneFile",
     "SpotLight",
+    "View",
     "__version__",
     "add_default_rig",
     "brdf",
     "default_scene",
+    "explain",
     "frame_camera",
     "load_obj",
+    "load_scene",
+    "orbit_cameras",
     "render",
+    "render_many",
+    "render_view",
+    "save_scene",
+    "turntable",
 ]

@@ -1,4 +1,5 @@
-"""The command line: ``phongtrace render [MODEL.obj] [-o out.png] [--width W --height H --spp N]``."""
+"""The command line: ``phongtrace render [MODEL.obj | SCENE.json] [-o out.png] [--width W --height H --spp N]``
+and ``phongtrace turntable [MODEL.obj | SCENE.json] [-o spin.gif] [--frames N]``."""
 
 from __future__ import annotations
 
@@ -7,10 +8,13 @@ import sys
 import time
 
 from . import __version__
+from .batch import turntable
+from .camera import Camera
 from .defaults import add_default_rig, default_scene, frame_camera
 from .mesh import load_obj
 from .render import render
 from .scene import Scene
+from .scenefile import load_scene
 
 
 class _ProgressLine:
@@ -45,40 +49,59 @@ def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="phongtrace", description="Blinn-Phong ray tracing of triangle meshes.")
     parser.add_argument("--version", action="version", version=f"phongtrace {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
-    r = sub.add_parser("render", help="render the built-in scene or an OBJ file to PNG")
-    r.add_argument("model", nargs="?", help="OBJ file (default: the built-in scene)")
-    r.add_argument("-o", "--output", default="phongtrace.png", help="PNG path (default: %(default)s)")
-    r.add_argument("--width", type=_positive, default=800)
-    r.add_argument("--height", type=_positive, default=600)
-    r.add_argument("--spp", type=_positive, default=1, help="samples per pixel (default: %(default)s)")
-    r.add_argument("--threads", type=_positive, default=None, help="worker threads (default: one per core)")
-    r.add_argument("--bvh", default="fast", help="BVH build preset (default: %(default)s)")
+    r = sub.add_parser("render", help="render the built-in scene, an OBJ file or a scene file to PNG")
+    t = sub.add_parser("turntable", help="render a full turn around a scene as an animated GIF (or MP4)")
+    for p, output, size in ((r, "phongtrace.png", "800x600"), (t, "turntable.gif", "320x240")):
+        p.add_argument("model", nargs="?", help="OBJ file or .json scene file (default: the built-in scene)")
+        p.add_argument("-o", "--output", default=output, help="output path (default: %(default)s)")
+        p.add_argument("--width", type=_positive, default=None, help=f"default: the scene file's, else {size[:3]}")
+        p.add_argument("--height", type=_positive, default=None, help=f"default: the scene file's, else {size[4:]}")
+        p.add_argument("--spp", type=_positive, default=None, help="samples per pixel (default: the file's, else 1)")
+        p.add_argument("--threads", type=_positive, default=None, help="worker threads (default: one per core)")
+        p.add_argument("--bvh", default=None, help="BVH build preset (default: the file's, else fast)")
+    t.add_argument("--frames", type=_positive, default=36, help="frames in the turn (default: %(default)s)")
+    t.add_argument("--fps", type=float, default=12.0, help="frames per second (default: %(default)s)")
     return parser
 
 
-def _render(args: argparse.Namespace) -> int:
-    t0 = time.perf_counter()
+def _load(args: argparse.Namespace, width: int, height: int) -> tuple[Scene, Camera, int, str]:
+    """The scene, camera, spp and a description of what was loaded, with the options applied."""
+    spp = 1
     if args.model is None:
-        scene, camera = default_scene(args.width, args.height)
+        scene, camera = default_scene(args.width or width, args.height or height)
         what = "built-in scene (Spot cow)"
+    elif args.model.lower().endswith(".json"):
+        loaded = load_scene(args.model)
+        scene, camera, spp = loaded.scene, loaded.camera, loaded.spp
+        if args.width or args.height:
+            w, h = args.width or camera.width, args.height or camera.height
+            camera = Camera(camera.eye, camera.target, camera.up, camera.fov, w, h)
+        what = f"scene file {args.model}"
     else:
         scene = Scene()
         scene.background = (0.05, 0.05, 0.08)
         for mesh, material in load_obj(args.model):
             scene.add_mesh(mesh, material)
-        camera = frame_camera(scene, args.width, args.height)
+        camera = frame_camera(scene, args.width or width, args.height or height)
         add_default_rig(scene, camera)
         what = args.model
-    scene.bvh = args.bvh
+    if args.bvh is not None:
+        scene.bvh = args.bvh
+    return scene, camera, args.spp or spp, what
+
+
+def _render(args: argparse.Namespace) -> int:
+    t0 = time.perf_counter()
+    scene, camera, spp, what = _load(args, 800, 600)
     load_s = time.perf_counter() - t0
     progress = _ProgressLine()
     try:
-        frame = render(scene, camera, spp=args.spp, threads=args.threads, progress=progress)
+        frame = render(scene, camera, spp=spp, threads=args.threads, progress=progress)
     finally:
         progress.close()
     frame.save(args.output)
     s = frame.stats
-    print(f"wrote {args.output} ({camera.width}x{camera.height}, spp {args.spp}) from {what}")
+    print(f"wrote {args.output} ({camera.width}x{camera.height}, spp {spp}) from {what}")
     print(
         f"  load {load_s:.3f} s | BVH build {s['build_s']:.3f} s ({s['triangles']} triangles) | "
         f"render {s['render_s']:.3f} s on {s['threads']} threads "
@@ -88,13 +111,26 @@ def _render(args: argparse.Namespace) -> int:
     return 0
 
 
+def _turntable(args: argparse.Namespace) -> int:
+    scene, camera, spp, what = _load(args, 320, 240)
+    t0 = time.perf_counter()
+    turntable(scene, args.output, args.frames, camera.width, camera.height, fps=args.fps, spp=spp,
+              threads=args.threads)
+    elapsed = time.perf_counter() - t0
+    print(f"wrote {args.output} ({args.frames} frames, {camera.width}x{camera.height}, spp {spp}) from {what} "
+          f"in {elapsed:.2f} s ({elapsed / args.frames:.3f} s per frame)")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``phongtrace`` command."""
     args = _parser().parse_args(argv)
     try:
         if args.command == "render":
             return _render(args)
-    except (OSError, ValueError, TypeError) as exc:
+        if args.command == "turntable":
+            return _turntable(args)
+    except (OSError, ValueError, TypeError, ImportError) as exc:
         print(f"phongtrace: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

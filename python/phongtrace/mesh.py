@@ -76,6 +76,27 @@ class Mesh:
         n = np.where(length > 0, n / np.where(length > 0, length, 1), 0.0)
         return Mesh(self._vertices, self._faces, n)
 
+    @classmethod
+    def from_trimesh(cls, mesh: object, normals: bool = True) -> Mesh:
+        """A Mesh from a ``trimesh.Trimesh`` or any object with ``vertices`` (N, 3) and ``faces``
+        (M, 3) arrays (Open3D-style wrappers, a ``SimpleNamespace``...).
+
+        Duck-typed, so trimesh is not needed. The object's ``vertex_normals`` (N, 3), when it has
+        them and ``normals`` is true, give smooth shading; otherwise shading is flat.
+        """
+        missing = [name for name in ("vertices", "faces") if not hasattr(mesh, name)]
+        if missing:
+            raise TypeError(
+                f"mesh must have .vertices and .faces arrays (like trimesh.Trimesh), "
+                f"{type(mesh).__name__} has no .{missing[0]}"
+            )
+        n = getattr(mesh, "vertex_normals", None) if normals else None
+        return cls(mesh.vertices, mesh.faces, n)
+
+    def __reduce__(self) -> tuple:
+        # The native handle does not pickle; the arrays do, and the constructor rebuilds it.
+        return (Mesh, (self._vertices, self._faces, self._normals))
+
     def __repr__(self) -> str:
         kind = "smooth" if self._normals is not None else "flat"
         return f"Mesh({len(self._vertices)} vertices, {len(self._faces)} triangles, {kind})"

@@ -54,6 +54,37 @@ class Frame:
 
         Image.fromarray(self.to_srgb8(), mode="RGB").save(os.fspath(path), format="PNG")
 
+    # Exports to other tools live in export.py; these are their entry points.
+    def to_pil(self):  # -> PIL.Image.Image (Pillow is imported only when called)
+        """Colour as an 8-bit sRGB ``PIL.Image`` (clamped to [0, 1])."""
+        from .export import to_pil
+
+        return to_pil(self)
+
+    def _repr_png_(self) -> bytes | None:
+        """PNG bytes of the colour, so a frame shows as an image in Jupyter (None without colour)."""
+        from .export import png_bytes
+
+        return None if self.color is None else png_bytes(self)
+
+    def save_npz(self, path: str | os.PathLike, compressed: bool = True) -> None:
+        """Writes every output this frame holds, float and id, to one ``.npz`` file."""
+        from .export import save_npz
+
+        save_npz(self, path, compressed)
+
+    def save_npy(self, path: str | os.PathLike, output: str = "color") -> None:
+        """Writes one output (``"color"``, ``"depth"``...) as a ``.npy`` array."""
+        from .export import save_npy
+
+        save_npy(self, path, output)
+
+    def save_exr(self, path: str | os.PathLike) -> None:
+        """Writes colour, depth and normal as float32 OpenEXR channels (needs the ``exr`` extra)."""
+        from .export import save_exr
+
+        save_exr(self, path)
+
     def __repr__(self) -> str:
         present = [n for n in OUTPUTS if getattr(self, n) is not None]
         shape = next(getattr(self, n).shape[:2] for n in present)

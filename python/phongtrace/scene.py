@@ -108,6 +108,17 @@ class Scene:
         pts = np.concatenate(corners)
         return pts.min(axis=0), pts.max(axis=0)
 
+    def __getstate__(self) -> dict:
+        # The native handle (and its BVH) does not pickle: keep the Python-side description and
+        # rebuild the native instances from it; the BVH is then built lazily on the first render.
+        return {k: v for k, v in self.__dict__.items() if k != "_native"}
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self._native = _core.Scene()
+        for mesh, transform in zip(self._meshes, self._transforms):
+            self._native.add_instance(mesh._native, transform.tolist())
+
     def __repr__(self) -> str:
         return (
             f"Scene({len(self._meshes)} instances, {self.triangle_count} triangles, "
