@@ -15,8 +15,8 @@ use rayon::prelude::*;
 use serde_json::Value;
 
 use phongtrace::{
-    check_transform, obj, render, with_threads, BuildQuality, Camera, Geometry, Instance, Light,
-    Material, Outputs, Plan, Progress,
+    check_transform, obj, render, render_with, with_threads, BuildQuality, Camera, Frame, General,
+    Geometry, Instance, Light, Material, Options, Outputs, Plan, Progress, SceneLight, Stats,
 };
 
 /// The benchmark scene, parsed from the peers' JSON.
@@ -61,8 +61,8 @@ fn load_bench() -> Bench {
     Bench { instances, spec }
 }
 
-/// The camera and plan of the benchmark, placed in the render space of `g`.
-fn place(bench: &Bench, g: &Geometry) -> (Camera, Plan) {
+/// The camera, lights and material of the benchmark, placed in the render space of `g`.
+fn place(bench: &Bench, g: &Geometry) -> Setup {
     let spec = &bench.spec;
     let at = |v: &Value| g.to_render_space(arr3(v));
     let c = &spec["camera"];
@@ -98,6 +98,15 @@ fn place(bench: &Bench, g: &Geometry) -> (Camera, Plan) {
             .unwrap(),
         });
     }
+    let lights = lights
+        .into_iter()
+        .enumerate()
+        .map(|(index, light)| SceneLight {
+            light,
+            cast_shadows: false,
+            index,
+        })
+        .collect();
     let m = &spec["material"];
     let f = |k: &str| glam::Vec3A::from_array(arr3(&m[k]).map(|x| x as f32));
     let material = Material {
@@ -108,13 +117,42 @@ fn place(bench: &Bench, g: &Geometry) -> (Camera, Plan) {
         shininess: m["ns"].as_f64().unwrap() as f32,
         ..Material::default()
     };
-    let outputs = Outputs {
-        color: true,
-        ..Outputs::default()
-    };
-    let materials = vec![material; bench.instances.len()];
-    let plan = Plan::new(outputs, 1, 0, &lights, materials, arr3(&spec["background"])).unwrap();
-    (camera, plan)
+    Setup {
+        camera,
+        lights,
+        material,
+        background: arr3(&spec["background"]),
+    }
+}
+
+/// The benchmark's camera, lights (in scene order: ambient, directional, point, spot), material.
+struct Setup {
+    camera: Camera,
+    lights: Vec<SceneLight>,
+    material: Material,
+    background: [f64; 3],
+}
+
+impl Setup {
+    /// The plan for the given lights and material over `g`, colour only at `spp`.
+    fn plan(
+        &self,
+        g: &Geometry,
+        lights: &[SceneLight],
+        material: Material,
+        spp: u32,
+        smooth: bool,
+    ) -> Plan {
+        let options = Options {
+            spp,
+            background: self.background,
+            ..Options::default()
+        };
+        let mut plan =
+            Plan::new(options, lights, vec![material; g.instance_count()], smooth).unwrap();
+        plan.depth_scale = (1.0 / g.scale()) as f32;
+        plan
+    }
 }
 
 /// Traces every pixel-centre ray with obvhs's Moller-Trumbore test (the baseline of the
@@ -150,6 +188,16 @@ fn trace_all(g: &Geometry, camera: &Camera) -> usize {
         .sum()
 }
 
+/// Times `f` in a benchmark named `name` of `group`.
+fn time_render(
+    group: &mut criterion::BenchmarkGroup<'_, criterion::measurement::WallTime>,
+    name: &str,
+    threads: usize,
+    f: impl Fn() -> (Frame, Stats) + Sync,
+) {
+    group.bench_function(name, |b| b.iter(|| with_threads(threads, &f)));
+}
+
 fn benches(c: &mut Criterion) {
     let bench = load_bench();
     let threads = std::env::var("PHONGTRACE_THREADS")
@@ -160,23 +208,23 @@ fn benches(c: &mut Criterion) {
         Geometry::build(&bench.instances, BuildQuality::Fast)
     })
     .unwrap();
-    let (camera, plan) = place(&bench, &geometry);
+    let setup = place(&bench, &geometry);
+    let camera = &setup.camera;
+    let plan = setup.plan(&geometry, &setup.lights, setup.material, 1, true);
+    let progress = Progress::default();
 
     // Correctness first: the peers report 20.42% of the 1920x1080 rays hit the bunny.
-    let hits = with_threads(threads, || trace_all(&geometry, &camera));
+    let hits = with_threads(threads, || trace_all(&geometry, camera));
     let frac = hits as f64 / (1920.0 * 1080.0);
     assert!((frac - 0.2042).abs() < 0.0005, "hit fraction {frac}");
-    let (frame, _) = with_threads(threads, || {
-        render(&geometry, &camera, &plan, &Progress::default())
-    })
-    .unwrap();
+    let (frame, _) = with_threads(threads, || render(&geometry, camera, &plan, &progress)).unwrap();
     assert!(frame.color.iter().all(|c| c.is_finite() && *c >= 0.0));
 
     let mut group = c.benchmark_group(format!("bunny_1080p_t{threads}"));
     group
-        .sample_size(20)
-        .measurement_time(Duration::from_secs(8))
-        .warm_up_time(Duration::from_secs(2));
+        .sample_size(15)
+        .measurement_time(Duration::from_secs(5))
+        .warm_up_time(Duration::from_secs(1));
     for quality in [
         BuildQuality::Fastest,
         BuildQuality::Fast,
@@ -187,19 +235,120 @@ fn benches(c: &mut Criterion) {
         });
     }
     group.bench_function("trace", |b| {
-        b.iter(|| with_threads(threads, || trace_all(&geometry, &camera)))
+        b.iter(|| with_threads(threads, || trace_all(&geometry, camera)))
     });
     group.bench_function("trace_moller_trumbore", |b| {
-        b.iter(|| with_threads(threads, || trace_all_moller_trumbore(&geometry, &camera)))
+        b.iter(|| with_threads(threads, || trace_all_moller_trumbore(&geometry, camera)))
     });
-    group.bench_function("render", |b| {
-        b.iter(|| {
-            with_threads(threads, || {
-                render(&geometry, &camera, &plan, &Progress::default())
-            })
-            .unwrap()
+    time_render(&mut group, "render", threads, || {
+        render(&geometry, camera, &plan, &progress).unwrap()
+    });
+    group.finish();
+
+    // Marginal cost of each effect: rows add one effect each; then each row is measured again
+    // after the next effect is removed (the same scene as the row before), in reverse order.
+    let flat_instances: Vec<Instance> = bench
+        .instances
+        .iter()
+        .map(|i| {
+            let mut mesh = (*i.mesh).clone();
+            mesh.normals = None;
+            Instance {
+                mesh: Arc::new(mesh),
+                world_from_object: i.world_from_object,
+            }
         })
-    });
+        .collect();
+    let flat = with_threads(threads, || {
+        Geometry::build(&flat_instances, BuildQuality::Fast)
+    })
+    .unwrap();
+    let l = &setup.lights;
+    let matte = Material {
+        specular: glam::Vec3A::ZERO,
+        ..setup.material
+    };
+    let shadowed: Vec<SceneLight> = l
+        .iter()
+        .map(|x| SceneLight {
+            cast_shadows: true,
+            ..*x
+        })
+        .collect();
+    let mirror = Material {
+        reflectivity: glam::Vec3A::splat(0.3),
+        ..setup.material
+    };
+    type Row<'a> = (&'static str, &'a Geometry, Vec<SceneLight>, Material, u32);
+    let rows: Vec<Row> = vec![
+        ("ambient only", &flat, l[..1].to_vec(), matte, 1),
+        ("+ directional", &flat, l[..2].to_vec(), matte, 1),
+        ("+ point", &flat, l[..3].to_vec(), matte, 1),
+        ("+ spot", &flat, l[..4].to_vec(), matte, 1),
+        ("+ specular", &flat, l[..4].to_vec(), setup.material, 1),
+        (
+            "+ smooth normals",
+            &geometry,
+            l[..4].to_vec(),
+            setup.material,
+            1,
+        ),
+        ("+ shadows", &geometry, shadowed.clone(), setup.material, 1),
+        ("+ reflections", &geometry, shadowed.clone(), mirror, 1),
+        ("+ spp 4", &geometry, shadowed, mirror, 4),
+    ];
+    let mut group = c.benchmark_group(format!("effects_bunny_1080p_t{threads}"));
+    group
+        .sample_size(10)
+        .measurement_time(Duration::from_secs(4))
+        .warm_up_time(Duration::from_secs(1));
+    let plans: Vec<Plan> = rows
+        .iter()
+        .map(|(_, g, lights, m, spp)| setup.plan(g, lights, *m, *spp, g.has_normals()))
+        .collect();
+    for (k, ((name, g, ..), plan)) in rows.iter().zip(&plans).enumerate() {
+        time_render(&mut group, &format!("{k}_{name}"), threads, || {
+            render(g, camera, plan, &progress).unwrap()
+        });
+    }
+    for (k, ((name, g, ..), plan)) in rows.iter().zip(&plans).enumerate().rev().skip(1) {
+        time_render(&mut group, &format!("{k}_{name}_again"), threads, || {
+            render(g, camera, plan, &progress).unwrap()
+        });
+    }
+    group.finish();
+
+    // Specialised kernels against the one general kernel with run-time branches.
+    let dir_only = setup.plan(&flat, &l[1..2], matte, 1, false);
+    let every = setup.plan(&geometry, &plans[8].lights.clone(), mirror, 1, true);
+    let every = Plan {
+        outputs: Outputs::parse(&["color", "diffuse", "specular", "light:1"], 4).unwrap(),
+        ..every
+    };
+    let every = Plan {
+        effects: phongtrace::Effects {
+            terms: true,
+            ..every.effects
+        },
+        ..every
+    };
+    let mut group = c.benchmark_group(format!("kernels_bunny_1080p_t{threads}"));
+    group
+        .sample_size(10)
+        .measurement_time(Duration::from_secs(4))
+        .warm_up_time(Duration::from_secs(1));
+    for (name, g, plan) in [
+        ("directional_no_specular", &flat, &dir_only),
+        ("benchmark_scene", &geometry, &plan),
+        ("every_effect", &geometry, &every),
+    ] {
+        time_render(&mut group, &format!("{name}_specialised"), threads, || {
+            render(g, camera, plan, &progress).unwrap()
+        });
+        time_render(&mut group, &format!("{name}_general"), threads, || {
+            render_with(General(plan.effects), g, camera, plan, &progress).unwrap()
+        });
+    }
     group.finish();
 }
 

@@ -1,8 +1,10 @@
-//! What a render calls for, decided once before the loop: outputs, lights, samples.
+//! What a render calls for, decided once before the loop: outputs, lights, samples, effects.
 //!
-//! `Plan::new` validates the render options against the scene and splits the lights into the
-//! summed ambient intensity `Ia` and the list the per-pixel loop evaluates. The loop reads the
-//! plan and never re-derives any of it per pixel.
+//! `Plan::new` validates the render options against the scene, sums the ambient lights into
+//! `Ia`, splits the other lights by type (so a scene without spot lights never runs a cone test
+//! and one with only directional lights never computes an attenuation) and derives `Effects`:
+//! which optional terms any part of the scene needs. `render.rs` picks a kernel compiled for
+//! exactly those effects; nothing here is re-derived per pixel.
 
 use glam::Vec3A;
 
@@ -12,9 +14,24 @@ use crate::material::Material;
 
 /// The largest accepted samples per pixel.
 pub const MAX_SPP: u32 = 1 << 16;
+/// The largest accepted reflection depth.
+pub const MAX_DEPTH: u32 = 16;
+
+/// Slots of the per-term accumulators: the fixed terms, then one per light.
+pub const TERM_EMISSIVE: usize = 0;
+/// Slot of the ambient term `ka Ia`.
+pub const TERM_AMBIENT: usize = 1;
+/// Slot of the summed diffuse terms.
+pub const TERM_DIFFUSE: usize = 2;
+/// Slot of the summed specular terms.
+pub const TERM_SPECULAR: usize = 3;
+/// Slot of the mirror-reflected term `kr * reflected`.
+pub const TERM_REFLECTED: usize = 4;
+/// First per-light slot; light `i` of the scene uses `TERM_LIGHT0 + i`.
+pub const TERM_LIGHT0: usize = 5;
 
 /// Which per-pixel arrays a render fills.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
 pub struct Outputs {
     /// Linear RGB, `(H, W, 3)` f32.
     pub color: bool,
@@ -26,44 +43,144 @@ pub struct Outputs {
     pub instance_id: bool,
     /// Face index within its mesh, `(H, W)` i32.
     pub primitive_id: bool,
+    /// Per-term RGB outputs, as `(name, accumulator slot)`, in the order requested.
+    pub terms: Vec<(String, usize)>,
 }
 
 impl Outputs {
-    /// The output names users may request, in the order of the fields.
-    pub const NAMES: [&'static str; 5] =
-        ["color", "depth", "normal", "instance_id", "primitive_id"];
+    /// The fixed output names users may request (plus `light:<index>`).
+    pub const NAMES: [&'static str; 10] = [
+        "color",
+        "depth",
+        "normal",
+        "instance_id",
+        "primitive_id",
+        "emissive",
+        "ambient",
+        "diffuse",
+        "specular",
+        "reflected",
+    ];
 
-    /// Parses a list of output names.
-    pub fn parse<S: AsRef<str>>(names: &[S]) -> Result<Self> {
+    /// Parses output names; `lights` is the number of lights in the scene (for `light:<i>`).
+    pub fn parse<S: AsRef<str>>(names: &[S], lights: usize) -> Result<Self> {
         let mut o = Outputs::default();
         for name in names {
-            match name.as_ref() {
-                "color" => o.color = true,
-                "depth" => o.depth = true,
-                "normal" => o.normal = true,
-                "instance_id" => o.instance_id = true,
-                "primitive_id" => o.primitive_id = true,
-                other => {
-                    return Err(Error::value(
-                        "outputs",
-                        format!(
-                            "unknown output {other:?}; expected some of {:?}",
-                            Self::NAMES
-                        ),
-                    ))
+            let name = name.as_ref();
+            let term = match name {
+                "color" => {
+                    o.color = true;
+                    None
+                }
+                "depth" => {
+                    o.depth = true;
+                    None
+                }
+                "normal" => {
+                    o.normal = true;
+                    None
+                }
+                "instance_id" => {
+                    o.instance_id = true;
+                    None
+                }
+                "primitive_id" => {
+                    o.primitive_id = true;
+                    None
+                }
+                "emissive" => Some(TERM_EMISSIVE),
+                "ambient" => Some(TERM_AMBIENT),
+                "diffuse" => Some(TERM_DIFFUSE),
+                "specular" => Some(TERM_SPECULAR),
+                "reflected" => Some(TERM_REFLECTED),
+                other => match other.strip_prefix("light:").map(str::parse::<usize>) {
+                    Some(Ok(i)) if i < lights => Some(TERM_LIGHT0 + i),
+                    Some(_) => {
+                        return Err(Error::value(
+                            "outputs",
+                            format!("{other:?} names no light; the scene has {lights} (light:0 .. light:{})", lights.max(1) - 1),
+                        ))
+                    }
+                    None => {
+                        return Err(Error::value(
+                            "outputs",
+                            format!("unknown output {other:?}; expected some of {:?} or \"light:<index>\"", Self::NAMES),
+                        ))
+                    }
+                },
+            };
+            if let Some(slot) = term {
+                if !o.terms.iter().any(|(_, s)| *s == slot) {
+                    o.terms.push((name.to_string(), slot));
                 }
             }
         }
-        if o == Outputs::default() {
+        if !(o.color || o.any_auxiliary() || !o.terms.is_empty()) {
             return Err(Error::value("outputs", "must name at least one output"));
         }
         Ok(o)
     }
 
-    /// True when anything besides colour is requested (taken from the pixel-centre ray).
+    /// True when anything besides colour terms is requested (taken from the pixel-centre ray).
     pub fn any_auxiliary(&self) -> bool {
         self.depth || self.normal || self.instance_id || self.primitive_id
     }
+}
+
+/// A light as the scene gives it: the light, whether it casts shadows, its index in the scene.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SceneLight {
+    /// The light.
+    pub light: Light,
+    /// Trace an occlusion ray toward it from each lit point.
+    pub cast_shadows: bool,
+    /// Position in the scene's light list (for `light:<index>` outputs).
+    pub index: usize,
+}
+
+/// Render options besides the scene and camera.
+#[derive(Clone, Debug)]
+pub struct Options {
+    /// Requested outputs.
+    pub outputs: Outputs,
+    /// Samples per pixel (1 = the pixel centre only).
+    pub spp: u32,
+    /// Seed of the sample pattern.
+    pub seed: u64,
+    /// Mirror bounces followed from a camera ray (0 = none).
+    pub max_depth: u32,
+    /// Colour of rays that hit nothing.
+    pub background: [f64; 3],
+}
+
+impl Default for Options {
+    fn default() -> Self {
+        Options {
+            outputs: Outputs {
+                color: true,
+                ..Outputs::default()
+            },
+            spp: 1,
+            seed: 0,
+            max_depth: 1,
+            background: [0.0; 3],
+        }
+    }
+}
+
+/// The optional work a render does; each is off unless some part of the scene needs it.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Effects {
+    /// Some material has `ks > 0` and some light can light a surface: the lobe's `pow` runs.
+    pub specular: bool,
+    /// Some light casts shadows: occlusion rays are traced.
+    pub shadows: bool,
+    /// Some material has `kr > 0` and `max_depth > 0`: reflection rays are traced.
+    pub reflections: bool,
+    /// Per-term or per-light outputs were requested.
+    pub terms: bool,
+    /// Some instance has vertex normals: they are interpolated.
+    pub smooth: bool,
 }
 
 /// Everything the per-pixel loop needs to know, fixed for one render.
@@ -75,32 +192,58 @@ pub struct Plan {
     pub spp: u32,
     /// Seed of the sample pattern.
     pub seed: u64,
+    /// Mirror bounces followed from a camera ray.
+    pub max_depth: u32,
     /// `Ia`: the sum of all ambient intensities.
     pub ambient: Vec3A,
-    /// The lights evaluated per shading point (ambient lights removed).
-    pub lights: Vec<Light>,
+    /// Ambient lights, for their `light:<index>` outputs.
+    pub ambients: Vec<SceneLight>,
+    /// Every non-ambient light, in scene order (the general kernel's list).
+    pub lights: Vec<SceneLight>,
+    /// The directional lights of `lights`.
+    pub directional: Vec<SceneLight>,
+    /// The point lights of `lights`.
+    pub points: Vec<SceneLight>,
+    /// The spot lights of `lights`.
+    pub spots: Vec<SceneLight>,
     /// Material of each instance.
     pub materials: Vec<Material>,
-    /// Colour of pixels whose ray hits nothing.
+    /// Colour of rays that hit nothing.
     pub background: Vec3A,
     /// World length of one render-space unit (`1 / Geometry::scale`), for the depth output.
     pub depth_scale: f32,
+    /// The effects the kernel simulates.
+    pub effects: Effects,
+    /// Accumulator slots per sample when `effects.terms` (5 fixed + one per light).
+    pub term_count: usize,
 }
 
 impl Plan {
-    /// Validates options and materials and fixes the plan.
+    /// Validates options and materials and fixes the plan; `smooth` says whether any
+    /// instance has vertex normals.
     pub fn new(
-        outputs: Outputs,
-        spp: u32,
-        seed: u64,
-        lights: &[Light],
+        options: Options,
+        lights: &[SceneLight],
         materials: Vec<Material>,
-        background: [f64; 3],
+        smooth: bool,
     ) -> Result<Self> {
+        let Options {
+            outputs,
+            spp,
+            seed,
+            max_depth,
+            background,
+        } = options;
         if spp == 0 || spp > MAX_SPP {
             return Err(Error::value(
                 "spp",
                 format!("must be in 1..={MAX_SPP}, got {spp}"),
+            ));
+        }
+        if max_depth > MAX_DEPTH {
+            return Err(Error::value(
+                "max_depth",
+                format!("must be in 0..={MAX_DEPTH}, got {max_depth}"),
             ));
         }
         if !background.iter().all(|c| c.is_finite()) {
@@ -113,19 +256,40 @@ impl Plan {
             m.validate()?;
         }
         let mut ambient = Vec3A::ZERO;
-        let mut direct = Vec::with_capacity(lights.len());
-        for light in lights {
-            match light {
-                Light::Ambient { intensity } => ambient += *intensity,
-                other => direct.push(*other),
+        let (mut ambients, mut direct) = (Vec::new(), Vec::new());
+        let (mut directional, mut points, mut spots) = (Vec::new(), Vec::new(), Vec::new());
+        for l in lights {
+            match l.light {
+                Light::Ambient { intensity } => {
+                    ambient += intensity;
+                    ambients.push(*l);
+                    continue;
+                }
+                Light::Directional { .. } => directional.push(*l),
+                Light::Point { .. } => points.push(*l),
+                Light::Spot { .. } => spots.push(*l),
             }
+            direct.push(*l);
         }
+        let effects = Effects {
+            specular: !direct.is_empty() && materials.iter().any(Material::has_specular),
+            shadows: direct.iter().any(|l| l.cast_shadows),
+            reflections: max_depth > 0 && materials.iter().any(Material::reflects),
+            terms: !outputs.terms.is_empty(),
+            smooth,
+        };
+        let term_count = TERM_LIGHT0 + lights.len();
         Ok(Plan {
             outputs,
             spp,
             seed,
+            max_depth,
             ambient,
+            ambients,
             lights: direct,
+            directional,
+            points,
+            spots,
             materials,
             background: Vec3A::new(
                 background[0] as f32,
@@ -133,6 +297,106 @@ impl Plan {
                 background[2] as f32,
             ),
             depth_scale: 1.0,
+            effects,
+            term_count,
         })
+    }
+
+    /// Each effect the renderer knows, whether this plan simulates it, and why.
+    pub fn explain(&self) -> Vec<(&'static str, bool, String)> {
+        let count = |n: usize, what: &str| format!("the scene has {n} {what}");
+        let casting = self.lights.iter().filter(|l| l.cast_shadows).count();
+        let reflective = self.materials.iter().filter(|m| m.reflects()).count();
+        let specular = self.materials.iter().filter(|m| m.has_specular()).count();
+        let e = self.effects;
+        vec![
+            (
+                "ambient",
+                self.ambient != Vec3A::ZERO,
+                count(self.ambients.len(), "ambient lights"),
+            ),
+            (
+                "directional lights",
+                !self.directional.is_empty(),
+                count(self.directional.len(), "directional lights"),
+            ),
+            (
+                "point lights",
+                !self.points.is_empty(),
+                count(self.points.len(), "point lights (attenuation)"),
+            ),
+            (
+                "spot lights",
+                !self.spots.is_empty(),
+                count(self.spots.len(), "spot lights (cone test)"),
+            ),
+            (
+                "specular",
+                e.specular,
+                if self.lights.is_empty() {
+                    "no light can light a surface".to_string()
+                } else {
+                    format!(
+                        "{specular} of {} materials have ks > 0",
+                        self.materials.len()
+                    )
+                },
+            ),
+            (
+                "emissive",
+                self.materials.iter().any(|m| m.emissive != Vec3A::ZERO),
+                format!(
+                    "{} of {} materials have ke > 0",
+                    self.materials
+                        .iter()
+                        .filter(|m| m.emissive != Vec3A::ZERO)
+                        .count(),
+                    self.materials.len()
+                ),
+            ),
+            (
+                "smooth normals",
+                e.smooth,
+                if e.smooth {
+                    "some meshes have vertex normals".to_string()
+                } else {
+                    "no mesh has vertex normals (flat shading)".to_string()
+                },
+            ),
+            (
+                "shadows",
+                e.shadows,
+                format!("{casting} of {} lights cast shadows", self.lights.len()),
+            ),
+            (
+                "reflections",
+                e.reflections,
+                if self.max_depth == 0 {
+                    "max_depth is 0".to_string()
+                } else {
+                    format!(
+                        "{reflective} of {} materials have reflectivity > 0",
+                        self.materials.len()
+                    )
+                },
+            ),
+            ("supersampling", self.spp > 1, format!("spp = {}", self.spp)),
+            (
+                "per-term outputs",
+                e.terms,
+                if e.terms {
+                    format!(
+                        "requested: {:?}",
+                        self.outputs
+                            .terms
+                            .iter()
+                            .map(|(n, _)| n)
+                            .collect::<Vec<_>>()
+                    )
+                } else {
+                    "none requested".to_string()
+                },
+            ),
+        ]
     }
 }

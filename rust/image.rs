@@ -22,6 +22,8 @@ pub struct Frame {
     pub instance_id: Vec<i32>,
     /// `W H` face indices within their mesh, -1 on a miss.
     pub primitive_id: Vec<i32>,
+    /// Per-term outputs, `3 W H` linear RGB each, named as requested.
+    pub terms: Vec<(String, Vec<f32>)>,
 }
 
 /// The rows `[row0, row0 + rows)` of every buffer, for one worker.
@@ -40,6 +42,8 @@ pub struct Band<'a> {
     pub instance_id: &'a mut [i32],
     /// Face indices of the band's pixels.
     pub primitive_id: &'a mut [i32],
+    /// Per-term outputs of the band's pixels, in `Outputs::terms` order.
+    pub terms: Vec<&'a mut [f32]>,
 }
 
 /// `n` consecutive slices of `per` elements each (all empty when `buf` is empty).
@@ -52,7 +56,7 @@ fn split<T>(buf: &mut [T], per: usize, n: usize) -> Vec<&mut [T]> {
 
 impl Frame {
     /// Allocates the requested buffers, filled with their miss values.
-    pub fn new(width: usize, height: usize, outputs: Outputs) -> Self {
+    pub fn new(width: usize, height: usize, outputs: &Outputs) -> Self {
         let n = width * height;
         let take = |on: bool, len: usize| if on { len } else { 0 };
         Frame {
@@ -63,6 +67,11 @@ impl Frame {
             normal: vec![0.0; take(outputs.normal, 3 * n)],
             instance_id: vec![-1; take(outputs.instance_id, n)],
             primitive_id: vec![-1; take(outputs.primitive_id, n)],
+            terms: outputs
+                .terms
+                .iter()
+                .map(|(name, _)| (name.clone(), vec![0.0; 3 * n]))
+                .collect(),
         }
     }
 
@@ -75,6 +84,11 @@ impl Frame {
         let normal = split(&mut self.normal, 3 * w * band_rows, n);
         let instance_id = split(&mut self.instance_id, w * band_rows, n);
         let primitive_id = split(&mut self.primitive_id, w * band_rows, n);
+        let mut terms: Vec<std::vec::IntoIter<&mut [f32]>> = self
+            .terms
+            .iter_mut()
+            .map(|(_, t)| split(t, 3 * w * band_rows, n).into_iter())
+            .collect();
         let parts = color
             .into_iter()
             .zip(depth)
@@ -92,6 +106,10 @@ impl Frame {
                     normal,
                     instance_id,
                     primitive_id,
+                    terms: terms
+                        .iter_mut()
+                        .map(|t| t.next().unwrap_or_default())
+                        .collect(),
                 },
             )
             .collect()

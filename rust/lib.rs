@@ -28,11 +28,11 @@ mod python;
 
 pub use bvh::{BuildQuality, Bvh, Hit};
 pub use camera::Camera;
-pub use effects::{Outputs, Plan};
+pub use effects::{Effects, Options, Outputs, Plan, SceneLight};
 pub use error::{Error, Result};
 pub use image::Frame;
 pub use light::Light;
 pub use material::{Material, SpecularModel};
 pub use mesh::Mesh;
-pub use render::{render, with_threads, Progress, Stats};
+pub use render::{render, render_with, with_threads, Fixed, General, Kernel, Progress, Stats};
 pub use scene::{check_transform, Geometry, Instance};

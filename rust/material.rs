@@ -34,6 +34,8 @@ pub struct Material {
     pub shininess: f32,
     /// The specular lobe.
     pub model: SpecularModel,
+    /// `kr`: mirror reflectivity in [0, 1]; the colour is `(1 - kr) local + kr reflected`.
+    pub reflectivity: Vec3A,
 }
 
 impl Default for Material {
@@ -45,6 +47,7 @@ impl Default for Material {
             specular: Vec3A::splat(0.2),
             shininess: 32.0,
             model: SpecularModel::Blinn,
+            reflectivity: Vec3A::ZERO,
         }
     }
 }
@@ -66,6 +69,13 @@ impl Material {
                 ));
             }
         }
+        let kr = self.reflectivity;
+        if !(kr.is_finite() && kr.min_element() >= 0.0 && kr.max_element() <= 1.0) {
+            return Err(Error::value(
+                "reflectivity",
+                format!("must be in [0, 1], got {:?}", kr.to_array()),
+            ));
+        }
         if !(self.shininess.is_finite() && self.shininess >= 0.0) {
             return Err(Error::value(
                 "shininess",
@@ -78,6 +88,11 @@ impl Material {
     /// True when the specular term can be non-zero.
     pub fn has_specular(&self) -> bool {
         self.specular.max_element() > 0.0
+    }
+
+    /// True when the material mirrors any light (`kr > 0` in some channel).
+    pub fn reflects(&self) -> bool {
+        self.reflectivity.max_element() > 0.0
     }
 }
 

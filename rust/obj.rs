@@ -50,6 +50,7 @@ fn material(m: &tobj::Material) -> Material {
         specular: rgb(m.specular, d.specular),
         shininess: m.shininess.unwrap_or(d.shininess),
         model: d.model,
+        reflectivity: d.reflectivity,
     }
 }
 
@@ -133,7 +134,21 @@ pub fn load(path: &Path) -> Result<Loaded> {
             continue;
         }
         let faces: Vec<i64> = m.indices.iter().map(|&i| i64::from(i)).collect();
-        let normals = (!m.normals.is_empty()).then_some(m.normals.as_slice());
+        // Faces with and without `vn` in one object leave tobj's normals shorter than the
+        // positions, with no way to tell which vertex has one: shade that object flat.
+        let normals = match m.normals.len() {
+            0 => None,
+            n if n == m.positions.len() => Some(m.normals.as_slice()),
+            n => {
+                warnings.push(format!(
+                    "{shown}: object {:?} gives normals for only some vertices ({} of {}); shading it flat",
+                    model.name,
+                    n / 3,
+                    m.positions.len() / 3
+                ));
+                None
+            }
+        };
         let mesh = Mesh::new(&m.positions, &faces, normals).map_err(|e| Error::Parse {
             path: shown.clone(),
             message: format!("object {:?}: {e}", model.name),

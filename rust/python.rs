@@ -20,7 +20,7 @@ use pyo3::types::PyDict;
 
 use crate::bvh::BuildQuality;
 use crate::camera::Camera;
-use crate::effects::{Outputs, Plan};
+use crate::effects::{Options, Outputs, Plan, SceneLight};
 use crate::error::Error;
 use crate::light::Light;
 use crate::material::{self, Material, SpecularModel};
@@ -39,10 +39,10 @@ impl From<Error> for PyErr {
 }
 
 type Rgb = [f64; 3];
-/// `(emissive, ambient, diffuse, specular, shininess, specular_model)`.
-type MaterialArgs = (Rgb, Rgb, Rgb, Rgb, f64, String);
-/// `(kind, intensity, position, direction, attenuation, cutoff_deg, exponent)`.
-type LightArgs = (String, Rgb, Rgb, Rgb, Rgb, f64, f64);
+/// `(emissive, ambient, diffuse, specular, shininess, specular_model, reflectivity)`.
+type MaterialArgs = (Rgb, Rgb, Rgb, Rgb, f64, String, Rgb);
+/// `(kind, intensity, position, direction, attenuation, cutoff_deg, exponent, cast_shadows)`.
+type LightArgs = (String, Rgb, Rgb, Rgb, Rgb, f64, f64, bool);
 /// `(eye, target, up, fov_deg, width, height)`.
 type CameraArgs = (Rgb, Rgb, Rgb, f64, u32, u32);
 
@@ -51,7 +51,7 @@ fn vec3(v: Rgb) -> Vec3A {
 }
 
 fn material_from(args: MaterialArgs) -> PyResult<Material> {
-    let (emissive, ambient, diffuse, specular, shininess, model) = args;
+    let (emissive, ambient, diffuse, specular, shininess, model, reflectivity) = args;
     let model = match model.as_str() {
         "blinn" => SpecularModel::Blinn,
         "phong" => SpecularModel::Phong,
@@ -70,6 +70,7 @@ fn material_from(args: MaterialArgs) -> PyResult<Material> {
         specular: vec3(specular),
         shininess: shininess as f32,
         model,
+        reflectivity: vec3(reflectivity),
     };
     m.validate()?;
     Ok(m)
@@ -88,17 +89,19 @@ fn material_to(m: &Material) -> MaterialArgs {
         f(m.specular),
         f64::from(m.shininess),
         model.to_string(),
+        f(m.reflectivity),
     )
 }
 
 /// A core light from its tuple, in the render space of `geometry` (world space if `None`).
-fn light_from(args: LightArgs, geometry: Option<&Geometry>) -> PyResult<Light> {
-    let (kind, intensity, mut position, direction, mut attenuation, cutoff, exponent) = args;
+fn light_from(args: LightArgs, geometry: Option<&Geometry>, index: usize) -> PyResult<SceneLight> {
+    let (kind, intensity, mut position, direction, mut attenuation, cutoff, exponent, cast_shadows) =
+        args;
     if let Some(g) = geometry {
         position = g.to_render_space(position);
         attenuation = g.attenuation_to_render_space(attenuation);
     }
-    Ok(match kind.as_str() {
+    let light = match kind.as_str() {
         "ambient" => Light::ambient(intensity)?,
         "directional" => Light::directional(direction, intensity)?,
         "point" => Light::point(position, intensity, attenuation)?,
@@ -117,6 +120,11 @@ fn light_from(args: LightArgs, geometry: Option<&Geometry>) -> PyResult<Light> {
             )
             .into())
         }
+    };
+    Ok(SceneLight {
+        light,
+        cast_shadows,
+        index,
     })
 }
 
@@ -189,6 +197,68 @@ struct PyScene {
 }
 
 impl PyScene {
+    /// Validates a render's arguments, builds or reuses the BVH, and places the camera and the
+    /// lights in its render space: `(geometry, build seconds, camera, plan)`.
+    #[allow(clippy::too_many_arguments)]
+    fn plan(
+        &mut self,
+        py: Python<'_>,
+        camera: CameraArgs,
+        lights: Vec<LightArgs>,
+        materials: Vec<MaterialArgs>,
+        background: Rgb,
+        outputs: Vec<String>,
+        spp: u32,
+        seed: u64,
+        max_depth: u32,
+        threads: usize,
+        bvh: &str,
+    ) -> PyResult<(Arc<Geometry>, f64, Camera, Plan)> {
+        // Validate everything before any work; the BVH is built (or reused) first because
+        // the camera and lights are placed in its render space.
+        let (eye, target, up, fov, width, height) = camera;
+        Camera::new(eye, target, up, fov, width, height)?;
+        for (i, l) in lights.iter().enumerate() {
+            light_from(l.clone(), None, i)?;
+        }
+        let materials = materials
+            .into_iter()
+            .map(material_from)
+            .collect::<PyResult<Vec<_>>>()?;
+        if materials.len() != self.instances.len() {
+            return Err(Error::value(
+                "materials",
+                format!(
+                    "need one per instance ({}), got {}",
+                    self.instances.len(),
+                    materials.len()
+                ),
+            )
+            .into());
+        }
+        let outputs = Outputs::parse(&outputs, lights.len())?;
+        let quality = quality_from(bvh)?;
+        let (geometry, build_s) = self.geometry(py, quality, threads)?;
+        let place = |p: Rgb| geometry.to_render_space(p);
+        let camera = Camera::new(place(eye), place(target), up, fov, width, height)?;
+        let lights = lights
+            .into_iter()
+            .enumerate()
+            .map(|(i, l)| light_from(l, Some(&geometry), i))
+            .collect::<PyResult<Vec<_>>>()?;
+        let smooth = self.instances.iter().any(|i| i.mesh.normals.is_some());
+        let options = Options {
+            outputs,
+            spp,
+            seed,
+            max_depth,
+            background,
+        };
+        let mut plan = Plan::new(options, &lights, materials, smooth)?;
+        plan.depth_scale = (1.0 / geometry.scale()) as f32;
+        Ok((geometry, build_s, camera, plan))
+    }
+
     /// The geometry for `quality`, building it (without the GIL) if needed; and the build time.
     fn geometry(
         &mut self,
@@ -252,9 +322,33 @@ impl PyScene {
         Ok(self.geometry(py, quality, threads)?.1)
     }
 
+    /// Each effect and whether a render with these arguments would simulate it, with the reason:
+    /// a list of `(name, on, why)` (builds the BVH if needed, renders nothing).
+    #[allow(clippy::too_many_arguments)]
+    #[pyo3(signature = (camera, lights, materials, background, outputs, spp=1, seed=0, max_depth=1, threads=0, bvh="fast"))]
+    fn explain(
+        &mut self,
+        py: Python<'_>,
+        camera: CameraArgs,
+        lights: Vec<LightArgs>,
+        materials: Vec<MaterialArgs>,
+        background: Rgb,
+        outputs: Vec<String>,
+        spp: u32,
+        seed: u64,
+        max_depth: u32,
+        threads: usize,
+        bvh: &str,
+    ) -> PyResult<Vec<(&'static str, bool, String)>> {
+        let (_, _, _, plan) = self.plan(
+            py, camera, lights, materials, background, outputs, spp, seed, max_depth, threads, bvh,
+        )?;
+        Ok(plan.explain())
+    }
+
     /// Renders; returns a dict of NumPy arrays plus `"stats"`.
     #[allow(clippy::too_many_arguments)]
-    #[pyo3(signature = (camera, lights, materials, background, outputs, spp=1, seed=0, threads=0, bvh="fast", progress=None))]
+    #[pyo3(signature = (camera, lights, materials, background, outputs, spp=1, seed=0, max_depth=1, threads=0, bvh="fast", progress=None))]
     fn render<'py>(
         &mut self,
         py: Python<'py>,
@@ -265,43 +359,15 @@ impl PyScene {
         outputs: Vec<String>,
         spp: u32,
         seed: u64,
+        max_depth: u32,
         threads: usize,
         bvh: &str,
         progress: Option<Bound<'py, PyAny>>,
     ) -> PyResult<Bound<'py, PyDict>> {
-        // Validate everything before any work; the BVH is built (or reused) first because
-        // the camera and lights are placed in its render space (world - geometry origin).
-        let (eye, target, up, fov, width, height) = camera;
-        Camera::new(eye, target, up, fov, width, height)?;
-        for l in &lights {
-            light_from(l.clone(), None)?;
-        }
-        let materials = materials
-            .into_iter()
-            .map(material_from)
-            .collect::<PyResult<Vec<_>>>()?;
-        if materials.len() != self.instances.len() {
-            return Err(Error::value(
-                "materials",
-                format!(
-                    "need one per instance ({}), got {}",
-                    self.instances.len(),
-                    materials.len()
-                ),
-            )
-            .into());
-        }
-        let outputs = Outputs::parse(&outputs)?;
-        let quality = quality_from(bvh)?;
-        let (geometry, build_s) = self.geometry(py, quality, threads)?;
-        let place = |p: Rgb| geometry.to_render_space(p);
-        let camera = Camera::new(place(eye), place(target), up, fov, width, height)?;
-        let lights = lights
-            .into_iter()
-            .map(|l| light_from(l, Some(&geometry)))
-            .collect::<PyResult<Vec<_>>>()?;
-        let mut plan = Plan::new(outputs, spp, seed, &lights, materials, background)?;
-        plan.depth_scale = (1.0 / geometry.scale()) as f32;
+        let (geometry, build_s, camera, plan) = self.plan(
+            py, camera, lights, materials, background, outputs, spp, seed, max_depth, threads, bvh,
+        )?;
+        let height = camera.height;
 
         // Render on the pool; this thread polls for Ctrl-C and reports progress.
         let state = Arc::new(Progress::default());
@@ -315,6 +381,8 @@ impl PyScene {
                 None => rx.recv().map_err(|_| mpsc::RecvTimeoutError::Disconnected),
             }
         };
+        let outputs = plan.outputs.clone();
+        let effects = plan.explain();
         let worker = {
             let (geometry, state) = (geometry.clone(), state.clone());
             std::thread::spawn(move || {
@@ -395,14 +463,29 @@ impl PyScene {
                     .into_pyarray(py),
             )?;
         }
+        for ((name, _), buf) in outputs.terms.iter().zip(frame.terms) {
+            out.set_item(
+                name,
+                Array3::from_shape_vec((h, w, 3), buf.1)
+                    .map_err(shape_err)?
+                    .into_pyarray(py),
+            )?;
+        }
         let s = PyDict::new(py);
         s.set_item("build_s", build_s)?;
         s.set_item("bvh_reused", build_s == 0.0)?;
         s.set_item("trace_s", stats.trace.as_secs_f64())?;
         s.set_item("shade_s", stats.shade.as_secs_f64())?;
         s.set_item("render_s", stats.wall.as_secs_f64())?;
-        s.set_item("rays", stats.camera_rays)?;
+        s.set_item(
+            "rays",
+            stats.camera_rays + stats.shadow_rays + stats.reflection_rays,
+        )?;
         s.set_item("camera_rays", stats.camera_rays)?;
+        s.set_item("shadow_rays", stats.shadow_rays)?;
+        s.set_item("reflection_rays", stats.reflection_rays)?;
+        let on: Vec<&str> = effects.iter().filter(|e| e.1).map(|e| e.0).collect();
+        s.set_item("effects", on)?;
         s.set_item("triangles", geometry.triangle_count())?;
         s.set_item("bvh_triangles", geometry.bvh.triangle_count())?;
         s.set_item(
@@ -500,5 +583,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(brdf, m)?)?;
     m.add("MAX_SPP", crate::effects::MAX_SPP)?;
     m.add("OUTPUTS", crate::effects::Outputs::NAMES.to_vec())?;
+    m.add("MAX_DEPTH", crate::effects::MAX_DEPTH)?;
     Ok(())
 }

@@ -6,6 +6,11 @@
 //! extra pixel-centre ray, traced only when they were requested. Nothing here allocates per
 //! pixel or returns `Result`; everything it reads was validated and fixed in `Plan` and
 //! `Geometry`. Bands are disjoint, so the image does not depend on the thread count.
+//!
+//! Kernels: `render` picks a `Fixed` kernel, compiled for exactly the `Effects` of the plan
+//! (each flag a const generic, so an absent effect's code is not in the loop at all), and
+//! iterates the lights by type. `General` is the same code with the flags read at run time and
+//! one mixed light list; it exists as the benchmark baseline of the specialisation.
 
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex, OnceLock};
@@ -15,13 +20,16 @@ use glam::Vec3A;
 use obvhs::ray::Ray;
 use rayon::prelude::*;
 
-use crate::bvh::Hit;
+use crate::bvh::{new_ray, offset_origin, Hit};
 use crate::camera::Camera;
-use crate::effects::Plan;
+use crate::effects::{
+    Effects, Plan, SceneLight, TERM_AMBIENT, TERM_DIFFUSE, TERM_EMISSIVE, TERM_LIGHT0,
+    TERM_REFLECTED, TERM_SPECULAR,
+};
 use crate::error::{Error, Result};
 use crate::image::{Band, Frame};
-use crate::light::saturate;
-use crate::material::reflect;
+use crate::light::{saturate, Incident, Light};
+use crate::material::{lobe_power, specular_cosine, Material};
 use crate::sample;
 use crate::scene::Geometry;
 
@@ -38,27 +46,135 @@ pub struct Progress {
     pub cancel: AtomicBool,
 }
 
-/// Where the time of one render went, and how many rays it traced.
+/// Where the time of one render went, and how many rays of each kind it traced.
 #[derive(Clone, Debug, Default)]
 pub struct Stats {
-    /// Seconds spent tracing, summed over threads.
+    /// Seconds spent tracing camera rays, summed over threads.
     pub trace: Duration,
-    /// Seconds spent shading, summed over threads.
+    /// Seconds spent shading (including shadow and reflection rays), summed over threads.
     pub shade: Duration,
     /// Wall-clock seconds of the whole loop.
     pub wall: Duration,
     /// Camera rays traced.
     pub camera_rays: u64,
+    /// Occlusion rays traced toward shadow-casting lights.
+    pub shadow_rays: u64,
+    /// Mirror reflection rays traced.
+    pub reflection_rays: u64,
+}
+
+impl Stats {
+    fn add(&mut self, other: &Stats) {
+        self.trace += other.trace;
+        self.shade += other.shade;
+        self.camera_rays += other.camera_rays;
+        self.shadow_rays += other.shadow_rays;
+        self.reflection_rays += other.reflection_rays;
+    }
+}
+
+/// Which optional work a kernel does. `Fixed` answers from const generics (the branches fold
+/// away at compile time); `General` reads flags at run time.
+pub trait Kernel: Copy + Send + Sync {
+    /// Evaluate the specular lobe.
+    fn specular(self) -> bool;
+    /// Trace occlusion rays for shadow-casting lights.
+    fn shadows(self) -> bool;
+    /// Trace mirror reflection rays.
+    fn reflections(self) -> bool;
+    /// Accumulate per-term outputs.
+    fn terms(self) -> bool;
+    /// Interpolate vertex normals.
+    fn smooth(self) -> bool;
+    /// Iterate lights by type (true) or one mixed list with a match per light (false).
+    fn typed_lights(self) -> bool;
+}
+
+/// A kernel compiled for one combination of effects.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Fixed<
+    const SPEC: bool,
+    const SHADOW: bool,
+    const REFL: bool,
+    const TERMS: bool,
+    const SMOOTH: bool,
+>;
+
+impl<
+        const SPEC: bool,
+        const SHADOW: bool,
+        const REFL: bool,
+        const TERMS: bool,
+        const SMOOTH: bool,
+    > Kernel for Fixed<SPEC, SHADOW, REFL, TERMS, SMOOTH>
+{
+    #[inline(always)]
+    fn specular(self) -> bool {
+        SPEC
+    }
+    #[inline(always)]
+    fn shadows(self) -> bool {
+        SHADOW
+    }
+    #[inline(always)]
+    fn reflections(self) -> bool {
+        REFL
+    }
+    #[inline(always)]
+    fn terms(self) -> bool {
+        TERMS
+    }
+    #[inline(always)]
+    fn smooth(self) -> bool {
+        SMOOTH
+    }
+    #[inline(always)]
+    fn typed_lights(self) -> bool {
+        true
+    }
+}
+
+/// The one general kernel: every effect behind a run-time branch (benchmark baseline).
+#[derive(Clone, Copy, Debug)]
+pub struct General(pub Effects);
+
+impl Kernel for General {
+    #[inline(always)]
+    fn specular(self) -> bool {
+        self.0.specular
+    }
+    #[inline(always)]
+    fn shadows(self) -> bool {
+        self.0.shadows
+    }
+    #[inline(always)]
+    fn reflections(self) -> bool {
+        self.0.reflections
+    }
+    #[inline(always)]
+    fn terms(self) -> bool {
+        self.0.terms
+    }
+    #[inline(always)]
+    fn smooth(self) -> bool {
+        self.0.smooth
+    }
+    #[inline(always)]
+    fn typed_lights(self) -> bool {
+        false
+    }
 }
 
 /// A shading point: everything shading needs from a hit.
 #[derive(Clone, Copy, Debug)]
 struct Surface {
-    /// World-space position, from the barycentrics.
+    /// Render-space position, from the barycentrics.
     point: Vec3A,
     /// Unit shading normal, flipped to face the viewer.
     normal: Vec3A,
-    /// Unit direction toward the eye, `V = -d`.
+    /// Unit geometric normal, flipped to face the viewer (for ray offsets).
+    geometric: Vec3A,
+    /// Unit direction toward the viewer, `V = -d`.
     to_eye: Vec3A,
     instance: usize,
     face: usize,
@@ -66,71 +182,269 @@ struct Surface {
 
 /// Resolves a hit into a shading point (two-sided: both normals face the viewer).
 #[inline(always)]
-fn surface(geometry: &Geometry, ray: &Ray, hit: &Hit) -> Surface {
+fn surface<K: Kernel>(k: K, geometry: &Geometry, ray: &Ray, hit: &Hit) -> Surface {
     let [v0, v1, v2] = *geometry.bvh.vertices(hit);
     let point = (1.0 - hit.u - hit.v) * v0 + hit.u * v1 + hit.v * v2;
     let to_eye = -ray.direction;
     let (instance, face) = geometry.locate(hit.triangle);
     // Geometric normal N_g = normalize((v1 - v0) x (v2 - v0)); never zero, degenerate
     // triangles are not in the BVH.
-    let mut ng = (v1 - v0).cross(v2 - v0).normalize();
-    if ng.dot(to_eye) < 0.0 {
-        ng = -ng;
+    let mut geometric = (v1 - v0).cross(v2 - v0).normalize();
+    if geometric.dot(to_eye) < 0.0 {
+        geometric = -geometric;
     }
-    let mut normal = geometry.shading_normal(instance, face, hit).unwrap_or(ng);
-    if normal.dot(to_eye) < 0.0 {
-        normal = -normal;
-    }
+    // Shading normal: the interpolated one turned into the geometric normal's hemisphere
+    // (consistent two-sided shading); where it still faces away from the viewer (the silhouette
+    // of a smooth mesh) it would light the wrong side, so the geometric normal is used there.
+    let smooth = if k.smooth() {
+        geometry.shading_normal(instance, face, hit)
+    } else {
+        None
+    };
+    let normal = match smooth {
+        Some(n) => {
+            let n = if n.dot(geometric) < 0.0 { -n } else { n };
+            if n.dot(to_eye) > 0.0 {
+                n
+            } else {
+                geometric
+            }
+        }
+        None => geometric,
+    };
     Surface {
         point,
         normal,
+        geometric,
         to_eye,
         instance,
         face,
     }
 }
 
-/// `I = ke + ka Ia + sum_i fspot_i fatten_i I_i B_i [kd (N.L_i) + ks spec_i^ns]`, saturated at
-/// the largest f32 (every term is >= 0 and finite factors never make NaN).
-#[inline(always)]
-fn radiance(plan: &Plan, s: &Surface) -> Vec3A {
-    let m = &plan.materials[s.instance];
-    let mut color = m.emissive + m.ambient * plan.ambient;
-    for light in &plan.lights {
-        if let Some(inc) = light.incident(s.point) {
-            let (diffuse, specular) = reflect(m, s.normal, inc.to_light, s.to_eye);
-            color += inc.intensity * (diffuse + specular);
+/// Per-ray counters of secondary rays, kept per band.
+#[derive(Default)]
+struct Secondary {
+    shadow: u64,
+    reflection: u64,
+}
+
+/// Where one shading point's light goes: the colour, the per-term shares, the ray counters.
+struct Sink<'a> {
+    color: Vec3A,
+    /// Split the terms into `terms` (a constant false in kernels without per-term outputs).
+    track: bool,
+    terms: &'a mut [Vec3A],
+    counts: &'a mut Secondary,
+}
+
+/// Everything `shade` reads, bundled so the recursion passes one reference.
+struct Ctx<'a, K: Kernel> {
+    k: K,
+    geometry: &'a Geometry,
+    plan: &'a Plan,
+}
+
+impl<K: Kernel> Ctx<'_, K> {
+    /// Adds one light's `fspot fatten I B [kd N.L + ks spec^ns]` (after the cone and `N.L` tests,
+    /// then the shadow ray: no occlusion ray for a light that contributes nothing here).
+    #[inline(always)]
+    fn light(&self, m: &Material, s: &Surface, l: &SceneLight, inc: Incident, sink: &mut Sink) {
+        let n_dot_l = s.normal.dot(inc.to_light);
+        if n_dot_l <= 0.0 {
+            return;
+        }
+        if self.k.shadows() && l.cast_shadows && self.occluded(s, &inc, sink.counts) {
+            return;
+        }
+        let diffuse = inc.intensity * (m.diffuse * n_dot_l);
+        let specular = if self.k.specular() && m.has_specular() {
+            let spec = lobe_power(
+                specular_cosine(m.model, s.normal, inc.to_light, s.to_eye, n_dot_l),
+                m.shininess,
+            );
+            inc.intensity * (m.specular * spec)
+        } else {
+            Vec3A::ZERO
+        };
+        sink.color += diffuse + specular;
+        if sink.track {
+            sink.terms[TERM_DIFFUSE] += diffuse;
+            sink.terms[TERM_SPECULAR] += specular;
+            sink.terms[TERM_LIGHT0 + l.index] += diffuse + specular;
         }
     }
-    saturate(color)
+
+    /// True when something lies between the shading point and the light (any hit, early exit).
+    #[inline(always)]
+    fn occluded(&self, s: &Surface, inc: &Incident, counts: &mut Secondary) -> bool {
+        counts.shadow += 1;
+        // Leave the surface on the light's side of the geometric normal (Ray Tracing Gems ch. 6);
+        // stop just short of the light itself.
+        let side = if s.geometric.dot(inc.to_light) >= 0.0 {
+            s.geometric
+        } else {
+            -s.geometric
+        };
+        let origin = offset_origin(s.point, side);
+        let tmax = if inc.distance.is_finite() {
+            inc.distance * (1.0 - 1e-5)
+        } else {
+            f32::INFINITY
+        };
+        self.geometry
+            .bvh
+            .occluded(&new_ray(origin, inc.to_light, 0.0, tmax))
+    }
+
+    /// Radiance toward the viewer at a hit; `terms` (when the kernel accumulates them) gets each
+    /// term's share, weighted so the terms sum to the returned colour.
+    fn shade(
+        &self,
+        ray: &Ray,
+        hit: &Hit,
+        depth: u32,
+        terms: &mut [Vec3A],
+        counts: &mut Secondary,
+    ) -> (Vec3A, Surface) {
+        let s = surface(self.k, self.geometry, ray, hit);
+        let plan = self.plan;
+        let m = &plan.materials[s.instance];
+        // I = ke + ka Ia + sum_i fspot_i fatten_i I_i B_i [kd (N.L_i) + ks spec_i^ns]
+        let color = m.emissive + m.ambient * plan.ambient;
+        // Reflection rays shade with an empty `terms`: only the camera ray's hit splits terms.
+        let track = self.k.terms() && !terms.is_empty();
+        if track {
+            terms[TERM_EMISSIVE] += m.emissive;
+            terms[TERM_AMBIENT] += m.ambient * plan.ambient;
+            for a in &plan.ambients {
+                if let Light::Ambient { intensity } = a.light {
+                    terms[TERM_LIGHT0 + a.index] += m.ambient * intensity;
+                }
+            }
+        }
+        let mut sink = Sink {
+            color,
+            track,
+            terms,
+            counts,
+        };
+        if self.k.typed_lights() {
+            for l in &plan.directional {
+                if let Light::Directional {
+                    to_light,
+                    intensity,
+                } = l.light
+                {
+                    let inc = Incident {
+                        to_light,
+                        intensity,
+                        distance: f32::INFINITY,
+                    };
+                    self.light(m, &s, l, inc, &mut sink);
+                }
+            }
+            for l in plan.points.iter().chain(&plan.spots) {
+                if let Some(inc) = l.light.incident(s.point) {
+                    self.light(m, &s, l, inc, &mut sink);
+                }
+            }
+        } else {
+            for l in &plan.lights {
+                if let Some(inc) = l.light.incident(s.point) {
+                    self.light(m, &s, l, inc, &mut sink);
+                }
+            }
+        }
+        let Sink {
+            color,
+            terms,
+            counts,
+            ..
+        } = sink;
+        let mut color = saturate(color);
+        // Mirror reflection: I = (1 - kr) I_local + kr I_reflected; past max_depth the
+        // reflected ray counts as escaped (background).
+        if self.k.reflections() && m.reflects() {
+            let reflected = if depth < plan.max_depth {
+                self.reflect(&s, depth, counts)
+            } else {
+                plan.background
+            };
+            let kr = m.reflectivity;
+            if track {
+                for t in terms.iter_mut() {
+                    *t *= Vec3A::ONE - kr;
+                }
+                terms[TERM_REFLECTED] += kr * reflected;
+            }
+            color = saturate((Vec3A::ONE - kr) * color + kr * reflected);
+        }
+        (color, s)
+    }
+
+    /// Traces the mirror ray `R = d - 2 (d.N) N` and shades what it sees (background on a miss).
+    fn reflect(&self, s: &Surface, depth: u32, counts: &mut Secondary) -> Vec3A {
+        counts.reflection += 1;
+        let d = -s.to_eye;
+        let mut r = d - 2.0 * d.dot(s.normal) * s.normal;
+        if r.dot(s.geometric) <= 0.0 {
+            // An interpolated normal can mirror below the surface: use the geometric one there.
+            r = d - 2.0 * d.dot(s.geometric) * s.geometric;
+        }
+        let ray = new_ray(
+            offset_origin(s.point, s.geometric),
+            r.normalize(),
+            0.0,
+            f32::INFINITY,
+        );
+        match self.geometry.bvh.closest_hit(&ray) {
+            Some(hit) => self.shade(&ray, &hit, depth + 1, &mut [], counts).0,
+            None => self.plan.background,
+        }
+    }
 }
 
 /// Renders one band: its tiles left to right, each sample index in turn.
-fn render_band(geometry: &Geometry, camera: &Camera, plan: &Plan, band: &mut Band) -> Stats {
+fn render_band<K: Kernel>(
+    k: K,
+    geometry: &Geometry,
+    camera: &Camera,
+    plan: &Plan,
+    band: &mut Band,
+) -> Stats {
+    let ctx = Ctx { k, geometry, plan };
     let width = camera.width as usize;
     let mut stats = Stats::default();
-    let mut rays = [Ray::new_inf(Vec3A::ZERO, Vec3A::Z); TILE_PIXELS];
+    let mut counts = Secondary::default();
+    let mut rays = [new_ray(Vec3A::ZERO, Vec3A::Z, 0.0, f32::INFINITY); TILE_PIXELS];
     let mut hits = [None::<Hit>; TILE_PIXELS];
     let mut accum = [Vec3A::ZERO; TILE_PIXELS];
+    // Per-term accumulators: one allocation per band, only when terms were requested.
+    let slots = if k.terms() { plan.term_count } else { 0 };
+    let mut term_accum = vec![Vec3A::ZERO; slots * TILE_PIXELS];
+    let mut sample_terms = vec![Vec3A::ZERO; slots];
     let weight = 1.0 / plan.spp as f32;
-    let outputs = plan.outputs;
+    let outputs = &plan.outputs;
+    let any_color = outputs.color || k.terms();
     let centre_pass = plan.spp > 1 && outputs.any_auxiliary();
     for x0 in (0..width).step_by(TILE) {
         let tw = TILE.min(width - x0);
         let count = tw * band.rows;
-        let pixel = |k: usize| (band.row0 + k / tw, x0 + k % tw);
+        let pixel = |i: usize| (band.row0 + i / tw, x0 + i % tw);
         accum[..count].fill(Vec3A::ZERO);
+        term_accum.fill(Vec3A::ZERO);
         // The colour samples, then (above 1 spp, if needed) the centre ray for the aux outputs.
         let passes = plan.spp + u32::from(centre_pass);
         for s in 0..passes {
             let aux_pass = s == plan.spp || (plan.spp == 1 && outputs.any_auxiliary());
-            let color_pass = s < plan.spp && outputs.color;
+            let color_pass = s < plan.spp && any_color;
             if !aux_pass && !color_pass {
                 continue;
             }
             // Generate: one camera ray per pixel of the tile.
-            for (k, ray) in rays[..count].iter_mut().enumerate() {
-                let (row, col) = pixel(k);
+            for (i, ray) in rays[..count].iter_mut().enumerate() {
+                let (row, col) = pixel(i);
                 let (dx, dy) = if s < plan.spp {
                     let p = sample::pattern(plan.seed, (row * width + col) as u64);
                     sample::offset(s, plan.spp, p)
@@ -148,56 +462,82 @@ fn render_band(geometry: &Geometry, camera: &Camera, plan: &Plan, band: &mut Ban
             stats.trace += t1 - t0;
             stats.camera_rays += count as u64;
             // Shade and write.
-            for k in 0..count {
-                let Some(hit) = &hits[k] else {
+            for i in 0..count {
+                let Some(hit) = &hits[i] else {
                     if color_pass {
-                        accum[k] += plan.background * weight;
+                        accum[i] += plan.background * weight;
+                        // The background is light from infinity: it counts as emitted, so the
+                        // terms sum to the colour on misses too.
+                        if k.terms() {
+                            term_accum[i * slots + TERM_EMISSIVE] += plan.background * weight;
+                        }
                     }
                     continue;
                 };
-                let surf = surface(geometry, &rays[k], hit);
-                if color_pass {
-                    accum[k] += radiance(plan, &surf) * weight;
+                if k.terms() {
+                    sample_terms.fill(Vec3A::ZERO);
                 }
+                let surf = if color_pass {
+                    let (c, surf) = ctx.shade(&rays[i], hit, 0, &mut sample_terms, &mut counts);
+                    accum[i] += c * weight;
+                    if k.terms() {
+                        for (acc, t) in term_accum[i * slots..(i + 1) * slots]
+                            .iter_mut()
+                            .zip(&sample_terms)
+                        {
+                            *acc += *t * weight;
+                        }
+                    }
+                    surf
+                } else {
+                    surface(k, geometry, &rays[i], hit)
+                };
                 if aux_pass {
-                    let (row, col) = pixel(k);
-                    let i = (row - band.row0) * width + col;
+                    let (row, col) = pixel(i);
+                    let p = (row - band.row0) * width + col;
                     if outputs.depth {
-                        band.depth[i] = hit.t * plan.depth_scale;
+                        band.depth[p] = hit.t * plan.depth_scale;
                     }
                     if outputs.normal {
-                        band.normal[3 * i..3 * i + 3].copy_from_slice(&surf.normal.to_array());
+                        band.normal[3 * p..3 * p + 3].copy_from_slice(&surf.normal.to_array());
                     }
                     if outputs.instance_id {
-                        band.instance_id[i] = surf.instance as i32;
+                        band.instance_id[p] = surf.instance as i32;
                     }
                     if outputs.primitive_id {
-                        band.primitive_id[i] = surf.face as i32;
+                        band.primitive_id[p] = surf.face as i32;
                     }
                 }
             }
             stats.shade += t1.elapsed();
         }
-        if outputs.color {
-            for (k, c) in accum[..count].iter().enumerate() {
-                let (row, col) = pixel(k);
-                let i = (row - band.row0) * width + col;
-                band.color[3 * i..3 * i + 3].copy_from_slice(&c.to_array());
+        // Film: write the tile's accumulated colour and terms.
+        for i in 0..count {
+            let (row, col) = pixel(i);
+            let p = 3 * ((row - band.row0) * width + col);
+            if outputs.color {
+                band.color[p..p + 3].copy_from_slice(&accum[i].to_array());
+            }
+            for ((_, slot), buf) in outputs.terms.iter().zip(band.terms.iter_mut()) {
+                buf[p..p + 3].copy_from_slice(&term_accum[i * slots + slot].to_array());
             }
         }
     }
+    stats.shadow_rays = counts.shadow;
+    stats.reflection_rays = counts.reflection;
     stats
 }
 
-/// Renders a frame with the current rayon pool; `Err(Cancelled)` if `progress.cancel` was set.
-pub fn render(
+/// Renders a frame with kernel `k` on the current rayon pool.
+pub fn render_with<K: Kernel>(
+    k: K,
     geometry: &Geometry,
     camera: &Camera,
     plan: &Plan,
     progress: &Progress,
 ) -> Result<(Frame, Stats)> {
     let start = Instant::now();
-    let mut frame = Frame::new(camera.width as usize, camera.height as usize, plan.outputs);
+    let mut frame = Frame::new(camera.width as usize, camera.height as usize, &plan.outputs);
     let mut bands = frame.bands(TILE);
     let parts: Vec<Stats> = bands
         .par_iter_mut()
@@ -205,7 +545,7 @@ pub fn render(
             if progress.cancel.load(Ordering::Relaxed) {
                 return Stats::default();
             }
-            let s = render_band(geometry, camera, plan, band);
+            let s = render_band(k, geometry, camera, plan, band);
             progress.rows_done.fetch_add(band.rows, Ordering::Relaxed);
             s
         })
@@ -214,14 +554,35 @@ pub fn render(
     if progress.cancel.load(Ordering::Relaxed) {
         return Err(Error::Cancelled);
     }
-    let mut stats = parts.into_iter().fold(Stats::default(), |mut a, s| {
-        a.trace += s.trace;
-        a.shade += s.shade;
-        a.camera_rays += s.camera_rays;
-        a
-    });
+    let mut stats = Stats::default();
+    for s in &parts {
+        stats.add(s);
+    }
     stats.wall = start.elapsed();
     Ok((frame, stats))
+}
+
+/// Renders a frame with the kernel specialised for `plan.effects`;
+/// `Err(Cancelled)` if `progress.cancel` was set.
+pub fn render(
+    geometry: &Geometry,
+    camera: &Camera,
+    plan: &Plan,
+    progress: &Progress,
+) -> Result<(Frame, Stats)> {
+    // One `if` per effect picks one of the 32 monomorphised kernels.
+    macro_rules! pick {
+        ($($done:ident)*; $flag:ident $($rest:ident)*) => {
+            if plan.effects.$flag { pick!($($done)* true_; $($rest)*) } else { pick!($($done)* false_; $($rest)*) }
+        };
+        ($($b:ident)*;) => { pick!(@run $($b)*) };
+        (@run $a:ident $b:ident $c:ident $d:ident $e:ident) => {
+            render_with(Fixed::<{ pick!(@v $a) }, { pick!(@v $b) }, { pick!(@v $c) }, { pick!(@v $d) }, { pick!(@v $e) }>, geometry, camera, plan, progress)
+        };
+        (@v true_) => { true };
+        (@v false_) => { false };
+    }
+    pick!(; specular shadows reflections terms smooth)
 }
 
 /// Runs `f` on a rayon pool of `threads` workers (0 = one per core); pools are kept per size.

@@ -194,6 +194,16 @@ impl Geometry {
         [a, b / self.scale, c / (self.scale * self.scale)]
     }
 
+    /// True when some instance has vertex normals (smooth shading).
+    pub fn has_normals(&self) -> bool {
+        self.normals.iter().any(Option::is_some)
+    }
+
+    /// Number of instances.
+    pub fn instance_count(&self) -> usize {
+        self.instances.len()
+    }
+
     /// Total triangles over all instances (including zero-area ones the BVH leaves out).
     pub fn triangle_count(&self) -> usize {
         *self.first_triangle.last().unwrap_or(&0) as usize

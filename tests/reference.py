@@ -134,7 +134,10 @@ def render(scene: pt.Scene, camera: pt.Camera):
             nv = normals[k]
             n = (1 - uu - vv) * nv[:, 0] + uu * nv[:, 1] + vv * nv[:, 2]
             n /= np.linalg.norm(n, axis=1, keepdims=True)
-        n = np.where(np.sum(n * view, axis=1, keepdims=True) < 0, -n, n)
+            # Into the (viewer-facing) geometric normal's hemisphere; where it still faces away
+            # from the viewer, the geometric normal (README, "Normals").
+            n = np.where(np.sum(n * ng, axis=1, keepdims=True) < 0, -n, n)
+            n = np.where(np.sum(n * view, axis=1, keepdims=True) > 0, n, ng)
         color[sel] = shade_point(material, scene.lights, x, n, view)
         normal[sel] = n
     margin = np.where(hit, edge_margin(u, v), np.inf)

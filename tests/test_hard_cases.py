@@ -144,7 +144,8 @@ def test_n_dot_l_slightly_negative_gives_no_direct_light():
 
 
 def test_interpolated_normal_facing_away_is_flipped_to_the_viewer():
-    # Geometric normal +z faces the camera; the supplied normals point to -z (away).
+    # Geometric normal +z faces the camera; the supplied normals point to -z (away): they are
+    # flipped into the geometric normal's hemisphere.
     mesh = pt.Mesh(corner_triangle().vertices, [[0, 1, 2]], normals=[[0, 0, -1]] * 3)
     light = pt.DirectionalLight(direction=(0.0, 0.0, -1.0), intensity=1.0)
     f = single(mesh, M, AMBIENT, light, outputs=["color", "normal"])
@@ -153,16 +154,28 @@ def test_interpolated_normal_facing_away_is_flipped_to_the_viewer():
     np.testing.assert_allclose(f.color[0, 0], BASE + 0.5 + 0.25, rtol=1e-6)
 
 
+def test_interpolated_normal_past_the_silhouette_falls_back_to_the_geometric_one():
+    # The supplied normal is in the geometric normal's hemisphere (+z) but faces away from this
+    # viewer (a smooth mesh's silhouette): shading uses the geometric normal +z instead.
+    tilted = np.array([-0.9, 0.0, 0.3]) / np.linalg.norm([-0.9, 0.0, 0.3])
+    mesh = pt.Mesh(corner_triangle().vertices, [[0, 1, 2]], normals=[tilted] * 3)
+    camera = one_pixel_camera(eye=(3.3, 0.3, 1.0), target=(0.3, 0.3, 0.0))  # V.tilted < 0
+    f = single(mesh, M, AMBIENT, pt.DirectionalLight((0.0, 0.0, -1.0)), camera=camera, outputs=["normal"])
+    np.testing.assert_allclose(f.normal[0, 0], (0.0, 0.0, 1.0), atol=1e-7)
+
+
 def test_negative_n_dot_h_is_clamped_before_the_power():
     # Light grazing from +x, viewer from -x side: N.L > 0 but N.H < 0 is impossible for unit
     # vectors above the surface; test the Phong lobe instead, where R.V < 0 happens.
     m = pt.Material(ambient=0.0, diffuse=0.0, specular=1.0, shininess=3.0, specular_model="phong")
     light = pt.DirectionalLight(direction=(-1.0, 0.0, -1.0), intensity=1.0)  # L = (1, 0, 1)/sqrt 2
-    cam = one_pixel_camera(eye=(3.0, 0.0, 3.0), target=(0.0, 0.0, 0.0))  # V = L: R.V = 0 exactly
-    f = single(corner_triangle(), m, light, camera=cam)
-    assert f.color[0, 0, 0] == 0.0
-    cam2 = one_pixel_camera(eye=(3.0, 0.0, 1.0), target=(0.0, 0.0, 0.0))  # R.V < 0
-    assert single(corner_triangle(), m, light, camera=cam2).color[0, 0, 0] == 0.0
+    # V = L: R = (-1, 0, 1)/sqrt2 is perpendicular to V, R.V = 0 exactly.
+    cam = one_pixel_camera(eye=(3.3, 0.3, 3.0), target=(0.3, 0.3, 0.0))
+    f = single(corner_triangle(), m, light, camera=cam, outputs=["color", "instance_id"])
+    assert f.instance_id[0, 0] == 0 and f.color[0, 0, 0] == 0.0
+    cam2 = one_pixel_camera(eye=(3.3, 0.3, 1.0), target=(0.3, 0.3, 0.0))  # R.V < 0
+    f2 = single(corner_triangle(), m, light, camera=cam2, outputs=["color", "instance_id"])
+    assert f2.instance_id[0, 0] == 0 and f2.color[0, 0, 0] == 0.0
     assert np.all(pt.brdf(m, (1.0, 0.0, 1.0), (1.0, 0.0, 0.2)) == 0.0)
 
 

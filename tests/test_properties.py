@@ -4,7 +4,7 @@ every output finite, 0 <= color <= the analytic bound, unit normals on hits, dep
 from __future__ import annotations
 
 import numpy as np
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 import phongtrace as pt
@@ -30,6 +30,7 @@ def materials(draw):
         specular=draw(st.tuples(unit_interval, unit_interval, unit_interval)),
         shininess=draw(st.one_of(st.floats(0, 200), st.sampled_from([0.0, 1.0, 1e4]))),
         specular_model=draw(st.sampled_from(["blinn", "phong"])),
+        reflectivity=draw(st.one_of(st.just(0.0), st.tuples(unit_interval, unit_interval, unit_interval))),
     )
 
 
@@ -45,19 +46,20 @@ def lights(draw):
     intensity = draw(rgb)
     if kind == "ambient":
         return pt.AmbientLight(intensity)
+    shadows = draw(st.booleans())
     if kind == "directional":
-        return pt.DirectionalLight(draw(nonzero_vec), intensity)
+        return pt.DirectionalLight(draw(nonzero_vec), intensity, cast_shadows=shadows)
     if kind == "point":
-        return pt.PointLight(draw(vec), intensity, draw(attenuation))
+        return pt.PointLight(draw(vec), intensity, draw(attenuation), cast_shadows=shadows)
     return pt.SpotLight(draw(vec), draw(nonzero_vec), intensity, cutoff=draw(st.floats(0, 180)),
-                        exponent=draw(st.one_of(st.floats(0, 100), st.just(0.0))), attenuation=draw(attenuation))
+                        exponent=draw(st.one_of(st.floats(0, 100), st.just(0.0))), attenuation=draw(attenuation),
+                        cast_shadows=shadows)
 
 
 @st.composite
 def transforms(draw):
     a = np.array(draw(st.lists(st.floats(-3, 3), min_size=9, max_size=9))).reshape(3, 3)
-    if abs(np.linalg.det(a)) < 1e-2:
-        a = a + np.eye(3) * 2
+    assume(abs(np.linalg.det(a)) > 1e-2 * max(np.abs(a).max(), 1e-300) ** 3)
     m = np.eye(4)
     m[:3, :3] = a
     m[:3, 3] = draw(vec)
@@ -81,13 +83,36 @@ def scenes(draw):
             light = type(light)(**{**light.__dict__, "position": np.array(light.position) * scale + shift})
         scene.add_light(light)
     eye = np.array(draw(nonzero_vec)) * 2
-    camera = pt.Camera(eye=eye * scale + shift, target=(m[:3, 3]), up=draw(nonzero_vec), fov=draw(st.floats(1, 179)),
-                       width=draw(st.integers(1, 12)), height=draw(st.integers(1, 9)))
-    return scene, camera
+    try:
+        camera = pt.Camera(eye=eye * scale + shift, target=(m[:3, 3]), up=draw(nonzero_vec),
+                           fov=draw(st.floats(1, 179)), width=draw(st.integers(1, 12)), height=draw(st.integers(1, 9)))
+    except ValueError:  # up parallel to the view, or eye on the target: not a valid camera
+        assume(False)
+    return scene, camera, draw(st.integers(0, 3))
 
 
-def bound(scene: pt.Scene, camera: pt.Camera, depth: np.ndarray, instance: np.ndarray) -> np.ndarray:
-    """ke + ka Ia + sum_i I_i fatten_i (kd + ks) per pixel, in float64 (fspot <= 1, lobes <= 1)."""
+@np.errstate(over="ignore", invalid="ignore", divide="ignore")  # inf * 0 cases are masked by np.where
+def global_bound(scene: pt.Scene) -> float:
+    """The largest local colour any point can have: fatten <= 1/a (inf when a = 0)."""
+    ia = sum((np.array(li.intensity) for li in scene.lights if isinstance(li, pt.AmbientLight)), np.zeros(3))
+    worst = float(np.max(scene.background))
+    for _, mat, _ in scene.instances:
+        b = np.array(mat.emissive) + np.array(mat.ambient) * ia
+        for li in scene.lights:
+            if isinstance(li, pt.AmbientLight):
+                continue
+            fmax = 1.0 if isinstance(li, pt.DirectionalLight) else (
+                np.inf if li.attenuation[0] == 0 else 1 / li.attenuation[0])
+            term = np.array(li.intensity) * (np.array(mat.diffuse) + np.array(mat.specular))
+            b = b + np.where(term == 0, 0.0, fmax * term)  # a light that adds nothing bounds nothing
+        worst = max(worst, float(np.max(b)))
+    return min(worst, F32_MAX)
+
+
+@np.errstate(over="ignore", invalid="ignore", divide="ignore")
+def bound(scene: pt.Scene, camera: pt.Camera, depth: np.ndarray, instance: np.ndarray, max_depth: int) -> np.ndarray:
+    """ke + ka Ia + sum_i I_i fatten_i (kd + ks) per pixel, in float64 (fspot <= 1, lobes <= 1);
+    for a mirror, (1 - kr) of that plus kr of the largest colour anything it reflects can have."""
     d = camera.ray_directions()
     x = np.array(camera.eye) + np.where(np.isfinite(depth), depth, 0)[..., None] * d
     out = np.zeros(depth.shape + (3,))
@@ -108,10 +133,16 @@ def bound(scene: pt.Scene, camera: pt.Camera, depth: np.ndarray, instance: np.nd
                 r = np.maximum(r - 1e-5 * (np.abs(x).max(axis=-1) + np.abs(li.position).max() + 1), 0)
                 a, bb, c = li.attenuation
                 denom = a + bb * r + c * r * r
-                fatten = np.where(denom > 0, 1 / np.where(denom > 0, denom, 1), 1.0) if (a, bb, c) != (0, 0, 0) \
-                    else np.ones(depth.shape)
-            with np.errstate(over="ignore"):
-                b += np.minimum(fatten[..., None] * np.array(li.intensity), F32_MAX) * kdks
+                with np.errstate(over="ignore", divide="ignore"):
+                    inverse = 1 / np.where(denom > 0, denom, 1)
+                fatten = np.where(denom > 0, inverse, 1.0) if (a, bb, c) != (0, 0, 0) else np.ones(depth.shape)
+            intensity = np.array(li.intensity)
+            with np.errstate(over="ignore", invalid="ignore"):
+                scaled = np.where(intensity == 0, 0.0, fatten[..., None] * intensity)  # 0 * inf is 0 here
+            b += np.minimum(scaled, F32_MAX) * kdks
+        kr = np.array(mat.reflectivity)
+        if max_depth > 0 and kr.max() > 0:
+            b = (1 - kr) * b + kr * global_bound(scene)
         out[sel] = b[sel]
     return np.minimum(out, F32_MAX)
 
@@ -119,15 +150,16 @@ def bound(scene: pt.Scene, camera: pt.Camera, depth: np.ndarray, instance: np.nd
 @settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(scenes())
 def test_outputs_are_finite_bounded_and_unit(sc):
-    scene, camera = sc
-    f = pt.render(scene, camera, outputs=["color", "depth", "normal", "instance_id", "primitive_id"])
+    scene, camera, max_depth = sc
+    f = pt.render(scene, camera, outputs=["color", "depth", "normal", "instance_id", "primitive_id"],
+                  max_depth=max_depth)
     assert np.all(np.isfinite(f.color)) and np.all(f.color >= 0)
     hit = f.instance_id >= 0
     assert np.all((f.depth > 0) | np.isinf(f.depth))
     assert np.all(np.isinf(f.depth[~hit])) and np.all(np.isfinite(f.depth[hit]))
     np.testing.assert_allclose(np.linalg.norm(f.normal[hit], axis=-1), 1.0, rtol=1e-5)
     assert np.all(f.normal[~hit] == 0)
-    upper = bound(scene, camera, f.depth.astype(np.float64), f.instance_id)
+    upper = bound(scene, camera, f.depth.astype(np.float64), f.instance_id, max_depth)
     over = f.color[hit] > upper[hit] * (1 + 1e-4) + 1e-6
     assert not np.any(over), (f.color[hit][over.any(-1)], upper[hit][over.any(-1)])
     np.testing.assert_array_equal(f.color[~hit], np.broadcast_to(np.float32(scene.background), f.color[~hit].shape))

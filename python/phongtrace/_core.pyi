@@ -13,13 +13,13 @@ from typing import Any, final
 import numpy as np
 import numpy.typing as npt
 
-__all__ = ["MAX_SPP", "OUTPUTS", "Mesh", "Scene", "brdf", "load_obj"]
+__all__ = ["MAX_DEPTH", "MAX_SPP", "OUTPUTS", "Mesh", "Scene", "brdf", "load_obj"]
 
 _Rgb = tuple[float, float, float]
-#: ``(emissive, ambient, diffuse, specular, shininess, specular_model)``.
-_MaterialArgs = tuple[_Rgb, _Rgb, _Rgb, _Rgb, float, str]
-#: ``(kind, intensity, position, direction, attenuation, cutoff_deg, exponent)``.
-_LightArgs = tuple[str, _Rgb, _Rgb, _Rgb, _Rgb, float, float]
+#: ``(emissive, ambient, diffuse, specular, shininess, specular_model, reflectivity)``.
+_MaterialArgs = tuple[_Rgb, _Rgb, _Rgb, _Rgb, float, str, _Rgb]
+#: ``(kind, intensity, position, direction, attenuation, cutoff_deg, exponent, cast_shadows)``.
+_LightArgs = tuple[str, _Rgb, _Rgb, _Rgb, _Rgb, float, float, bool]
 #: ``(eye, target, up, fov_deg, width, height)``.
 _CameraArgs = tuple[_Rgb, _Rgb, _Rgb, float, int, int]
 #: One OBJ object: ``(name, vertices, faces, normals or None, material tuple or None)``.
@@ -33,7 +33,10 @@ _Loaded = tuple[
 
 #: The largest samples-per-pixel count a render accepts.
 MAX_SPP: int
-#: The output names a render accepts: color, depth, normal, instance_id, primitive_id.
+#: The largest mirror-reflection depth a render accepts.
+MAX_DEPTH: int
+#: The fixed output names a render accepts (besides ``light:<index>``): color, depth, normal,
+#: instance_id, primitive_id, and the per-term emissive, ambient, diffuse, specular, reflected.
 OUTPUTS: list[str]
 
 @final
@@ -70,6 +73,21 @@ class Scene:
         """True when a BVH is built and current."""
     def build(self, bvh: str = "fast", threads: int = 0) -> float:
         """Builds the BVH now if it is missing or was built with another preset; returns seconds."""
+    def explain(
+        self,
+        camera: _CameraArgs,
+        lights: Sequence[_LightArgs],
+        materials: Sequence[_MaterialArgs],
+        background: _Rgb,
+        outputs: Sequence[str],
+        spp: int = 1,
+        seed: int = 0,
+        max_depth: int = 1,
+        threads: int = 0,
+        bvh: str = "fast",
+    ) -> list[tuple[str, bool, str]]:
+        """Each effect and whether a render with these arguments would simulate it, with the
+        reason: ``(name, on, why)`` (builds the BVH if needed, renders nothing)."""
     def render(
         self,
         camera: _CameraArgs,
@@ -79,6 +97,7 @@ class Scene:
         outputs: Sequence[str],
         spp: int = 1,
         seed: int = 0,
+        max_depth: int = 1,
         threads: int = 0,
         bvh: str = "fast",
         progress: Callable[[int, int], object] | None = None,

@@ -1,8 +1,14 @@
-"""Lights. Directions are the way light travels; intensities are scalars (white) or RGB."""
+"""Lights. Directions are the way light travels; intensities are scalars (white) or RGB.
+
+``cast_shadows=True`` (off by default, as in the local illumination model) traces an occlusion
+ray from each lit point toward the light: to infinity for directional lights, to the light's
+position for point and spot lights."""
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+
+import numpy as np
 
 from ._validate import number, rgb, vec3
 
@@ -15,6 +21,12 @@ def _attenuation(value: object) -> RGB:
     if min(a) < 0:
         raise ValueError(f"attenuation must be >= 0 (a, b, c of 1/(a + b r + c r^2)), got {a}")
     return a
+
+
+def _flag(name: str, value: object) -> bool:
+    if not isinstance(value, (bool, np.bool_)):
+        raise TypeError(f"{name} must be True or False, got {type(value).__name__} {value!r}")
+    return bool(value)
 
 
 def _direction(value: object) -> RGB:
@@ -34,7 +46,7 @@ class AmbientLight:
         object.__setattr__(self, "intensity", rgb("intensity", intensity))
 
     def _args(self) -> tuple:
-        return ("ambient", self.intensity, _ZERO, _ZERO, _ZERO, 0.0, 0.0)
+        return ("ambient", self.intensity, _ZERO, _ZERO, _ZERO, 0.0, 0.0, False)
 
 
 @dataclass(frozen=True, init=False)
@@ -44,12 +56,16 @@ class DirectionalLight:
     direction: RGB
     intensity: RGB
 
-    def __init__(self, direction: object = (0.0, -1.0, 0.0), intensity: object = 1.0) -> None:
+    cast_shadows: bool
+
+    def __init__(self, direction: object = (0.0, -1.0, 0.0), intensity: object = 1.0,
+                 cast_shadows: bool = False) -> None:
         object.__setattr__(self, "direction", _direction(direction))
         object.__setattr__(self, "intensity", rgb("intensity", intensity))
+        object.__setattr__(self, "cast_shadows", _flag("cast_shadows", cast_shadows))
 
     def _args(self) -> tuple:
-        return ("directional", self.intensity, _ZERO, self.direction, _ZERO, 0.0, 0.0)
+        return ("directional", self.intensity, _ZERO, self.direction, _ZERO, 0.0, 0.0, self.cast_shadows)
 
 
 @dataclass(frozen=True, init=False)
@@ -63,13 +79,17 @@ class PointLight:
     intensity: RGB
     attenuation: RGB
 
-    def __init__(self, position: object, intensity: object = 1.0, attenuation: object = (1.0, 0.0, 0.0)) -> None:
+    cast_shadows: bool
+
+    def __init__(self, position: object, intensity: object = 1.0, attenuation: object = (1.0, 0.0, 0.0),
+                 cast_shadows: bool = False) -> None:
         object.__setattr__(self, "position", vec3("position", position))
         object.__setattr__(self, "intensity", rgb("intensity", intensity))
         object.__setattr__(self, "attenuation", _attenuation(attenuation))
+        object.__setattr__(self, "cast_shadows", _flag("cast_shadows", cast_shadows))
 
     def _args(self) -> tuple:
-        return ("point", self.intensity, self.position, _ZERO, self.attenuation, 0.0, 0.0)
+        return ("point", self.intensity, self.position, _ZERO, self.attenuation, 0.0, 0.0, self.cast_shadows)
 
 
 @dataclass(frozen=True, init=False)
@@ -83,6 +103,7 @@ class SpotLight:
     cutoff: float
     exponent: float
     attenuation: RGB
+    cast_shadows: bool
 
     def __init__(
         self,
@@ -92,6 +113,7 @@ class SpotLight:
         cutoff: object = 30.0,
         exponent: object = 8.0,
         attenuation: object = (1.0, 0.0, 0.0),
+        cast_shadows: bool = False,
     ) -> None:
         cut = number("cutoff", cutoff)
         if not 0 <= cut <= 180:
@@ -106,9 +128,11 @@ class SpotLight:
         set_(self, "cutoff", cut)
         set_(self, "exponent", exp)
         set_(self, "attenuation", _attenuation(attenuation))
+        set_(self, "cast_shadows", _flag("cast_shadows", cast_shadows))
 
     def _args(self) -> tuple:
-        return ("spot", self.intensity, self.position, self.direction, self.attenuation, self.cutoff, self.exponent)
+        return ("spot", self.intensity, self.position, self.direction, self.attenuation, self.cutoff, self.exponent,
+                self.cast_shadows)
 
 
 Light = (AmbientLight, DirectionalLight, PointLight, SpotLight)

@@ -31,6 +31,10 @@ class Material:
     ``I = emissive + ambient * Ia + sum over lights of
     fspot * fatten * I_light * [diffuse (N.L) + specular spec^shininess]`` where ``N.L > 0``, with
     ``spec = N.H`` (``specular_model="blinn"``) or ``R.V`` (``"phong"``).
+
+    ``reflectivity`` (``kr``, in [0, 1]) makes a mirror: the colour becomes
+    ``(1 - kr) * local + kr * reflected``, where ``reflected`` is what the mirror ray sees
+    (the background if it escapes or once ``max_depth`` bounces are used up).
     """
 
     emissive: RGB = (0.0, 0.0, 0.0)
@@ -39,6 +43,7 @@ class Material:
     specular: RGB = (0.2, 0.2, 0.2)
     shininess: float = 32.0
     specular_model: str = "blinn"
+    reflectivity: RGB = (0.0, 0.0, 0.0)
 
     def __init__(
         self,
@@ -48,6 +53,7 @@ class Material:
         specular: object = 0.2,
         shininess: object = 32.0,
         specular_model: str = "blinn",
+        reflectivity: object = 0.0,
     ) -> None:
         set_ = object.__setattr__
         set_(self, "emissive", rgb("emissive", emissive))
@@ -63,6 +69,10 @@ class Material:
         if specular_model not in ("blinn", "phong"):
             raise ValueError(f'specular_model must be "blinn" or "phong", got {specular_model!r}')
         set_(self, "specular_model", specular_model)
+        kr = rgb("reflectivity", reflectivity)
+        if max(kr) > 1:
+            raise ValueError(f"reflectivity must be in [0, 1], got {kr}")
+        set_(self, "reflectivity", kr)
 
     @classmethod
     def preset(cls, name: str, color: object = (1.0, 1.0, 1.0), **overrides: object) -> Material:
@@ -88,7 +98,8 @@ class Material:
         return cls(**fields)  # type: ignore[arg-type]
 
     def _args(self) -> tuple:
-        return (self.emissive, self.ambient, self.diffuse, self.specular, self.shininess, self.specular_model)
+        return (self.emissive, self.ambient, self.diffuse, self.specular, self.shininess, self.specular_model,
+                self.reflectivity)
 
 
 def _directions(name: str, value: object) -> np.ndarray:

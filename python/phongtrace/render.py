@@ -12,8 +12,10 @@ from ._validate import integer
 from .camera import Camera
 from .scene import Scene
 
-#: Output names ``render`` accepts.
+#: Output names ``render`` accepts, besides ``"light:<index>"`` (one light's contribution).
 OUTPUTS = tuple(_core.OUTPUTS)
+#: The per-term outputs among them: with ``"light:<index>"`` they sum exactly to ``color``.
+TERMS = ("emissive", "ambient", "diffuse", "specular", "reflected")
 
 
 def _srgb_encode(linear: np.ndarray) -> np.ndarray:
@@ -29,12 +31,19 @@ class Frame:
     - ``normal``: (H, W, 3) float32 world-space unit shading normal facing the viewer, zeros on a miss
     - ``instance_id``: (H, W) int32 instance id, -1 on a miss
     - ``primitive_id``: (H, W) int32 face index within its mesh, -1 on a miss
+    - ``terms``: the requested per-term outputs by name (``"emissive"``, ``"ambient"``,
+      ``"diffuse"``, ``"specular"``, ``"reflected"``, ``"light:<index>"``), (H, W, 3) float32 each;
+      ``frame["diffuse"]`` reads any output by name. The terms sum to ``color`` at every pixel
+      (where a ray escapes, the background counts as ``emissive``)
     - ``stats``: seconds per phase (``build_s``, ``trace_s``, ``shade_s`` summed over threads,
-      ``render_s`` wall clock), rays traced, triangles, threads
+      ``render_s`` wall clock), rays by kind (``camera_rays``, ``shadow_rays``,
+      ``reflection_rays``), triangles, threads, and ``effects``: what was simulated
     """
 
     def __init__(self, arrays: dict) -> None:
         self.stats: dict = arrays.pop("stats")
+        fixed = ("color", "depth", "normal", "instance_id", "primitive_id")
+        self.terms: dict[str, np.ndarray] = {k: v for k, v in arrays.items() if k not in fixed}
         self.color: np.ndarray | None = arrays.get("color")
         self.depth: np.ndarray | None = arrays.get("depth")
         self.normal: np.ndarray | None = arrays.get("normal")
@@ -85,9 +94,25 @@ class Frame:
 
         save_exr(self, path)
 
+    def __getitem__(self, name: str) -> np.ndarray:
+        """Any requested output by name, e.g. ``frame["depth"]`` or ``frame["light:0"]``."""
+        if name in self.terms:
+            return self.terms[name]
+        fixed = ("color", "depth", "normal", "instance_id", "primitive_id")
+        value = getattr(self, name) if name in fixed else None
+        if value is None:
+            raise KeyError(f"{name!r} was not rendered; this frame has {self.outputs}")
+        return value
+
+    @property
+    def outputs(self) -> list[str]:
+        """The names of the outputs this frame holds."""
+        fixed = [n for n in ("color", "depth", "normal", "instance_id", "primitive_id") if getattr(self, n) is not None]
+        return fixed + list(self.terms)
+
     def __repr__(self) -> str:
-        present = [n for n in OUTPUTS if getattr(self, n) is not None]
-        shape = next(getattr(self, n).shape[:2] for n in present)
+        present = self.outputs
+        shape = self[present[0]].shape[:2]
         return f"Frame({shape[1]}x{shape[0]}, outputs={present})"
 
 
@@ -98,6 +123,7 @@ def render(
     outputs: Iterable[str] = ("color",),
     *,
     seed: int = 0,
+    max_depth: int = 1,
     threads: int | None = None,
     progress: Callable[[int, int], object] | None = None,
 ) -> Frame:
@@ -109,7 +135,25 @@ def render(
     count (``None`` = one per core); the image is the same for any count. ``progress`` is called
     as ``progress(rows_done, rows_total)`` about 20 times a second. The GIL is released while
     rendering, and Ctrl-C stops the render with KeyboardInterrupt.
+
+    ``max_depth`` bounds the mirror bounces followed for materials with ``reflectivity > 0``
+    (0 turns reflections off). Per-term outputs (:data:`TERMS` and ``"light:<index>"``) are
+    computed only when requested; ``frame.stats["effects"]`` lists what was simulated and
+    :func:`explain` says why.
     """
+    return Frame(scene._native.render(**_native_args(scene, camera, spp, outputs, seed, max_depth, threads),
+                                      progress=_progress(progress)))
+
+
+def _progress(progress: object) -> object:
+    if progress is not None and not callable(progress):
+        raise TypeError(f"progress must be callable or None, got {type(progress).__name__}")
+    return progress
+
+
+def _native_args(scene: object, camera: object, spp: object, outputs: object, seed: object, max_depth: object,
+                 threads: object) -> dict:
+    """Validates render arguments and returns the native call's keyword arguments."""
     if not isinstance(scene, Scene):
         raise TypeError(f"scene must be a phongtrace.Scene, got {type(scene).__name__}")
     if not isinstance(camera, Camera):
@@ -120,23 +164,35 @@ def render(
     if isinstance(outputs, str):
         outputs = (outputs,)
     names = list(outputs)
-    unknown = [n for n in names if n not in OUTPUTS]
+    lights = len(scene.lights)
+    valid = set(OUTPUTS) | {f"light:{i}" for i in range(lights)}
+    unknown = [n for n in names if n not in valid]
     if unknown or not names:
-        raise ValueError(f"outputs must be a non-empty list of {list(OUTPUTS)}, got {names}")
+        raise ValueError(
+            f"outputs must be a non-empty list of {list(OUTPUTS)} or 'light:<index>' with index < {lights}, got {names}"
+        )
     seed = integer("seed", seed, minimum=0)
+    depth = integer("max_depth", max_depth, minimum=0)
+    if depth > _core.MAX_DEPTH:
+        raise ValueError(f"max_depth must be at most {_core.MAX_DEPTH}, got {depth}")
     nthreads = 0 if threads is None else integer("threads", threads, minimum=1)
-    if progress is not None and not callable(progress):
-        raise TypeError(f"progress must be callable or None, got {type(progress).__name__}")
-    arrays = scene._native.render(
-        camera._args(),
-        [light._args() for light in scene.lights],
-        [m._args() for m in scene._materials],
-        scene.background,
-        names,
-        spp=spp,
-        seed=seed % (1 << 64),
-        threads=nthreads,
-        bvh=scene.bvh,
-        progress=progress,
-    )
-    return Frame(arrays)
+    return {
+        "camera": camera._args(),
+        "lights": [light._args() for light in scene.lights],
+        "materials": [m._args() for m in scene._materials],
+        "background": scene.background,
+        "outputs": names,
+        "spp": spp,
+        "seed": seed % (1 << 64),
+        "max_depth": depth,
+        "threads": nthreads,
+        "bvh": scene.bvh,
+    }
+
+
+def explain(scene: Scene, camera: Camera, spp: int = 1, outputs: Iterable[str] = ("color",), *, seed: int = 0,
+            max_depth: int = 1, threads: int | None = None) -> list[tuple[str, bool, str]]:
+    """What a :func:`render` with these arguments would simulate: ``(effect, on, why)`` per effect,
+    e.g. ``("spot lights", False, "the scene has 0 spot lights (cone test)")``. Renders nothing
+    (the BVH is built if it was not)."""
+    return scene._native.explain(**_native_args(scene, camera, spp, outputs, seed, max_depth, threads))
