@@ -13,10 +13,10 @@
 
 use std::time::{Duration, Instant};
 
-use glam::{DVec3, UVec2, Vec3A};
+use glam::{DVec3, UVec2, Vec3A, Vec4};
 use obvhs::{
     bvh2::reinsertion::ReinsertionOptimizer,
-    cwbvh::{bvh2_to_cwbvh::bvh2_to_cwbvh, CwBvh},
+    cwbvh::{bvh2_to_cwbvh::bvh2_to_cwbvh, node::extract_byte64, node::CwBvhNode, CwBvh},
     ploc::PlocBuilder,
     ray::Ray,
     triangle::Triangle,
@@ -130,6 +130,61 @@ pub fn offset_origin(p: Vec3A, n: Vec3A) -> Vec3A {
     Vec3A::new(bump(p.x, n.x), bump(p.y, n.y), bump(p.z, n.z))
 }
 
+/// Which children of a CWBVH node `ray` enters within `[ray.tmin, ray.tmax]`, as obvhs's
+/// traversal hit mask.
+///
+/// The slab test of obvhs's `CwBvhNode::intersect_ray` (Ylitie et al. 2017, 4 children at a
+/// time in SSE), with one change: obvhs clamps the entry distance to a fixed 1e-4 instead of
+/// `ray.tmin`, so boxes a ray leaves within 1e-4 of its origin are skipped, and with them a
+/// surface 1e-4 in front of the camera or an occluder 1e-4 from a shadow ray's start. Here the
+/// ray's own interval is used, so visibility does not depend on an absolute distance.
+#[inline(always)]
+fn intersect_node(node: &CwBvhNode, ray: &Ray, oct_inv4: u32) -> u32 {
+    let dir_inv = node.compute_extent() * ray.inv_direction;
+    let origin = (Vec3A::from(node.p) - ray.origin) * ray.inv_direction;
+    let (child_bits8, bit_index8) = node.get_child_and_index_bits(oct_inv4);
+    let q = |v: &[u8; 8], i: usize| {
+        Vec4::new(
+            f32::from(v[4 * i]),
+            f32::from(v[4 * i + 1]),
+            f32::from(v[4 * i + 2]),
+            f32::from(v[4 * i + 3]),
+        )
+    };
+    // Near and far planes per axis, by the sign of the direction (octant order).
+    let pick = |lo: &[u8; 8], hi: &[u8; 8], negative: bool, i: usize| {
+        if negative {
+            (q(hi, i), q(lo, i))
+        } else {
+            (q(lo, i), q(hi, i))
+        }
+    };
+    let d = ray.direction;
+    let (tmin_ray, tmax_ray) = (Vec4::splat(ray.tmin), Vec4::splat(ray.tmax));
+    let mut hit_mask = 0u32;
+    for i in 0..2 {
+        let (x0, x1) = pick(&node.child_min_x, &node.child_max_x, d.x < 0.0, i);
+        let (y0, y1) = pick(&node.child_min_y, &node.child_max_y, d.y < 0.0, i);
+        let (z0, z1) = pick(&node.child_min_z, &node.child_max_z, d.z < 0.0, i);
+        let near = (x0 * dir_inv.x + origin.x)
+            .max(y0 * dir_inv.y + origin.y)
+            .max(z0 * dir_inv.z + origin.z)
+            .max(tmin_ray);
+        let far = (x1 * dir_inv.x + origin.x)
+            .min(y1 * dir_inv.y + origin.y)
+            .min(z1 * dir_inv.z + origin.z)
+            .min(tmax_ray);
+        let mask = near.cmple(far).bitmask();
+        for j in 0..4 {
+            if mask & (1 << j) != 0 {
+                let child = 4 * i + j;
+                hit_mask |= extract_byte64(child_bits8, child) << extract_byte64(bit_index8, child);
+            }
+        }
+    }
+    hit_mask
+}
+
 /// Per-ray constants of the watertight test: the axis permutation and the shear.
 #[derive(Clone, Copy, Debug)]
 struct RayShear {
@@ -222,14 +277,16 @@ fn intersect(ray: &Ray, s: &RayShear, tri: &[Vec3A; 3]) -> Option<(f32, f32, f32
     Some((t_scaled * inv, v * inv, w * inv))
 }
 
-/// True when the triangle has exactly zero area (collinear or repeated vertices).
+/// True when the triangle has zero area (collinear or repeated vertices), or an area so small
+/// that its normal cannot be computed in f32 (the renderer's `normalize((v1 - v0) x (v2 - v0))`).
 ///
-/// The cross product is taken in f64 from the f32 vertices: edge differences and products are
-/// exact there, so the test is exact.
+/// The first test takes the cross product in f64 from the f32 vertices: edge differences and
+/// products are exact there, so it is exact. The second catches cross products that underflow.
 fn is_degenerate(tri: &[Vec3A; 3]) -> bool {
     let p = |v: Vec3A| DVec3::new(f64::from(v.x), f64::from(v.y), f64::from(v.z));
     let (a, b, c) = (p(tri[0]), p(tri[1]), p(tri[2]));
-    (b - a).cross(c - a) == DVec3::ZERO
+    let n = (tri[1] - tri[0]).cross(tri[2] - tri[0]);
+    (b - a).cross(c - a) == DVec3::ZERO || n.length_squared() == 0.0 || !n.normalize().is_finite()
 }
 
 impl Bvh {
@@ -285,7 +342,7 @@ impl Bvh {
             self.cwbvh,
             node,
             state,
-            node.intersect_ray(&traverse_ray, state.oct_inv4),
+            intersect_node(node, &traverse_ray, state.oct_inv4),
             {
                 let slot = state.primitive_id;
                 if let Some((t, u, v)) =
@@ -341,7 +398,7 @@ impl Bvh {
             self.cwbvh,
             node,
             state,
-            node.intersect_ray(ray, state.oct_inv4),
+            intersect_node(node, ray, state.oct_inv4),
             {
                 if intersect(ray, &shear, &self.leaf_tris[state.primitive_id as usize]).is_some() {
                     hit = true;

@@ -106,6 +106,12 @@ impl Camera {
         let th = (fov_deg.to_radians() * 0.5).tan();
         let tw = th * f64::from(width) / f64::from(height);
         let f = |v: DVec3| Vec3A::new(v.x as f32, v.y as f32, v.z as f32);
+        if !f(eye).is_finite() {
+            return Err(Error::value(
+                "eye",
+                format!("must fit float32 (within about 3.4e38 of the geometry, in its units), got {:?}", eye.to_array()),
+            ));
+        }
         Ok(Camera {
             eye: f(eye),
             top_left: f(forward - tw * right + th * true_up),

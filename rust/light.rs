@@ -93,15 +93,27 @@ fn unit(name: &str, v: [f64; 3]) -> Result<Vec3A> {
     Ok(Vec3A::new(d.x as f32, d.y as f32, d.z as f32))
 }
 
-fn f32x3(v: DVec3) -> Vec3A {
-    Vec3A::new(v.x as f32, v.y as f32, v.z as f32)
+/// `v` in f32, refusing values the f32 core cannot hold (a light far beyond the geometry).
+fn f32x3(name: &str, v: DVec3) -> Result<Vec3A> {
+    let f = Vec3A::new(v.x as f32, v.y as f32, v.z as f32);
+    if f.is_finite() {
+        Ok(f)
+    } else {
+        Err(Error::value(
+            name,
+            format!(
+                "must fit float32 (within about 3.4e38 of the geometry, in its units), got {:?}",
+                v.to_array()
+            ),
+        ))
+    }
 }
 
 impl Light {
     /// Validated ambient light.
     pub fn ambient(intensity: [f64; 3]) -> Result<Self> {
         Ok(Light::Ambient {
-            intensity: f32x3(check3("intensity", intensity, true)?),
+            intensity: f32x3("intensity", check3("intensity", intensity, true)?)?,
         })
     }
 
@@ -109,16 +121,17 @@ impl Light {
     pub fn directional(direction: [f64; 3], intensity: [f64; 3]) -> Result<Self> {
         Ok(Light::Directional {
             to_light: -unit("direction", direction)?,
-            intensity: f32x3(check3("intensity", intensity, true)?),
+            intensity: f32x3("intensity", check3("intensity", intensity, true)?)?,
         })
     }
 
     /// Validated point light.
     pub fn point(position: [f64; 3], intensity: [f64; 3], attenuation: [f64; 3]) -> Result<Self> {
         Ok(Light::Point {
-            position: f32x3(check3("position", position, false)?),
-            intensity: f32x3(check3("intensity", intensity, true)?),
-            attenuation: f32x3(check3("attenuation", attenuation, true)?).to_array(),
+            position: f32x3("position", check3("position", position, false)?)?,
+            intensity: f32x3("intensity", check3("intensity", intensity, true)?)?,
+            attenuation: f32x3("attenuation", check3("attenuation", attenuation, true)?)?
+                .to_array(),
         })
     }
 
@@ -144,10 +157,11 @@ impl Light {
             ));
         }
         Ok(Light::Spot {
-            position: f32x3(check3("position", position, false)?),
+            position: f32x3("position", check3("position", position, false)?)?,
             axis: unit("direction", direction)?,
-            intensity: f32x3(check3("intensity", intensity, true)?),
-            attenuation: f32x3(check3("attenuation", attenuation, true)?).to_array(),
+            intensity: f32x3("intensity", check3("intensity", intensity, true)?)?,
+            attenuation: f32x3("attenuation", check3("attenuation", attenuation, true)?)?
+                .to_array(),
             cos_cutoff: cutoff_deg.to_radians().cos() as f32,
             exponent: exponent as f32,
         })

@@ -11,7 +11,7 @@ use std::sync::atomic::Ordering;
 use std::sync::{mpsc, Arc};
 use std::time::{Duration, Instant};
 
-use glam::Vec3A;
+use glam::{DVec3, Vec3A};
 use numpy::ndarray::{Array2, Array3};
 use numpy::{IntoPyArray, PyArray2, PyReadonlyArray2};
 use pyo3::exceptions::{PyKeyboardInterrupt, PyOSError, PyValueError};
@@ -240,7 +240,23 @@ impl PyScene {
         let quality = quality_from(bvh)?;
         let (geometry, build_s) = self.geometry(py, quality, threads)?;
         let place = |p: Rgb| geometry.to_render_space(p);
-        let camera = Camera::new(place(eye), place(target), up, fov, width, height)?;
+        // Render space is f32 centred on the geometry: a camera that is valid in world space
+        // but cannot be placed there (eye and target closer than f32 resolves at the geometry's
+        // size) is refused with the reason, not rendered as a degenerate image.
+        let camera =
+            Camera::new(place(eye), place(target), up, fov, width, height).map_err(|e| {
+                let size = 1.0 / geometry.scale();
+                let gap = (DVec3::from_array(target) - DVec3::from_array(eye)).length();
+                Error::value(
+                    "eye",
+                    format!(
+                    "must be farther from target: they are {gap:.3e} apart, but float32 positions \
+                     beside geometry of radius ~{size:.3e} step by ~{:.1e}; move the camera back \
+                     or render the part of the scene near it ({e})",
+                    size * 1.2e-7
+                ),
+                )
+            })?;
         let lights = lights
             .into_iter()
             .enumerate()

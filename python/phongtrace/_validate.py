@@ -19,13 +19,22 @@ def _describe(value: object) -> str:
     return text if len(text) <= 60 else text[:57] + "..."
 
 
+#: The core computes in float32: larger magnitudes are refused at the boundary.
+FLOAT32_MAX = float(np.finfo(np.float32).max)
+
+
 def number(name: str, value: object, *, finite: bool = True) -> float:
-    """A real number (not bool), finite unless ``finite=False``."""
-    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+    """A real number (not bool), finite and within float32 range unless ``finite=False``."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
         raise TypeError(f"{name} must be a real number, got {type(value).__name__} {_describe(value)}")
-    result = float(value)
+    try:
+        result = float(value)
+    except OverflowError:
+        raise ValueError(f"{name} must be finite, got an integer too large for a float: {_describe(value)}") from None
     if finite and not math.isfinite(result):
         raise ValueError(f"{name} must be finite, got {result}")
+    if finite and abs(result) > FLOAT32_MAX:
+        raise ValueError(f"{name} must be at most {FLOAT32_MAX:.4g} in magnitude (float32), got {result:g}")
     return result
 
 
@@ -52,13 +61,15 @@ def rgb(name: str, value: object, *, nonnegative: bool = True) -> tuple[float, f
     return triple
 
 
-def integer(name: str, value: object, *, minimum: int | None = None) -> int:
-    """An integer (not bool), at least ``minimum``."""
-    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
+def integer(name: str, value: object, *, minimum: int | None = None, maximum: int | None = None) -> int:
+    """An integer (not bool), in ``[minimum, maximum]``."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Integral):
         raise TypeError(f"{name} must be an integer, got {type(value).__name__} {_describe(value)}")
     result = int(value)
     if minimum is not None and result < minimum:
         raise ValueError(f"{name} must be >= {minimum}, got {result}")
+    if maximum is not None and result > maximum:
+        raise ValueError(f"{name} must be <= {maximum}, got {result}")
     return result
 
 
@@ -66,7 +77,7 @@ def array(name: str, value: object, *, columns: int, kinds: str, dtype: type) ->
     """An (N, columns) array of the given numpy kinds, as a C-contiguous copy of ``dtype`` if needed."""
     try:
         arr = np.asarray(value)
-    except Exception as exc:  # numpy raises several types for ragged or odd input
+    except (TypeError, ValueError, OverflowError) as exc:  # ragged or odd input
         raise TypeError(f"{name} must be an array of shape (N, {columns}), got {type(value).__name__}") from exc
     if arr.dtype.kind not in kinds:
         want = {"iu": "integers", "fiu": "real numbers"}.get(kinds, kinds)
@@ -74,3 +85,17 @@ def array(name: str, value: object, *, columns: int, kinds: str, dtype: type) ->
     if arr.ndim != 2 or arr.shape[1] != columns:
         raise ValueError(f"{name} must have shape (N, {columns}), got {tuple(arr.shape)}")
     return np.ascontiguousarray(arr, dtype=dtype)
+
+
+def float_array(name: str, value: object) -> np.ndarray:
+    """Any array-like of real numbers as float64 (TypeError naming ``name`` otherwise)."""
+    try:
+        arr = np.asarray(value)
+    except (TypeError, ValueError, OverflowError) as exc:
+        raise TypeError(f"{name} must be an array of numbers, got {type(value).__name__} {_describe(value)}") from exc
+    if arr.dtype.kind not in "fiu":
+        raise TypeError(f"{name} must hold real numbers, got dtype {arr.dtype}: {_describe(value)}")
+    try:
+        return arr.astype(np.float64)
+    except OverflowError as exc:
+        raise ValueError(f"{name} must be finite, got integers too large for a float") from exc

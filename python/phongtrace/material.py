@@ -7,7 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import _core
-from ._validate import number, rgb
+from ._validate import float_array, number, rgb
 
 RGB = tuple[float, float, float]
 
@@ -103,7 +103,7 @@ class Material:
 
 
 def _directions(name: str, value: object) -> np.ndarray:
-    arr = np.asarray(value, dtype=np.float64)
+    arr = float_array(name, value)
     if arr.shape[-1:] != (3,):
         raise ValueError(f"{name} must have shape (..., 3), got {arr.shape}")
     norm = np.linalg.norm(arr, axis=-1, keepdims=True)

@@ -14,6 +14,8 @@ from .scene import Scene
 
 #: Output names ``render`` accepts, besides ``"light:<index>"`` (one light's contribution).
 OUTPUTS = tuple(_core.OUTPUTS)
+#: The most worker threads a render accepts.
+MAX_THREADS = 1024
 #: The per-term outputs among them: with ``"light:<index>"`` they sum exactly to ``color``.
 TERMS = ("emissive", "ambient", "diffuse", "specular", "reflected")
 
@@ -163,7 +165,11 @@ def _native_args(scene: object, camera: object, spp: object, outputs: object, se
         raise ValueError(f"spp must be at most {_core.MAX_SPP}, got {spp}")
     if isinstance(outputs, str):
         outputs = (outputs,)
+    if not isinstance(outputs, Iterable):
+        raise TypeError(f"outputs must be a list of output names, got {type(outputs).__name__} {outputs!r}")
     names = list(outputs)
+    if not all(isinstance(n, str) for n in names):
+        raise TypeError(f"outputs must be a list of output names (str), got {names!r}")
     lights = len(scene.lights)
     valid = set(OUTPUTS) | {f"light:{i}" for i in range(lights)}
     unknown = [n for n in names if n not in valid]
@@ -175,7 +181,7 @@ def _native_args(scene: object, camera: object, spp: object, outputs: object, se
     depth = integer("max_depth", max_depth, minimum=0)
     if depth > _core.MAX_DEPTH:
         raise ValueError(f"max_depth must be at most {_core.MAX_DEPTH}, got {depth}")
-    nthreads = 0 if threads is None else integer("threads", threads, minimum=1)
+    nthreads = 0 if threads is None else integer("threads", threads, minimum=1, maximum=MAX_THREADS)
     return {
         "camera": camera._args(),
         "lights": [light._args() for light in scene.lights],

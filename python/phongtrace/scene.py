@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from . import _core
-from ._validate import rgb
+from ._validate import FLOAT32_MAX, float_array, integer, rgb
 from .light import Light
 from .material import Material
 from .mesh import Mesh
@@ -17,14 +17,13 @@ BVH_PRESETS = ("fastest", "very_fast", "fast", "medium", "slow", "very_slow")
 def _transform(value: object) -> np.ndarray:
     if value is None:
         return np.eye(4)
-    try:
-        m = np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise TypeError(f"transform must be a 4x4 array of numbers, got {type(value).__name__}") from exc
+    m = float_array("transform", value)
     if m.shape != (4, 4):
         raise ValueError(f"transform must have shape (4, 4), got {m.shape}")
     if not np.all(np.isfinite(m)):
         raise ValueError("transform must be finite, got NaN or inf entries")
+    if np.abs(m).max() > FLOAT32_MAX:
+        raise ValueError(f"transform entries must be at most {FLOAT32_MAX:.4g} in magnitude, got {np.abs(m).max():g}")
     if not np.array_equal(m[3], [0, 0, 0, 1]):
         raise ValueError(f"transform must be affine with last row [0, 0, 0, 1], got {m[3].tolist()}")
     return m
@@ -38,8 +37,6 @@ class Scene:
     """
 
     def __init__(self, bvh: str = "fast") -> None:
-        if bvh not in BVH_PRESETS:
-            raise ValueError(f"bvh must be one of {BVH_PRESETS}, got {bvh!r}")
         self.bvh = bvh
         self._native = _core.Scene()
         self._meshes: list[Mesh] = []
@@ -47,6 +44,19 @@ class Scene:
         self._transforms: list[np.ndarray] = []
         self.lights: list = []
         self._background = (0.0, 0.0, 0.0)
+
+    @property
+    def bvh(self) -> str:
+        """The BVH build preset (see :data:`BVH_PRESETS`); changing it rebuilds on the next render."""
+        return self._bvh
+
+    @bvh.setter
+    def bvh(self, value: str) -> None:
+        if not isinstance(value, str):
+            raise TypeError(f"bvh must be a str, one of {BVH_PRESETS}, got {type(value).__name__}")
+        if value not in BVH_PRESETS:
+            raise ValueError(f"bvh must be one of {BVH_PRESETS}, got {value!r}")
+        self._bvh = value
 
     @property
     def background(self) -> tuple[float, float, float]:
@@ -84,7 +94,11 @@ class Scene:
         """Replaces the material of one instance (no BVH rebuild)."""
         if not isinstance(material, Material):
             raise TypeError(f"material must be a phongtrace.Material, got {type(material).__name__}")
-        self._materials[instance_id] = material
+        count = len(self._materials)
+        index = integer("instance_id", instance_id, minimum=0)
+        if index >= count:
+            raise ValueError(f"instance_id must be an id add_mesh returned (0..{count - 1}), got {index}")
+        self._materials[index] = material
 
     @property
     def instances(self) -> list[tuple[Mesh, Material, np.ndarray]]:
