@@ -155,37 +155,30 @@ impl Setup {
     }
 }
 
-/// Traces every pixel-centre ray with obvhs's Moller-Trumbore test (the baseline of the
-/// watertight test's cost); returns how many hit.
-fn trace_all_moller_trumbore(g: &Geometry, camera: &Camera) -> usize {
+/// Traces every pixel-centre ray with `hits` (rows in parallel); returns how many hit.
+fn trace_with(camera: &Camera, hits: impl Fn(&obvhs::ray::Ray) -> bool + Sync) -> usize {
     let (w, h) = (camera.width as usize, camera.height as usize);
     (0..h)
         .into_par_iter()
         .map(|row| {
             (0..w)
-                .filter(|&col| {
-                    let ray = camera.ray(col as f32 + 0.5, row as f32 + 0.5);
-                    g.bvh.closest_hit_moller_trumbore(&ray).is_some()
-                })
+                .filter(|&col| hits(&camera.ray(col as f32 + 0.5, row as f32 + 0.5)))
                 .count()
         })
         .sum()
 }
 
-/// Traces every pixel-centre ray; returns how many hit.
+/// Primary rays with the watertight test.
 fn trace_all(g: &Geometry, camera: &Camera) -> usize {
-    let (w, h) = (camera.width as usize, camera.height as usize);
-    (0..h)
-        .into_par_iter()
-        .map(|row| {
-            (0..w)
-                .filter(|&col| {
-                    let ray = camera.ray(col as f32 + 0.5, row as f32 + 0.5);
-                    g.bvh.closest_hit(&ray).is_some()
-                })
-                .count()
-        })
-        .sum()
+    trace_with(camera, |ray| g.bvh.closest_hit(ray).is_some())
+}
+
+/// Primary rays with obvhs's own traversal and Moller-Trumbore test: the baseline of the
+/// watertight test's (and the epsilon-free node test's) cost.
+fn trace_all_moller_trumbore(g: &Geometry, camera: &Camera) -> usize {
+    trace_with(camera, |ray| {
+        g.bvh.closest_hit_moller_trumbore(ray).is_some()
+    })
 }
 
 /// Times `f` in a benchmark named `name` of `group`.
