@@ -167,7 +167,9 @@ def test_bvh_build_with_huge_coordinates_does_not_panic():
         scene.add_mesh(mesh)
         frame = pt.render(scene, CAMERA, outputs=["depth"])
     except ValueError as exc:
-        assert "vertices" in str(exc)
+        # Refusing the vertices, or (render space is float32 centred on the geometry) a camera
+        # too close to place beside geometry this large, with that reason: both acceptable.
+        assert "vertices" in str(exc) or ("eye" in str(exc) and "float32" in str(exc)), exc
     else:
         assert not np.isnan(frame.depth).any()
 
@@ -186,7 +188,13 @@ def test_large_triangle_in_view_is_hit_and_lit(size):
         assert "vertices" in str(exc)
         return
     scene.add_light(pt.DirectionalLight(direction=(0, 0, -1)))
-    frame = pt.render(scene, CAMERA, outputs=["color", "depth", "normal"])
+    try:
+        frame = pt.render(scene, CAMERA, outputs=["color", "depth", "normal"])
+    except ValueError as exc:
+        # 5 units from a triangle 1e19 across is below float32 resolution in render space
+        # (centred on the geometry): refused with that reason. Up to 1e10 it must render.
+        assert size > 1e15 and "eye" in str(exc) and "float32" in str(exc), exc
+        return
     assert np.isfinite(frame.depth).all(), f"depths {np.unique(frame.depth)}"
     np.testing.assert_allclose(np.linalg.norm(frame.normal, axis=-1), 1.0, atol=1e-5)
     assert (frame.color > 0.5).all()
