@@ -313,7 +313,7 @@ fn benches(c: &mut Criterion) {
 
     // Specialised kernels against the one general kernel with run-time branches.
     let dir_only = setup.plan(&flat, &l[1..2], matte, 1, false);
-    let every = setup.plan(&geometry, &plans[8].lights.clone(), mirror, 1, true);
+    let every = setup.plan(&geometry, &rows[8].2, mirror, 1, true);
     let every = Plan {
         outputs: Outputs::parse(&["color", "diffuse", "specular", "light:1"], 4).unwrap(),
         ..every

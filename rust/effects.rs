@@ -278,7 +278,8 @@ impl Plan {
             terms: !outputs.terms.is_empty(),
             smooth,
         };
-        let term_count = TERM_LIGHT0 + lights.len();
+        // One slot per light index (indices come from the caller; size for the largest).
+        let term_count = TERM_LIGHT0 + lights.iter().map(|l| l.index + 1).max().unwrap_or(0);
         Ok(Plan {
             outputs,
             spp,
