@@ -327,6 +327,39 @@ impl Bvh {
         self.leaf_ids.len()
     }
 
+    /// False when no ray from `origin` with a direction inside the pyramid spanned by the four
+    /// `corners` (unnormalised directions, in order around the pyramid) can hit anything: the
+    /// scene's bounding box lies wholly outside one side of it, or behind the plane through
+    /// `origin` normal to `forward` (every direction of the pyramid has `d.forward > 0`).
+    /// Conservative: true whenever unsure. Used to skip camera-ray tiles that see only background.
+    pub fn may_hit_frustum(&self, origin: Vec3A, corners: [Vec3A; 4], forward: Vec3A) -> bool {
+        if self.cwbvh.nodes.is_empty() {
+            return false;
+        }
+        let b = self.cwbvh.total_aabb;
+        let box_corners = [0, 1, 2, 3, 4, 5, 6, 7].map(|i| {
+            Vec3A::new(
+                if i & 1 == 0 { b.min.x } else { b.max.x },
+                if i & 2 == 0 { b.min.y } else { b.max.y },
+                if i & 4 == 0 { b.min.z } else { b.max.z },
+            ) - origin
+        });
+        let centre = corners.iter().fold(Vec3A::ZERO, |a, &c| a + c);
+        let mut planes = [forward; 5];
+        for i in 0..4 {
+            let n = corners[i].cross(corners[(i + 1) % 4]);
+            planes[i] = if n.dot(centre) < 0.0 { -n } else { n };
+        }
+        // Outside a plane by more than rounding: every box corner strictly on its far side,
+        // with a margin of 1e-6 of the corner's distance so float error never culls a hit.
+        !planes.iter().any(|n| {
+            let len = n.length();
+            box_corners
+                .iter()
+                .all(|p| n.dot(*p) < -1e-6 * len * p.length())
+        })
+    }
+
     /// The closest hit along `ray` in `(ray.tmin, ray.tmax]`, if any.
     #[inline]
     pub fn closest_hit(&self, ray: &Ray) -> Option<Hit> {
@@ -512,6 +545,39 @@ pub(crate) mod tests {
                 assert_eq!(got, brute_force(&tris, &ray), "{quality:?} {ray:?}");
             }
         }
+    }
+
+    #[test]
+    fn frustum_culling_never_drops_a_hit() {
+        let bvh = Bvh::build(&sphere_tris(12), BuildQuality::Fast);
+        let mut rng = Rng(31);
+        let (mut culled, mut hits) = (0, 0);
+        for _ in 0..3000 {
+            let o = Vec3A::new(
+                rng.f32() * 8.0 - 4.0,
+                rng.f32() * 8.0 - 4.0,
+                rng.f32() * 8.0 - 4.0,
+            );
+            let d = Vec3A::new(rng.f32() - 0.5, rng.f32() - 0.5, rng.f32() - 0.5).normalize();
+            let (u, v) = d.any_orthonormal_pair();
+            let w = rng.f32() * 0.3;
+            let corners = [
+                d - w * u - w * v,
+                d + w * u - w * v,
+                d + w * u + w * v,
+                d - w * u + w * v,
+            ];
+            let visible = bvh.may_hit_frustum(o, corners, d);
+            if bvh
+                .closest_hit(&new_ray(o, d, 0.0, f32::INFINITY))
+                .is_some()
+            {
+                hits += 1;
+                assert!(visible, "culled a hit: {o:?} {d:?} {w}");
+            }
+            culled += usize::from(!visible);
+        }
+        assert!(hits > 100 && culled > 500, "hits {hits}, culled {culled}");
     }
 
     #[test]

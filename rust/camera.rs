@@ -122,10 +122,17 @@ impl Camera {
         })
     }
 
+    /// The unnormalised direction through pixel position `(x, y)`: the image-plane point at
+    /// distance 1 along the view direction.
+    #[inline(always)]
+    pub fn plane_point(&self, x: f32, y: f32) -> Vec3A {
+        self.top_left + x * self.du + y * self.dv
+    }
+
     /// The unit direction through pixel position `(x, y)` (pixels from the top-left corner).
     #[inline(always)]
     pub fn direction(&self, x: f32, y: f32) -> Vec3A {
-        (self.top_left + x * self.du + y * self.dv).normalize()
+        self.plane_point(x, y).normalize()
     }
 
     /// The camera ray through pixel position `(x, y)`, unbounded.
