@@ -27,5 +27,5 @@ def test_ci_runs_the_readme_test_command():
     assert commands[0].strip() == "pip install . && phongtrace render -o default.png"
     test_command = commands[1].strip()
     assert "pytest" in test_command and "cargo test" in test_command
-    ci = (ROOT / ".ci" / "run").read_text()
-    assert "README.md" in ci  # .ci/run reads the command from the README, so the two cannot drift
+    ci = (ROOT / ".ci" / "run").read_text().splitlines()
+    assert test_command in ci  # .ci/run runs the README's test command verbatim, on a line of its own

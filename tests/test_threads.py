@@ -65,7 +65,6 @@ def test_exception_in_progress_callback_stops_the_render():
         pt.render(scene, camera, spp=256, progress=boom)
 
 
-@pytest.mark.skipif(not hasattr(signal, "SIGINT") or os.name != "posix", reason="needs POSIX signals")
 def test_ctrl_c_interrupts_a_long_render():
     scene, camera = pt.default_scene(1600, 1200)
     pt.render(pt.default_scene(8, 8)[0], pt.Camera(width=8, height=8))  # warm up
