@@ -8,6 +8,7 @@
 
 from importlib.metadata import PackageNotFoundError, version
 
+from .accuracy import ACCURACY_SETTINGS, AccuracyReport, Setting, accuracy_report
 from .batch import View, orbit_cameras, render_many, render_view, turntable
 from .camera import Camera
 from .defaults import add_default_rig, default_scene, frame_camera
@@ -25,9 +26,11 @@ except PackageNotFoundError:  # running from a source tree without an install
 
 __all__ = [
     "BVH_PRESETS",
+    "ACCURACY_SETTINGS",
     "OUTPUTS",
     "TERMS",
     "PRESETS",
+    "AccuracyReport",
     "AmbientLight",
     "Camera",
     "DirectionalLight",
@@ -37,9 +40,11 @@ __all__ = [
     "PointLight",
     "Scene",
     "SceneFile",
+    "Setting",
     "SpotLight",
     "View",
     "__version__",
+    "accuracy_report",
     "add_default_rig",
     "brdf",
     "default_scene",

@@ -1,5 +1,6 @@
-"""The command line: ``phongtrace render [MODEL.obj | SCENE.json] [-o out.png] [--width W --height H --spp N]``
-and ``phongtrace turntable [MODEL.obj | SCENE.json] [-o spin.gif] [--frames N]``."""
+"""The command line: ``phongtrace render [MODEL.obj | SCENE.json] [-o out.png] [--width W --height H --spp N]``,
+``phongtrace turntable [MODEL.obj | SCENE.json] [-o spin.gif] [--frames N]`` and
+``phongtrace accuracy [MODEL.obj | SCENE.json] [-o DIR] [--rows LABEL,...]``."""
 
 from __future__ import annotations
 
@@ -8,6 +9,7 @@ import sys
 import time
 
 from . import __version__
+from .accuracy import ACCURACY_SETTINGS, accuracy_report
 from .batch import turntable
 from .camera import Camera
 from .defaults import add_default_rig, default_scene, frame_camera
@@ -38,6 +40,11 @@ class _ProgressLine:
             self.stream.flush()
 
 
+#: The default image size of ``phongtrace accuracy``: the default scene's full report then takes
+#: about 45 s on a 2-core machine (the 2-minute budget of issue 4, with room for a busy machine).
+ACCURACY_SIZE = (480, 360)
+
+
 def _positive(text: str) -> int:
     value = int(text)
     if value < 1:
@@ -51,16 +58,27 @@ def _parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True)
     r = sub.add_parser("render", help="render the built-in scene, an OBJ file or a scene file to PNG")
     t = sub.add_parser("turntable", help="render a full turn around a scene as an animated GIF (or MP4)")
-    for p, output, size in ((r, "phongtrace.png", "800x600"), (t, "turntable.gif", "320x240")):
+    a = sub.add_parser("accuracy", help="measure error against a reference and time for each accuracy setting")
+    for p, output, size in ((r, "phongtrace.png", "800x600"), (t, "turntable.gif", "320x240"),
+                            (a, "accuracy", f"{ACCURACY_SIZE[0]}x{ACCURACY_SIZE[1]}")):
         p.add_argument("model", nargs="?", help="OBJ file or .json scene file (default: the built-in scene)")
         p.add_argument("-o", "--output", default=output, help="output path (default: %(default)s)")
         p.add_argument("--width", type=_positive, default=None, help=f"default: the scene file's, else {size[:3]}")
         p.add_argument("--height", type=_positive, default=None, help=f"default: the scene file's, else {size[4:]}")
-        p.add_argument("--spp", type=_positive, default=None, help="samples per pixel (default: the file's, else 1)")
         p.add_argument("--threads", type=_positive, default=None, help="worker threads (default: one per core)")
         p.add_argument("--bvh", default=None, help="BVH build preset (default: the file's, else fast)")
+    for p in (r, t):  # the accuracy report sets spp per row
+        p.add_argument("--spp", type=_positive, default=None, help="samples per pixel (default: the file's, else 1)")
     t.add_argument("--frames", type=_positive, default=36, help="frames in the turn (default: %(default)s)")
     t.add_argument("--fps", type=float, default=12.0, help="frames per second (default: %(default)s)")
+    labels = ", ".join(s.label for s in ACCURACY_SETTINGS)
+    a.add_argument("--rows", default=None, help=f"comma-separated row labels (default: all of {labels})")
+    a.add_argument("--reference-spp", type=_positive, default=256,
+                   help="samples per pixel of the reference (default: %(default)s)")
+    a.add_argument("--repeat", type=_positive, default=3, help="timed renders per row, median (default: %(default)s)")
+    a.add_argument("--threshold", type=float, default=1 / 255, help="error threshold per channel (default: 1/255)")
+    a.add_argument("--no-plot", action="store_true", help="write the tables and error images only")
+    a.set_defaults(spp=None)
     return parser
 
 
@@ -122,6 +140,29 @@ def _turntable(args: argparse.Namespace) -> int:
     return 0
 
 
+def _accuracy(args: argparse.Namespace) -> int:
+    scene, camera, _, what = _load(args, *ACCURACY_SIZE)
+    settings = list(ACCURACY_SETTINGS)
+    if args.rows is not None:
+        wanted = [label.strip() for label in args.rows.split(",") if label.strip()]
+        known = {s.label: s for s in settings}
+        unknown = [label for label in wanted if label not in known]
+        if unknown or not wanted:
+            raise ValueError(f"--rows must name rows of {list(known)}, got {unknown or wanted}")
+        settings = [known[label] for label in wanted]
+    command = "phongtrace " + " ".join(sys.argv[1:]) if sys.argv[1:2] == ["accuracy"] else None
+    print(f"accuracy report of {what} ({camera.width}x{camera.height}, {len(settings)} rows)", file=sys.stderr)
+    report = accuracy_report(
+        scene, camera, settings, out_dir=args.output, reference_spp=args.reference_spp, repeat=args.repeat,
+        threshold=args.threshold, threads=args.threads, plot=not args.no_plot, command=command,
+        progress=lambda line: print(line, file=sys.stderr, flush=True),
+    )
+    print(report.markdown)
+    for name, path in report.paths.items():
+        print(f"wrote {name}: {path}")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``phongtrace`` command."""
     args = _parser().parse_args(argv)
@@ -130,6 +171,8 @@ def main(argv: list[str] | None = None) -> int:
             return _render(args)
         if args.command == "turntable":
             return _turntable(args)
+        if args.command == "accuracy":
+            return _accuracy(args)
     except (OSError, ValueError, TypeError, ImportError) as exc:
         print(f"phongtrace: error: {exc}", file=sys.stderr)
         return 2

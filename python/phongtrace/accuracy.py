@@ -1,0 +1,351 @@
+"""What accuracy costs in time: :func:`accuracy_report` renders a scene at each :class:`Setting`,
+measures the error of each image against a high-sample reference and the time it took, and writes
+a Markdown and CSV table, a log-log plot of error against time and the error images of the worst
+settings.
+
+Errors are on linear RGB as rendered (not clamped), in float64: RMSE over every channel of every
+pixel, the largest absolute channel error, PSNR for a peak of 1 and the share of pixels whose
+largest channel error is over ``threshold``. Times are medians of ``repeat`` renders with the BVH
+already built; the build is timed apart (median of ``repeat`` fresh builds).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import inspect
+import math
+import os
+import pickle
+import statistics
+import time
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from . import report as files
+from .camera import Camera
+from .light import DirectionalLight
+from .render import Frame, render
+from .report import COLUMNS, pareto
+from .scene import BVH_PRESETS, Scene
+
+#: How far :attr:`Setting.far` rows move the scene, camera and lights (along x, y and z).
+FAR_OFFSET = 1e5
+
+
+@dataclass(frozen=True)
+class Setting:
+    """One row of the report: the render options it uses.
+
+    ``bvh=None`` keeps the scene's BVH preset. ``far=True`` renders the same scene, camera and
+    lights translated by ``far_offset`` on every axis: the image is the same in exact arithmetic,
+    so its error shows what float32 loses far from the origin.
+    """
+
+    label: str
+    spp: int = 1
+    sampler: str = "stratified"
+    tolerance: float | None = None
+    precision: str = "f32"
+    bvh: str | None = None
+    far: bool = False
+
+    def knobs(self) -> dict[str, object]:
+        """The render keyword arguments this row sets beyond ``spp`` (only those off their default)."""
+        knobs: dict[str, object] = {}
+        if self.sampler != "stratified":
+            knobs["sampler"] = self.sampler
+        if self.tolerance is not None:
+            knobs["tolerance"] = self.tolerance
+        if self.precision != "f32":
+            knobs["precision"] = self.precision
+        return knobs
+
+    @property
+    def kind(self) -> str:
+        """Which part of the report the row belongs to: ``"bvh"``, ``"precision"`` or ``"sampling"``."""
+        if self.bvh is not None:
+            return "bvh"
+        if self.precision != "f32" or self.far:
+            return "precision"
+        return "sampling"
+
+
+#: The rows of the default report: uniform stratified spp, the random sampler at equal spp,
+#: adaptive sampling, float64 at spp 1, the scene far from the origin, and every BVH preset.
+ACCURACY_SETTINGS: tuple[Setting, ...] = (
+    *(Setting(f"spp {n}", n) for n in (1, 4, 16, 64)),
+    *(Setting(f"random spp {n}", n, sampler="random") for n in (4, 16, 64)),
+    Setting("adaptive 64, tol 0.05", 64, tolerance=0.05),
+    Setting("adaptive 64, tol 0.01", 64, tolerance=0.01),
+    Setting("f64 spp 1", 1, precision="f64"),
+    Setting("far f32 spp 1", 1, far=True),
+    Setting("far f64 spp 1", 1, precision="f64", far=True),
+    *(Setting(f"bvh {p}", 1, bvh=p) for p in BVH_PRESETS),
+)
+
+
+def supported_knobs() -> frozenset[str]:
+    """The accuracy keyword arguments this build's :func:`render` takes (of sampler, tolerance, precision)."""
+    return frozenset(inspect.signature(render).parameters) & {"sampler", "tolerance", "precision"}
+
+
+@dataclass
+class AccuracyReport:
+    """What :func:`accuracy_report` measured and wrote.
+
+    ``rows`` holds one dict per setting rendered (the :data:`COLUMNS`); ``reference`` describes the
+    reference image; ``skipped`` lists ``(label, reason)`` of settings this build cannot render;
+    ``paths`` maps ``"markdown"``, ``"csv"``, ``"plot"`` and ``"error:<label>"`` to the files
+    written; ``plot_skipped`` says why there is no plot, if there is none.
+    """
+
+    rows: list[dict]
+    reference: dict
+    skipped: list[tuple[str, str]]
+    paths: dict[str, Path]
+    markdown: str
+    plot_skipped: str | None = None
+    machine: str = ""
+    precision_pairs: list[dict] = field(default_factory=list)
+    far_offset: float = FAR_OFFSET
+
+
+def machine() -> str:
+    """This machine as the report states it: the CPU model from /proc/cpuinfo and the core count."""
+    model = "unknown CPU"
+    try:
+        with open("/proc/cpuinfo") as f:
+            for line in f:
+                if line.startswith("model name"):
+                    model = line.split(":", 1)[1].strip()
+                    break
+    except OSError:
+        pass
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+    return f"{model}, {cores} cores (nproc)"
+
+
+def translated(scene: Scene, camera: Camera, offset: float) -> tuple[Scene, Camera]:
+    """A copy of ``scene`` and ``camera`` with every instance, light and the camera moved by
+    ``offset`` along x, y and z (an exact translation, applied by the instance transforms)."""
+    shift = np.array([offset, offset, offset])
+    moved = Scene(bvh=scene.bvh)
+    moved.background = scene.background
+    move = np.eye(4)
+    move[:3, 3] = shift
+    for mesh, material, transform in scene.instances:
+        moved.add_mesh(mesh, material, move @ transform)
+    for light in scene.lights:
+        if hasattr(light, "position") and not isinstance(light, DirectionalLight):
+            light = dataclasses.replace(light, position=tuple(np.add(light.position, shift)))
+        moved.add_light(light)
+    cam = dataclasses.replace(camera, eye=tuple(np.add(camera.eye, shift)), target=tuple(np.add(camera.target, shift)))
+    return moved, cam
+
+
+def errors(image: np.ndarray, reference: np.ndarray, threshold: float) -> dict[str, float]:
+    """RMSE, max abs error, PSNR (peak 1) and the share of pixels over ``threshold`` of ``image``."""
+    diff = np.asarray(image, np.float64) - np.asarray(reference, np.float64)
+    rmse = float(np.sqrt(np.mean(diff * diff)))
+    per_pixel = np.abs(diff).max(axis=-1)
+    return {
+        "rmse": rmse,
+        "max_abs": float(per_pixel.max()),
+        "psnr_db": math.inf if rmse == 0 else 20 * math.log10(1.0 / rmse),
+        "over_threshold": float(np.mean(per_pixel > threshold)),
+    }
+
+
+class _Renderer:
+    """Renders the rows of one report: the base and the far scene, build and render timing, and
+    the images already rendered with the scene's own preset (to check the BVH rows against)."""
+
+    def __init__(self, scene: Scene, camera: Camera, seed: int, threads: int | None, repeat: int,
+                 far_offset: float) -> None:
+        self.scenes = {False: (scene, camera)}
+        self.seed, self.threads, self.repeat, self.far_offset = seed, threads, repeat, far_offset
+        self.preset = scene.bvh
+        self.images: dict[tuple, np.ndarray] = {}
+        self.build_times: dict[tuple[bool, str], float] = {}
+
+    def scene(self, far: bool) -> tuple[Scene, Camera]:
+        if far not in self.scenes:
+            self.scenes[far] = translated(*self.scenes[False], self.far_offset)
+        return self.scenes[far]
+
+    def build_s(self, far: bool, preset: str) -> float:
+        """Median seconds of ``repeat`` builds with ``preset`` on fresh copies of the scene."""
+        key = (far, preset)
+        if key not in self.build_times:
+            scene, _ = self.scene(far)
+            times = []
+            for _ in range(self.repeat):
+                fresh = pickle.loads(pickle.dumps(scene))  # a copy without a BVH (see Scene.__getstate__)
+                times.append(fresh._native.build(preset, self.threads or 0))
+            self.build_times[key] = statistics.median(times)
+        return self.build_times[key]
+
+    def render(self, s: Setting, seed: int | None = None, repeat: int | None = None) -> tuple[Frame, float]:
+        """The frame of setting ``s`` and the median render seconds over ``repeat`` runs."""
+        scene, camera = self.scene(s.far)
+        scene.bvh = s.bvh or self.preset
+        try:
+            scene._native.build(scene.bvh, self.threads or 0)  # time the renders with the BVH built
+            times, frame = [], None
+            for _ in range(repeat or self.repeat):
+                frame = render(scene, camera, spp=s.spp, seed=self.seed if seed is None else seed,
+                               threads=self.threads, **s.knobs())
+                times.append(frame.stats["render_s"])
+        finally:
+            scene.bvh = self.preset
+        assert frame is not None
+        return frame, statistics.median(times)
+
+    def same_image_key(self, s: Setting) -> tuple:
+        return (s.spp, s.sampler, s.tolerance, s.precision, s.far)
+
+
+def _samples(frame: Frame, spp: int) -> int:
+    if "samples" in frame.stats:
+        return int(frame.stats["samples"])
+    h, w = frame.color.shape[:2]
+    return spp * h * w
+
+
+def accuracy_report(
+    scene: Scene,
+    camera: Camera,
+    settings: Iterable[Setting | dict] | None = None,
+    *,
+    out_dir: str | os.PathLike = "accuracy",
+    reference_spp: int = 256,
+    repeat: int = 3,
+    threshold: float = 1 / 255,
+    seed: int = 0,
+    threads: int | None = None,
+    far_offset: float = FAR_OFFSET,
+    worst: int = 3,
+    plot: bool = True,
+    command: str | None = None,
+    progress: Callable[[str], object] | None = None,
+) -> AccuracyReport:
+    """Renders ``scene`` through ``camera`` at each setting (default :data:`ACCURACY_SETTINGS`; a
+    setting may also be a dict of :class:`Setting` fields) and measures error against a reference
+    and time. Writes ``accuracy.md``, ``accuracy.csv``, ``accuracy.png`` (with matplotlib, the
+    ``plot`` extra; without it the report says the plot was skipped) and ``error_<row>.png`` for
+    the ``worst`` settings into ``out_dir``, and returns an :class:`AccuracyReport`.
+
+    The reference is ``reference_spp`` stratified samples in float64 (``precision="f64"``); a build
+    without float64 uses float32 and the report labels the reference so. Settings that need a
+    render argument this build lacks are skipped, and the report says which and why. ``progress``
+    is called with one line of text per rendered row (the CLI prints it).
+    """
+    given = ACCURACY_SETTINGS if settings is None else settings
+    rows_in = [s if isinstance(s, Setting) else Setting(**s) for s in given]
+    labels = [s.label for s in rows_in]
+    if len(set(labels)) != len(labels):
+        raise ValueError(f"setting labels must be unique, got {labels}")
+    if repeat < 1 or reference_spp < 1:
+        raise ValueError(f"repeat and reference_spp must be >= 1, got {repeat} and {reference_spp}")
+    if not threshold >= 0:
+        raise ValueError(f"threshold must be >= 0, got {threshold}")
+    say = progress or (lambda line: None)
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    knobs = supported_knobs()
+    todo, skipped = [], []
+    for s in rows_in:
+        missing = sorted(set(s.knobs()) - knobs)
+        if missing:
+            skipped.append((s.label, f"render() of this build has no {', '.join(missing)} argument"))
+        else:
+            todo.append(s)
+
+    r = _Renderer(scene, camera, seed, threads, repeat, far_offset)
+    precision = "f64" if "precision" in knobs else "f32"
+    ref_setting = Setting(f"reference: {precision} spp {reference_spp}", reference_spp, precision=precision)
+    t0 = time.perf_counter()
+    # A seed apart from the rows' so the reference's samples are not the rows' own samples.
+    ref_frame, ref_s = r.render(ref_setting, seed=seed + 1, repeat=1)
+    reference_image = ref_frame.color.astype(np.float64)
+    reference = {
+        "label": ref_setting.label, "spp": reference_spp, "precision": precision, "time_s": ref_s,
+        "note": "" if precision == "f64" else "float32: this build has no precision='f64'",
+    }
+    note = f"  ({reference['note']})" if reference["note"] else ""
+    say(f"reference   {ref_setting.label:28} {ref_s:8.3f} s{note}")
+
+    rows, images = [], {}
+    for i, s in enumerate(todo):
+        frame, seconds = r.render(s)
+        image = frame.color
+        key = r.same_image_key(s)
+        if s.bvh is None or s.bvh == r.preset:
+            r.images.setdefault(key, image)
+        identical = None
+        if s.bvh is not None:
+            if key not in r.images:
+                r.images[key] = r.render(dataclasses.replace(s, bvh=None), repeat=1)[0].color
+            identical = bool(np.array_equal(image, r.images[key]))
+        build_s = r.build_s(s.far, s.bvh or r.preset)
+        row = {
+            "label": s.label, "kind": s.kind, "spp": s.spp, "sampler": s.sampler, "tolerance": s.tolerance,
+            "precision": s.precision, "bvh": s.bvh or r.preset, "far": s.far, "samples": _samples(frame, s.spp),
+            "time_s": seconds, "build_s": build_s, "total_1_s": build_s + seconds,
+            "total_100_s": build_s + 100 * seconds, **errors(image, reference_image, threshold),
+            "identical": identical,
+        }
+        rows.append(row)
+        images[s.label] = image
+        say(f"row {i + 1:2}/{len(todo):<2} {s.label:28} {seconds:8.3f} s  RMSE {row['rmse']:.3e}"
+            + ("" if identical is None else f"  image {'identical' if identical else 'DIFFERS'}"))
+
+    pairs = _precision_pairs(rows, images)
+    paths: dict[str, Path] = {"csv": out / "accuracy.csv"}
+    files.write_csv(paths["csv"], rows)
+    for label, path in files.error_images(out, rows, images, reference_image, worst).items():
+        paths[f"error:{label}"] = path
+    plot_skipped = None
+    if plot:
+        try:
+            paths["plot"] = files.plot(out / "accuracy.png", rows, reference["label"])
+        except ImportError:
+            plot_skipped = "matplotlib is not installed (pip install 'phongtrace[plot]')"
+    else:
+        plot_skipped = "plot=False"
+    if plot_skipped:
+        say(f"plot skipped: {plot_skipped}")
+    paths["markdown"] = out / "accuracy.md"
+    info = machine()
+    h, w = reference_image.shape[:2]
+    report = AccuracyReport(rows, reference, skipped, paths, "", plot_skipped, info, pairs, far_offset)
+    report.markdown = files.markdown(report, scene, w, h, threshold, repeat, command, time.perf_counter() - t0, out)
+    paths["markdown"].write_text(report.markdown)
+    return report
+
+
+def _precision_pairs(rows: list[dict], images: dict[str, np.ndarray]) -> list[dict]:
+    """Each f32 or far row against the most exact origin row with the same samples (f64 if there is one)."""
+    def samples(r: dict) -> tuple:
+        return (r["spp"], r["sampler"], r["tolerance"])
+
+    exact: dict[tuple, dict] = {}
+    for r in rows:
+        if r["kind"] != "bvh" and not r["far"] and (samples(r) not in exact or r["precision"] == "f64"):
+            exact[samples(r)] = r
+    pairs = []
+    for r in rows:
+        e = exact.get(samples(r))
+        if r["kind"] == "bvh" or e is None or e is r or (not r["far"] and e["precision"] == r["precision"]):
+            continue
+        d = np.abs(images[r["label"]].astype(np.float64) - images[e["label"]].astype(np.float64))
+        pairs.append({"label": r["label"], "against": e["label"], "rmse": float(np.sqrt(np.mean(d * d))),
+                      "max_abs": float(d.max())})
+    return pairs
+
+
+__all__ = ["COLUMNS", "ACCURACY_SETTINGS", "FAR_OFFSET", "AccuracyReport", "Setting", "accuracy_report", "errors",
+           "machine", "pareto", "supported_knobs", "translated"]

@@ -1,0 +1,189 @@
+"""The files of an accuracy report (see :mod:`phongtrace.accuracy`): the CSV and Markdown
+tables, the log-log plot of error against time with its Pareto front, and the error images."""
+
+from __future__ import annotations
+
+import csv
+import math
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from .scene import Scene
+
+if TYPE_CHECKING:
+    from .accuracy import AccuracyReport
+
+#: The CSV columns, in order (also the keys of each row dict).
+COLUMNS = (
+    "label", "kind", "spp", "sampler", "tolerance", "precision", "bvh", "far", "samples", "time_s", "build_s",
+    "total_1_s", "total_100_s", "rmse", "max_abs", "psnr_db", "over_threshold", "identical",
+)
+
+
+def pareto(points: list[tuple[float, float]]) -> list[int]:
+    """Indices of the points ``(time, error)`` no other point beats in both (the Pareto front), by time."""
+    order = sorted(range(len(points)), key=lambda i: (points[i][0], points[i][1]))
+    front, best = [], math.inf
+    for i in order:
+        if points[i][1] < best:
+            front.append(i)
+            best = points[i][1]
+    return front
+
+
+def write_csv(path: Path, rows: list[dict]) -> None:
+    with open(path, "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=COLUMNS)
+        writer.writeheader()
+        for row in rows:
+            writer.writerow({k: ("" if row[k] is None else row[k]) for k in COLUMNS})
+
+
+def _slug(label: str) -> str:
+    return "".join(c if c.isalnum() else "_" for c in label).strip("_")
+
+
+def _false_colour(value: np.ndarray) -> np.ndarray:
+    """Values in [0, 1] to a black-red-yellow-white ramp ("hot"), as uint8 RGB."""
+    v = np.clip(value, 0, 1)[..., None]
+    rgb = np.clip(v * 3 - np.array([0.0, 1.0, 2.0]), 0, 1)
+    return np.round(rgb * 255).astype(np.uint8)
+
+
+def error_images(out: Path, rows: list[dict], images: dict[str, np.ndarray], reference: np.ndarray,
+                  worst: int) -> dict[str, Path]:
+    """PNGs of the largest channel error per pixel of the ``worst`` rows by RMSE, on one scale:
+    black is no error, white is the largest error among them."""
+    from PIL import Image
+
+    # Rows with the same samples (spp 1 in f32, in f64, far away) have nearly the same error image:
+    # show the worst of each such group.
+    chosen, groups = [], set()
+    for r in sorted((r for r in rows if r["rmse"] > 0 and r["kind"] != "bvh"), key=lambda r: -r["rmse"]):
+        group = (r["spp"], r["sampler"], r["tolerance"])
+        if group not in groups and len(chosen) < worst:
+            groups.add(group)
+            chosen.append(r)
+    maps = {r["label"]: np.abs(images[r["label"]].astype(np.float64) - reference).max(axis=-1) for r in chosen}
+    scale = max((m.max() for m in maps.values()), default=0.0) or 1.0
+    paths = {}
+    for label, m in maps.items():
+        path = out / f"error_{_slug(label)}.png"
+        Image.fromarray(_false_colour(m / scale), mode="RGB").save(path)
+        paths[label] = path
+    return paths
+
+
+def plot(path: Path, rows: list[dict], reference_label: str) -> Path:
+    """RMSE against time, log-log; the Pareto front as a line; BVH rows as grey crosses."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    points = [r for r in rows if r["rmse"] > 0 and r["kind"] != "bvh"]
+    bvh = [r for r in rows if r["rmse"] > 0 and r["kind"] == "bvh"]
+    fig, ax = plt.subplots(figsize=(8, 5.5), dpi=100)
+    styles = {"stratified": ("o", "C0", "uniform stratified"), "random": ("s", "C1", "random sampler"),
+              "adaptive": ("D", "C3", "adaptive"), "precision": ("^", "C4", "f64 / far from the origin")}
+    placed: list[tuple[float, float]] = []
+    for r in points:
+        group = "adaptive" if r["tolerance"] is not None else "precision" if r["kind"] == "precision" else r["sampler"]
+        marker, colour, name = styles.get(group, ("o", "C5", group))
+        ax.scatter(r["time_s"], r["rmse"], marker=marker, color=colour, zorder=3, label=name)
+        # Stack the labels of points that nearly coincide (within 15% on both axes) instead of overprinting.
+        near = sum(1 for t, e in placed
+                   if abs(math.log(r["time_s"] / t)) < 0.14 and abs(math.log(r["rmse"] / e)) < 0.14)
+        placed.append((r["time_s"], r["rmse"]))
+        ax.annotate(r["label"], (r["time_s"], r["rmse"]), textcoords="offset points", xytext=(5, 4 - 10 * near),
+                    fontsize=8)
+    if bvh:
+        ax.scatter([r["time_s"] for r in bvh], [r["rmse"] for r in bvh], marker="x", color="grey",
+                   label="BVH presets (same image, time only)", zorder=2)
+    front = [points[i] for i in pareto([(r["time_s"], r["rmse"]) for r in points])]
+    if front:
+        ax.plot([r["time_s"] for r in front], [r["rmse"] for r in front], color="C2", lw=1.5, zorder=1,
+                label="Pareto front (nothing is both faster and more accurate)")
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("render time per frame, s (median, BVH built)")
+    ax.set_ylabel(f"RMSE against {reference_label.removeprefix('reference: ')}")
+    ax.grid(True, which="both", alpha=0.3)
+    handles, names = ax.get_legend_handles_labels()
+    unique = dict(zip(names, handles))  # one legend entry per group
+    ax.legend(unique.values(), unique.keys(), fontsize=8, loc="upper right")
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+    return path
+
+
+def _fmt(value: object, digits: int = 3) -> str:
+    """A table cell: ``digits`` significant figures, "-" for None, yes/NO for a check."""
+    if value is None:
+        return "-"
+    if isinstance(value, bool):
+        return "yes" if value else "NO"
+    if isinstance(value, float):
+        return "inf" if math.isinf(value) else f"{value:.{digits}g}"
+    return str(value)
+
+
+def markdown(report: AccuracyReport, scene: Scene, width: int, height: int, threshold: float, repeat: int,
+              command: str | None, elapsed: float, out: Path) -> str:
+    ref = report.reference
+    lines = [
+        "# Accuracy and time",
+        "",
+        f"Scene: {scene.triangle_count} triangles, {len(scene.lights)} lights, {width}x{height}. "
+        f"Machine: {report.machine}. phongtrace {_version()}.",
+        f"Reference: {ref['label'].removeprefix('reference: ')} ({ref['time_s']:.3f} s)"
+        + (f", {ref['note']}" if ref["note"] else "") + ".",
+        f"Times: median of {repeat} renders with the BVH built; build: median of {repeat} fresh builds. "
+        f"Over threshold: share of pixels with a channel error over {threshold:.4g}.",
+    ]
+    if command:
+        lines += ["", f"Command: `{command}` ({elapsed:.0f} s in all)"]
+    lines += ["", "| setting | samples | time s | RMSE | max abs | PSNR dB | over threshold |",
+              "|---|---|---|---|---|---|---|"]
+    for r in report.rows:
+        if r["kind"] != "bvh":
+            lines.append(f"| {r['label']} | {r['samples']} | {_fmt(r['time_s'])} | {_fmt(r['rmse'])} | "
+                         f"{_fmt(r['max_abs'])} | {_fmt(r['psnr_db'], 1)} | {100 * r['over_threshold']:.1f}% |")
+    bvh = [r for r in report.rows if r["kind"] == "bvh"]
+    if bvh:
+        lines += ["", "BVH presets (spp as listed; the image must not change):", "",
+                  "| preset | spp | build s | frame s | 1 frame s | 100 frames s | image identical |",
+                  "|---|---|---|---|---|---|---|"]
+        for r in bvh:
+            lines.append(f"| {r['bvh']} | {r['spp']} | {_fmt(r['build_s'], 4)} | {_fmt(r['time_s'], 4)} | "
+                         f"{_fmt(r['total_1_s'], 4)} | {_fmt(r['total_100_s'], 3)} | {_fmt(r['identical'])} |")
+        best1 = min(bvh, key=lambda r: r["total_1_s"])
+        best100 = min(bvh, key=lambda r: r["total_100_s"])
+        lines += ["", f"Fastest for 1 frame: {best1['bvh']}; for 100 frames: {best100['bvh']}."]
+    if report.precision_pairs:
+        lines += ["", "Arithmetic at equal samples (the same scene; `far` is translated by "
+                  f"{_fmt(report.far_offset)} on every axis):", "",
+                  "| setting | against | RMSE | max abs |", "|---|---|---|---|"]
+        for p in report.precision_pairs:
+            lines.append(f"| {p['label']} | {p['against']} | {_fmt(p['rmse'])} | {_fmt(p['max_abs'])} |")
+    if report.skipped:
+        lines += ["", "Skipped:"] + [f"- {label}: {why}" for label, why in report.skipped]
+    lines += [""]
+    if "plot" in report.paths:
+        lines.append(f"Plot: ![RMSE against time]({report.paths['plot'].name})")
+    else:
+        lines.append(f"Plot skipped: {report.plot_skipped}.")
+    errs = [(k.removeprefix("error:"), p) for k, p in report.paths.items() if k.startswith("error:")]
+    if errs:
+        lines += ["", "Error images of the worst settings (largest channel error per pixel; black 0, white the "
+                  "largest among them): " + ", ".join(f"[{label}]({p.name})" for label, p in errs)]
+    return "\n".join(lines) + "\n"
+
+
+def _version() -> str:
+    from . import __version__
+
+    return __version__
