@@ -1,0 +1,172 @@
+"""Accuracy against time: error falls with samples on the default and a thin-geometry scene, the
+report's measures, and ``accuracy_report`` / ``phongtrace accuracy`` end to end on tiny scenes."""
+
+from __future__ import annotations
+
+import csv
+import math
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from PIL import Image
+
+import phongtrace as pt
+from phongtrace import accuracy
+from phongtrace.accuracy import errors, translated
+from phongtrace.report import pareto
+
+
+def thin_bars(width: int = 64, height: int = 48) -> tuple[pt.Scene, pt.Camera]:
+    """Eleven bars 0.02 wide, slanted 20 degrees, in front of a backdrop: edges thinner than a pixel."""
+    angle = math.radians(20)
+    along = np.array([math.sin(angle), math.cos(angle), 0.0])
+    across = np.array([math.cos(angle), -math.sin(angle), 0.0])
+    vertices, faces = [], []
+    for i, x in enumerate(np.linspace(-1.0, 1.0, 11)):
+        centre = np.array([x, 0.0, 0.0])
+        corners = [centre + sa * 1.2 * along + sc * 0.01 * across for sa, sc in ((-1, -1), (-1, 1), (1, 1), (1, -1))]
+        vertices += corners
+        faces += [[4 * i, 4 * i + 1, 4 * i + 2], [4 * i, 4 * i + 2, 4 * i + 3]]
+    scene = pt.Scene()
+    scene.background = (0.05, 0.05, 0.08)
+    scene.add_mesh(pt.Mesh(np.array(vertices), np.array(faces)), pt.Material.preset("plastic", (0.9, 0.8, 0.2)))
+    backdrop = pt.Mesh(np.array([[-3, -3, -1], [3, -3, -1], [3, 3, -1], [-3, 3, -1.0]]), [[0, 1, 2], [0, 2, 3]])
+    scene.add_mesh(backdrop, pt.Material.preset("matte", (0.2, 0.3, 0.6)))
+    scene.add_light(pt.AmbientLight(0.2))
+    scene.add_light(pt.DirectionalLight(direction=(0.3, -0.2, -1.0), intensity=0.9))
+    return scene, pt.Camera(eye=(0, 0, 3), target=(0, 0, 0), fov=45.0, width=width, height=height)
+
+
+def rmse_by_spp(scene: pt.Scene, camera: pt.Camera, spps=(1, 4, 16, 64), reference_spp: int = 256) -> list[float]:
+    reference = pt.render(scene, camera, spp=reference_spp, seed=1).color
+    return [errors(pt.render(scene, camera, spp=n, seed=0).color, reference, 1 / 255)["rmse"] for n in spps]
+
+
+@pytest.mark.parametrize("make", [lambda: pt.default_scene(64, 48), thin_bars], ids=["default", "thin_bars"])
+def test_rmse_falls_monotonically_over_spp(make):
+    rmse = rmse_by_spp(*make())
+    assert all(a > b for a, b in zip(rmse, rmse[1:])), rmse
+    assert rmse[-1] < rmse[0] / 4  # not a plateau: 64 samples are far better than one
+
+
+def test_error_measures_have_their_closed_forms():
+    reference = np.zeros((2, 5, 3))
+    image = reference.copy()
+    image[0, 0] = (0.1, 0.0, 0.0)
+    image[1, 4] = (0.0, 0.0, -0.002)
+    e = errors(image, reference, threshold=0.001)
+    assert e["rmse"] == pytest.approx(math.sqrt((0.1**2 + 0.002**2) / 30))
+    assert e["max_abs"] == pytest.approx(0.1)
+    assert e["psnr_db"] == pytest.approx(-20 * math.log10(e["rmse"]))
+    assert e["over_threshold"] == pytest.approx(2 / 10)  # pixels, not channels
+    assert errors(reference, reference, 0.0)["psnr_db"] == math.inf
+
+
+def test_pareto_front_keeps_only_undominated_points():
+    points = [(1.0, 0.5), (2.0, 0.6), (2.0, 0.2), (4.0, 0.1), (3.0, 0.3), (0.5, 1.0)]
+    assert pareto(points) == [5, 0, 2, 3]  # by time; (2, 0.6) and (3, 0.3) are beaten
+
+
+def test_far_scene_is_the_same_image_far_from_the_origin():
+    scene, camera = pt.default_scene(48, 36)
+    far, far_camera = translated(scene, camera, 1e5)
+    np.testing.assert_allclose(far.bounds()[0], scene.bounds()[0] + 1e5)
+    assert far_camera.eye == pytest.approx(np.add(camera.eye, 1e5))
+    assert far.lights[2].position == pytest.approx(np.add(scene.lights[2].position, 1e5))
+    near_image = pt.render(scene, camera).color
+    far_image = pt.render(far, far_camera).color
+    assert np.abs(far_image - near_image).max() < 1e-3
+
+
+def tiny_settings() -> list:
+    return [pt.Setting("spp 1"), {"label": "spp 4", "spp": 4}, pt.Setting("spp 64", 64),
+            pt.Setting("far f32 spp 1", far=True), pt.Setting("bvh fastest", bvh="fastest"),
+            pt.Setting("bvh very_slow", bvh="very_slow")]
+
+
+def test_report_rows_are_sane_and_files_exist(tmp_path):
+    scene, camera = thin_bars(32, 24)
+    lines = []
+    report = pt.accuracy_report(scene, camera, tiny_settings(), out_dir=tmp_path, reference_spp=128, repeat=2,
+                                progress=lines.append)
+    rows = {r["label"]: r for r in report.rows}
+    assert list(rows) == [s["label"] if isinstance(s, dict) else s.label for s in tiny_settings()]
+    assert rows["spp 64"]["rmse"] < rows["spp 4"]["rmse"] < rows["spp 1"]["rmse"]
+    assert all(rows[k]["samples"] == rows[k]["spp"] * 32 * 24 for k in ("spp 1", "spp 4", "spp 64"))
+    assert rows["bvh fastest"]["identical"] is True and rows["bvh very_slow"]["identical"] is True
+    assert rows["bvh fastest"]["rmse"] == rows["spp 1"]["rmse"]  # the preset changes time only
+    assert rows["spp 1"]["identical"] is None
+    for r in report.rows:
+        assert r["time_s"] > 0 and r["build_s"] > 0 and r["total_100_s"] > r["total_1_s"] > r["time_s"]
+        assert 0 <= r["over_threshold"] <= 1 and r["max_abs"] >= r["rmse"] > 0
+    assert len(lines) == 1 + len(rows)  # the reference, then one line per row
+    # The files: the CSV parses back to the rows, the images are images.
+    with open(report.paths["csv"]) as f:
+        parsed = list(csv.DictReader(f))
+    assert [p["label"] for p in parsed] == list(rows)
+    assert float(parsed[2]["rmse"]) == pytest.approx(rows["spp 64"]["rmse"])
+    assert report.paths["markdown"].read_text() == report.markdown
+    assert "| spp 64 | 49152 |" in report.markdown and "| very_slow | 1 |" in report.markdown
+    assert Image.open(report.paths["plot"]).size[0] > 100
+    errs = [p for k, p in report.paths.items() if k.startswith("error:")]
+    assert len(errs) == 3 and all(Image.open(p).size == (32, 24) for p in errs)
+    assert "error:spp 1" in report.paths and "error:far f32 spp 1" not in report.paths  # worst per sample group
+    # The far scene against the same samples at the origin, in the arithmetic table.
+    assert [(p["label"], p["against"]) for p in report.precision_pairs] == [("far f32 spp 1", "spp 1")]
+    assert report.precision_pairs[0]["max_abs"] < 1e-3
+
+
+def test_without_matplotlib_the_table_is_written_and_the_plot_skipped(tmp_path, monkeypatch):
+    monkeypatch.setitem(sys.modules, "matplotlib", None)  # import matplotlib now raises ImportError
+    scene, camera = thin_bars(16, 12)
+    report = pt.accuracy_report(scene, camera, [pt.Setting("spp 1"), pt.Setting("spp 4", 4)], out_dir=tmp_path,
+                                reference_spp=16, repeat=1)
+    assert "plot" not in report.paths and not (tmp_path / "accuracy.png").exists()
+    assert "matplotlib" in report.plot_skipped and "Plot skipped: matplotlib" in report.markdown
+    assert report.paths["csv"].exists() and "| spp 4 |" in report.markdown
+
+
+def test_rows_this_build_cannot_render_are_listed_with_the_reason(tmp_path, monkeypatch):
+    monkeypatch.setattr(accuracy, "supported_knobs", lambda: frozenset({"tolerance"}))
+    scene, camera = thin_bars(16, 12)
+    settings = [pt.Setting("spp 1"), pt.Setting("random spp 4", 4, sampler="random"),
+                pt.Setting("f64 spp 1", precision="f64")]
+    report = pt.accuracy_report(scene, camera, settings, out_dir=tmp_path, reference_spp=16, repeat=1, plot=False)
+    assert [r["label"] for r in report.rows] == ["spp 1"]
+    assert report.skipped == [("random spp 4", "render() of this build has no sampler argument"),
+                              ("f64 spp 1", "render() of this build has no precision argument")]
+    assert "- random spp 4: render() of this build has no sampler argument" in report.markdown
+    assert report.reference["precision"] == "f32" and "f32 spp 16" in report.reference["label"]
+    assert "this build has no precision='f64'" in report.markdown
+
+
+def test_bad_arguments_are_refused(tmp_path):
+    scene, camera = thin_bars(8, 6)
+    with pytest.raises(ValueError, match="labels must be unique"):
+        pt.accuracy_report(scene, camera, [pt.Setting("a"), pt.Setting("a", 4)], out_dir=tmp_path)
+    with pytest.raises(ValueError, match="repeat and reference_spp must be >= 1, got 0 and 256"):
+        pt.accuracy_report(scene, camera, [pt.Setting("a")], out_dir=tmp_path, repeat=0)
+    with pytest.raises(TypeError):
+        pt.accuracy_report(scene, camera, [{"label": "a", "samples": 4}], out_dir=tmp_path)
+
+
+def test_cli_writes_the_report_of_a_tiny_scene(tmp_path):
+    out = tmp_path / "acc"
+    rows = "spp 1,spp 4,spp 64,bvh fastest,bvh slow"
+    r = subprocess.run([sys.executable, "-m", "phongtrace", "accuracy", "-o", str(out), "--width", "40", "--height",
+                        "30", "--rows", rows, "--reference-spp", "128", "--repeat", "1"],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    assert "| setting | samples | time s | RMSE |" in r.stdout and f"wrote csv: {out / 'accuracy.csv'}" in r.stdout
+    assert r.stderr.count("\nrow ") == 5 and "image identical" in r.stderr
+    with open(out / "accuracy.csv") as f:
+        parsed = {p["label"]: p for p in csv.DictReader(f)}
+    assert list(parsed) == rows.split(",")
+    assert float(parsed["spp 64"]["rmse"]) < float(parsed["spp 4"]["rmse"]) < float(parsed["spp 1"]["rmse"])
+    assert parsed["bvh slow"]["identical"] == "True" and int(parsed["spp 4"]["samples"]) == 4 * 40 * 30
+    assert (out / "accuracy.md").exists() and (out / "accuracy.png").exists()
+    r = subprocess.run([sys.executable, "-m", "phongtrace", "accuracy", "--rows", "spp 3"], capture_output=True,
+                       text=True, timeout=60)
+    assert r.returncode == 2 and "--rows must name rows of" in r.stderr and "'spp 3'" in r.stderr
