@@ -170,3 +170,34 @@ def test_cli_writes_the_report_of_a_tiny_scene(tmp_path):
     r = subprocess.run([sys.executable, "-m", "phongtrace", "accuracy", "--rows", "spp 3"], capture_output=True,
                        text=True, timeout=60)
     assert r.returncode == 2 and "--rows must name rows of" in r.stderr and "'spp 3'" in r.stderr
+
+
+def edge_scene(width: int = 40, height: int = 30) -> tuple[pt.Scene, pt.Camera, np.ndarray]:
+    """A white emissive half-plane with a slanted edge on black, facing the camera, and its exact
+    pixel coverage (a 64 x 64 grid per pixel of the README's pixel-ray formula, in float64)."""
+    # Inside where 0.8 x + 0.6 y > 0.1 on the plane z = 0 (one huge triangle: only this edge is in view).
+    a, b, c = 0.8, 0.6, 0.1
+    far = 1e3
+    p0 = np.array([c * a, c * b, 0]) + far * np.array([-b, a, 0])
+    p1 = np.array([c * a, c * b, 0]) - far * np.array([-b, a, 0])
+    p2 = np.array([c * a, c * b, 0]) + far * np.array([a, b, 0])
+    scene = pt.Scene()
+    scene.add_mesh(pt.Mesh(np.array([p0, p1, p2]), [[0, 1, 2]]), pt.Material(emissive=1.0, ambient=0.0, diffuse=0.0,
+                                                                              specular=0.0))
+    camera = pt.Camera(eye=(0, 0, 2), target=(0, 0, 0), fov=40.0, width=width, height=height)
+    n = 64
+    sub = (np.arange(n) + 0.5) / n
+    j = (np.arange(width)[:, None] + sub[None, :]).ravel()
+    i = (np.arange(height)[:, None] + sub[None, :]).ravel()
+    tan = math.tan(math.radians(40.0) / 2)
+    x = (2 * j / width - 1) * tan * width / height * 2.0  # the ray from z = 2 meets z = 0 at 2 (x, y)
+    y = (1 - 2 * i / height) * tan * 2.0
+    inside = (a * x[None, :] + b * y[:, None] > c).astype(np.float64)
+    coverage = inside.reshape(height, n, width, n).mean(axis=(1, 3))
+    return scene, camera, np.repeat(coverage[..., None], 3, axis=-1)
+
+
+def test_edge_scene_reference_is_the_renderers_limit():
+    # The exact coverage is what many stratified samples converge to (guards the scene's own maths).
+    scene, camera, exact = edge_scene()
+    assert errors(pt.render(scene, camera, spp=1024, seed=0).color, exact, 1 / 255)["rmse"] < 0.004

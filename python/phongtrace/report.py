@@ -152,17 +152,21 @@ def markdown(report: AccuracyReport, scene: Scene, width: int, height: int, thre
         if r["kind"] != "bvh":
             lines.append(f"| {r['label']} | {r['samples']} | {_fmt(r['time_s'])} | {_fmt(r['rmse'])} | "
                          f"{_fmt(r['max_abs'])} | {_fmt(r['psnr_db'], 1)} | {100 * r['over_threshold']:.1f}% |")
+    lines += _adaptive_lines(report.rows)
     bvh = [r for r in report.rows if r["kind"] == "bvh"]
     if bvh:
-        lines += ["", "BVH presets (spp as listed; the image must not change):", "",
-                  "| preset | spp | build s | frame s | 1 frame s | 100 frames s | image identical |",
-                  "|---|---|---|---|---|---|---|"]
+        cheapest = min(bvh, key=lambda r: r["build_s"])
+        lines += ["", "BVH presets (the image must not change; a slower build pays off once its faster frames have "
+                  f"saved its extra build time over {cheapest['bvh']}, the quickest build):", "",
+                  "| preset | spp | build s | frame s | 1 frame s | 100 frames s | pays off after | image identical |",
+                  "|---|---|---|---|---|---|---|---|"]
         for r in bvh:
-            lines.append(f"| {r['bvh']} | {r['spp']} | {_fmt(r['build_s'], 4)} | {_fmt(r['time_s'], 4)} | "
-                         f"{_fmt(r['total_1_s'], 4)} | {_fmt(r['total_100_s'], 3)} | {_fmt(r['identical'])} |")
+            lines.append(f"| {r['bvh']} | {r['spp']} | {_fmt(r['build_s'])} | {_fmt(r['time_s'])} | "
+                         f"{_fmt(r['total_1_s'])} | {_fmt(r['total_100_s'])} | {_break_even(r, cheapest)} | "
+                         f"{_fmt(r['identical'])} |")
         best1 = min(bvh, key=lambda r: r["total_1_s"])
         best100 = min(bvh, key=lambda r: r["total_100_s"])
-        lines += ["", f"Fastest for 1 frame: {best1['bvh']}; for 100 frames: {best100['bvh']}."]
+        lines += ["", f"Quickest in all for 1 frame: {best1['bvh']}; for 100 frames: {best100['bvh']}."]
     if report.precision_pairs:
         lines += ["", "Arithmetic at equal samples (the same scene; `far` is translated by "
                   f"{_fmt(report.far_offset)} on every axis):", "",
@@ -181,6 +185,30 @@ def markdown(report: AccuracyReport, scene: Scene, width: int, height: int, thre
         lines += ["", "Error images of the worst settings (largest channel error per pixel; black 0, white the "
                   "largest among them): " + ", ".join(f"[{label}]({p.name})" for label, p in errs)]
     return "\n".join(lines) + "\n"
+
+
+def _break_even(row: dict, cheapest: dict) -> str:
+    """Frames after which ``row``'s preset beats the quickest-building one in build + frames."""
+    if row is cheapest:
+        return "-"
+    saved = cheapest["time_s"] - row["time_s"]
+    if saved <= 0:
+        return "never"
+    return f"{math.ceil((row['build_s'] - cheapest['build_s']) / saved)} frames"
+
+
+def _adaptive_lines(rows: list[dict]) -> list[str]:
+    """Each adaptive row against the uniform row of the same spp: its RMSE, time and samples as ratios."""
+    uniform = {r["spp"]: r for r in rows
+               if r["tolerance"] is None and r["kind"] == "sampling" and r["sampler"] == "stratified"}
+    lines = []
+    for r in rows:
+        u = uniform.get(r["spp"])
+        if r["tolerance"] is None or u is None or u["rmse"] == 0:
+            continue
+        lines.append(f"- {r['label']}: RMSE {r['rmse'] / u['rmse']:.2f}x that of {u['label']}, in "
+                     f"{r['time_s'] / u['time_s']:.2f}x its time with {r['samples'] / u['samples']:.2f}x its samples")
+    return ["", "Adaptive sampling against uniform sampling at the same spp:", "", *lines] if lines else []
 
 
 def _version() -> str:
