@@ -5,6 +5,7 @@
 from __future__ import annotations
 
 import argparse
+import shlex
 import sys
 import time
 
@@ -140,7 +141,7 @@ def _turntable(args: argparse.Namespace) -> int:
     return 0
 
 
-def _accuracy(args: argparse.Namespace) -> int:
+def _accuracy(args: argparse.Namespace, argv: list[str]) -> int:
     scene, camera, _, what = _load(args, *ACCURACY_SIZE)
     settings = list(ACCURACY_SETTINGS)
     if args.rows is not None:
@@ -150,12 +151,11 @@ def _accuracy(args: argparse.Namespace) -> int:
         if unknown or not wanted:
             raise ValueError(f"--rows must name rows of {list(known)}, got {unknown or wanted}")
         settings = [known[label] for label in wanted]
-    command = "phongtrace " + " ".join(sys.argv[1:]) if sys.argv[1:2] == ["accuracy"] else None
     print(f"accuracy report of {what} ({camera.width}x{camera.height}, {len(settings)} rows)", file=sys.stderr)
     report = accuracy_report(
         scene, camera, settings, out_dir=args.output, reference_spp=args.reference_spp, repeat=args.repeat,
-        threshold=args.threshold, threads=args.threads, plot=not args.no_plot, command=command,
-        progress=lambda line: print(line, file=sys.stderr, flush=True),
+        threshold=args.threshold, threads=args.threads, plot=not args.no_plot,
+        command=shlex.join(["phongtrace", *argv]), progress=lambda line: print(line, file=sys.stderr, flush=True),
     )
     print(report.markdown)
     for name, path in report.paths.items():
@@ -165,6 +165,7 @@ def _accuracy(args: argparse.Namespace) -> int:
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``phongtrace`` command."""
+    argv = sys.argv[1:] if argv is None else argv
     args = _parser().parse_args(argv)
     try:
         if args.command == "render":
@@ -172,7 +173,7 @@ def main(argv: list[str] | None = None) -> int:
         if args.command == "turntable":
             return _turntable(args)
         if args.command == "accuracy":
-            return _accuracy(args)
+            return _accuracy(args, argv)
     except (OSError, ValueError, TypeError, ImportError) as exc:
         print(f"phongtrace: error: {exc}", file=sys.stderr)
         return 2
