@@ -22,6 +22,10 @@ COLUMNS = (
 )
 
 
+#: The error shown black in the error images (their scale is logarithmic from here to the largest error).
+ERROR_FLOOR = 1e-4
+
+
 def pareto(points: list[tuple[float, float]]) -> list[int]:
     """Indices of the points ``(time, error)`` no other point beats in both (the Pareto front), by time."""
     order = sorted(range(len(points)), key=lambda i: (points[i][0], points[i][1]))
@@ -54,8 +58,8 @@ def _false_colour(value: np.ndarray) -> np.ndarray:
 
 def error_images(out: Path, rows: list[dict], images: dict[str, np.ndarray], reference: np.ndarray,
                   worst: int) -> dict[str, Path]:
-    """PNGs of the largest channel error per pixel of the ``worst`` rows by RMSE, on one scale:
-    black is no error, white is the largest error among them."""
+    """PNGs of the largest channel error per pixel of the ``worst`` rows by RMSE, on one log scale:
+    black is :data:`ERROR_FLOOR` or less, white the largest error among them."""
     from PIL import Image
 
     # Rows with the same samples (spp 1 in f32, in f64, far away) have nearly the same error image:
@@ -67,11 +71,13 @@ def error_images(out: Path, rows: list[dict], images: dict[str, np.ndarray], ref
             groups.add(group)
             chosen.append(r)
     maps = {r["label"]: np.abs(images[r["label"]].astype(np.float64) - reference).max(axis=-1) for r in chosen}
-    scale = max((m.max() for m in maps.values()), default=0.0) or 1.0
+    # A log scale: the silhouettes' errors near 0.5 and the shading noise near 1e-3 both show.
+    top = math.log10(max(max((m.max() for m in maps.values()), default=0.0), ERROR_FLOOR * 10))
     paths = {}
     for label, m in maps.items():
         path = out / f"error_{_slug(label)}.png"
-        Image.fromarray(_false_colour(m / scale), mode="RGB").save(path)
+        level = (np.log10(np.maximum(m, ERROR_FLOOR)) - math.log10(ERROR_FLOOR)) / (top - math.log10(ERROR_FLOOR))
+        Image.fromarray(_false_colour(level), mode="RGB").save(path)
         paths[label] = path
     return paths
 
@@ -151,7 +157,7 @@ def markdown(report: AccuracyReport, scene: Scene, width: int, height: int, thre
     for r in report.rows:
         if r["kind"] != "bvh":
             lines.append(f"| {r['label']} | {r['samples']} | {_fmt(r['time_s'])} | {_fmt(r['rmse'])} | "
-                         f"{_fmt(r['max_abs'])} | {_fmt(r['psnr_db'], 1)} | {100 * r['over_threshold']:.1f}% |")
+                         f"{_fmt(r['max_abs'])} | {r['psnr_db']:.1f} | {100 * r['over_threshold']:.1f}% |")
     lines += _adaptive_lines(report.rows)
     bvh = [r for r in report.rows if r["kind"] == "bvh"]
     if bvh:
@@ -182,8 +188,10 @@ def markdown(report: AccuracyReport, scene: Scene, width: int, height: int, thre
         lines.append(f"Plot skipped: {report.plot_skipped}.")
     errs = [(k.removeprefix("error:"), p) for k, p in report.paths.items() if k.startswith("error:")]
     if errs:
-        lines += ["", "Error images of the worst settings (largest channel error per pixel; black 0, white the "
-                  "largest among them): " + ", ".join(f"[{label}]({p.name})" for label, p in errs)]
+        shown = max(r["max_abs"] for r in report.rows if f"error:{r['label']}" in report.paths)
+        lines += ["", f"Error images of the worst settings (largest channel error per pixel, log scale: black "
+                  f"{ERROR_FLOOR:g} or less, white the largest among them, {shown:.3g}): "
+                  + ", ".join(f"[{label}]({p.name})" for label, p in errs)]
     return "\n".join(lines) + "\n"
 
 
@@ -194,7 +202,8 @@ def _break_even(row: dict, cheapest: dict) -> str:
     saved = cheapest["time_s"] - row["time_s"]
     if saved <= 0:
         return "never"
-    return f"{math.ceil((row['build_s'] - cheapest['build_s']) / saved)} frames"
+    frames = max(math.ceil((row["build_s"] - cheapest["build_s"]) / saved), 1)
+    return "1 frame" if frames == 1 else f"{frames} frames"
 
 
 def _adaptive_lines(rows: list[dict]) -> list[str]:
