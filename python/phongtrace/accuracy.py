@@ -27,7 +27,7 @@ import numpy as np
 from . import report as files
 from .camera import Camera
 from .light import DirectionalLight
-from .render import Frame, render
+from .render import OUTPUTS, Frame, render
 from .report import COLUMNS, pareto
 from .scene import BVH_PRESETS, Scene
 
@@ -98,8 +98,8 @@ class AccuracyReport:
 
     ``rows`` holds one dict per setting rendered (the :data:`COLUMNS`); ``reference`` describes the
     reference image; ``skipped`` lists ``(label, reason)`` of settings this build cannot render;
-    ``paths`` maps ``"markdown"``, ``"csv"``, ``"plot"`` and ``"error:<label>"`` to the files
-    written; ``plot_skipped`` says why there is no plot, if there is none.
+    ``paths`` maps ``"markdown"``, ``"csv"``, ``"plot"``, ``"error:<label>"`` and (adaptive rows)
+    ``"samples:<label>"`` to the files written; ``plot_skipped`` says why there is no plot, if there is none.
     """
 
     rows: list[dict]
@@ -194,9 +194,11 @@ class _Renderer:
         scene.bvh = s.bvh or self.preset
         try:
             scene._native.build(scene.bvh, self.threads or 0)  # time the renders with the BVH built
+            # Adaptive rows also map where their samples went.
+            outputs = ["color", "sample_count"] if s.tolerance is not None and "sample_count" in OUTPUTS else ["color"]
             times, frame = [], None
             for _ in range(repeat or self.repeat):
-                frame = render(scene, camera, spp=s.spp, seed=self.seed if seed is None else seed,
+                frame = render(scene, camera, spp=s.spp, outputs=outputs, seed=self.seed if seed is None else seed,
                                threads=self.threads, **s.knobs())
                 times.append(frame.stats["render_s"])
         finally:
@@ -278,7 +280,7 @@ def accuracy_report(
     note = f"  ({reference['note']})" if reference["note"] else ""
     say(f"reference   {ref_setting.label:28} {ref_s:8.3f} s{note}")
 
-    rows, images = [], {}
+    rows, images, counts = [], {}, {}
     for i, s in enumerate(todo):
         frame, seconds = r.render(s)
         image = frame.color
@@ -300,6 +302,8 @@ def accuracy_report(
         }
         rows.append(row)
         images[s.label] = image
+        if "sample_count" in frame.outputs:
+            counts[s.label] = frame["sample_count"]
         say(f"row {i + 1:2}/{len(todo):<2} {s.label:28} {seconds:8.3f} s  RMSE {row['rmse']:.3e}"
             + ("" if identical is None else f"  image {'identical' if identical else 'DIFFERS'}"))
 
@@ -308,6 +312,8 @@ def accuracy_report(
     files.write_csv(paths["csv"], rows)
     for label, path in files.error_images(out, rows, images, reference_image, worst).items():
         paths[f"error:{label}"] = path
+    for label, path in files.sample_images(out, counts, todo).items():
+        paths[f"samples:{label}"] = path
     plot_skipped = None
     if plot:
         try:

@@ -82,6 +82,20 @@ def error_images(out: Path, rows: list[dict], images: dict[str, np.ndarray], ref
     return paths
 
 
+def sample_images(out: Path, counts: dict[str, np.ndarray], settings: list) -> dict[str, Path]:
+    """PNGs of the samples each pixel took, of the adaptive rows: black 0, white the row's spp."""
+    from PIL import Image
+
+    spp = {s.label: s.spp for s in settings}
+    paths = {}
+    for label, count in counts.items():
+        path = out / f"samples_{_slug(label)}.png"
+        level = np.clip(np.asarray(count, np.float64) / spp[label], 0, 1)
+        Image.fromarray(np.round(level * 255).astype(np.uint8), mode="L").save(path)
+        paths[label] = path
+    return paths
+
+
 def plot(path: Path, rows: list[dict], reference_label: str) -> Path:
     """RMSE against time, log-log; the Pareto front as a line; BVH rows as grey crosses."""
     import matplotlib
@@ -192,6 +206,10 @@ def markdown(report: AccuracyReport, scene: Scene, width: int, height: int, thre
         lines += ["", f"Error images of the worst settings (largest channel error per pixel, log scale: black "
                   f"{ERROR_FLOOR:g} or less, white the largest among them, {shown:.3g}): "
                   + ", ".join(f"[{label}]({p.name})" for label, p in errs)]
+    maps = [(k.removeprefix("samples:"), p) for k, p in report.paths.items() if k.startswith("samples:")]
+    if maps:
+        lines += ["", "Samples per pixel of the adaptive rows (black 0, white the row's spp): "
+                  + ", ".join(f"[{label}]({p.name})" for label, p in maps)]
     return "\n".join(lines) + "\n"
 
 
