@@ -51,6 +51,20 @@ def test_rmse_falls_monotonically_over_spp(make):
     assert rmse[-1] < rmse[0] / 4  # not a plateau: 64 samples are far better than one
 
 
+@pytest.mark.parametrize("make", [lambda: pt.default_scene(48, 36), thin_bars], ids=["default", "thin_bars"])
+def test_bvh_preset_never_changes_a_pixel(make):
+    scene, camera = make()
+    outputs = ["color", "depth", "normal", "instance_id", "primitive_id"]
+    frames = {}
+    for preset in pt.BVH_PRESETS:
+        scene.bvh = preset
+        frames[preset] = pt.render(scene, camera, spp=4, outputs=outputs, seed=2)
+        assert frames[preset].stats["build_s"] > 0  # each preset built its own tree
+    for preset, frame in frames.items():
+        for name in outputs:
+            assert np.array_equal(frame[name], frames["fast"][name]), (preset, name)
+
+
 def test_error_measures_have_their_closed_forms():
     reference = np.zeros((2, 5, 3))
     image = reference.copy()
