@@ -11,6 +11,7 @@ use glam::Vec3A;
 use crate::error::{Error, Result};
 use crate::light::Light;
 use crate::material::Material;
+use crate::sample::Sampler;
 
 /// The largest accepted samples per pixel.
 pub const MAX_SPP: u32 = 1 << 16;
@@ -43,18 +44,21 @@ pub struct Outputs {
     pub instance_id: bool,
     /// Face index within its mesh, `(H, W)` i32.
     pub primitive_id: bool,
+    /// Colour samples taken at each pixel, `(H, W)` i32 (varies under adaptive sampling).
+    pub sample_count: bool,
     /// Per-term RGB outputs, as `(name, accumulator slot)`, in the order requested.
     pub terms: Vec<(String, usize)>,
 }
 
 impl Outputs {
     /// The fixed output names users may request (plus `light:<index>`).
-    pub const NAMES: [&'static str; 10] = [
+    pub const NAMES: [&'static str; 11] = [
         "color",
         "depth",
         "normal",
         "instance_id",
         "primitive_id",
+        "sample_count",
         "emissive",
         "ambient",
         "diffuse",
@@ -88,6 +92,10 @@ impl Outputs {
                     o.primitive_id = true;
                     None
                 }
+                "sample_count" => {
+                    o.sample_count = true;
+                    None
+                }
                 "emissive" => Some(TERM_EMISSIVE),
                 "ambient" => Some(TERM_AMBIENT),
                 "diffuse" => Some(TERM_DIFFUSE),
@@ -115,7 +123,7 @@ impl Outputs {
                 }
             }
         }
-        if !(o.color || o.any_auxiliary() || !o.terms.is_empty()) {
+        if !(o.color || o.any_auxiliary() || o.sample_count || !o.terms.is_empty()) {
             return Err(Error::value("outputs", "must name at least one output"));
         }
         Ok(o)
@@ -147,6 +155,11 @@ pub struct Options {
     pub spp: u32,
     /// Seed of the sample pattern.
     pub seed: u64,
+    /// How samples are placed in a pixel.
+    pub sampler: Sampler,
+    /// Adaptive sampling: `spp` is a budget, spent beyond a first share only on pixels whose
+    /// samples differ by more than this in some channel. `None`: every pixel gets `spp`.
+    pub tolerance: Option<f64>,
     /// Mirror bounces followed from a camera ray (0 = none).
     pub max_depth: u32,
     /// Colour of rays that hit nothing.
@@ -162,6 +175,8 @@ impl Default for Options {
             },
             spp: 1,
             seed: 0,
+            sampler: Sampler::Stratified,
+            tolerance: None,
             max_depth: 1,
             background: [0.0; 3],
         }
@@ -192,6 +207,14 @@ pub struct Plan {
     pub spp: u32,
     /// Seed of the sample pattern.
     pub seed: u64,
+    /// How samples are placed in a pixel.
+    pub sampler: Sampler,
+    /// Adaptive sampling's threshold on the spread of a pixel's first samples (see `Options`).
+    pub tolerance: Option<f32>,
+    /// The order of each pixel's samples (indices into its `spp`-sample pattern).
+    pub order: Vec<u32>,
+    /// Samples every pixel takes; the rest of `order` only where adaptive sampling refines.
+    pub base: u32,
     /// Mirror bounces followed from a camera ray.
     pub max_depth: u32,
     /// `Ia`: the sum of all ambient intensities.
@@ -231,6 +254,8 @@ impl Plan {
             outputs,
             spp,
             seed,
+            sampler,
+            tolerance,
             max_depth,
             background,
         } = options;
@@ -239,6 +264,20 @@ impl Plan {
                 "spp",
                 format!("must be in 1..={MAX_SPP}, got {spp}"),
             ));
+        }
+        if let Some(t) = tolerance {
+            if !(t.is_finite() && t >= 0.0) {
+                return Err(Error::value(
+                    "tolerance",
+                    format!("must be a finite number >= 0, got {t}"),
+                ));
+            }
+            if spp < 2 {
+                return Err(Error::value(
+                    "tolerance",
+                    format!("needs a sample budget spp >= 2 to adapt, got spp={spp}"),
+                ));
+            }
         }
         if max_depth > MAX_DEPTH {
             return Err(Error::value(
@@ -255,6 +294,10 @@ impl Plan {
         for m in &materials {
             m.validate()?;
         }
+        let (order, base) = match tolerance {
+            Some(_) => crate::sample::adaptive_order(spp),
+            None => ((0..spp).collect(), spp),
+        };
         let mut ambient = Vec3A::ZERO;
         let (mut ambients, mut direct) = (Vec::new(), Vec::new());
         let (mut directional, mut points, mut spots) = (Vec::new(), Vec::new(), Vec::new());
@@ -284,6 +327,10 @@ impl Plan {
             outputs,
             spp,
             seed,
+            sampler,
+            tolerance: tolerance.map(|t| t as f32),
+            order,
+            base,
             max_depth,
             ambient,
             ambients,
@@ -381,7 +428,25 @@ impl Plan {
                     )
                 },
             ),
-            ("supersampling", self.spp > 1, format!("spp = {}", self.spp)),
+            (
+                "supersampling",
+                self.spp > 1,
+                match self.sampler {
+                    Sampler::Stratified => format!("spp = {} (stratified)", self.spp),
+                    Sampler::Random => format!("spp = {} (random)", self.spp),
+                },
+            ),
+            (
+                "adaptive sampling",
+                self.tolerance.is_some(),
+                match self.tolerance {
+                    Some(t) => format!(
+                        "{} samples per pixel, up to {} where they or their neighbours differ by more than {t}",
+                        self.base, self.spp
+                    ),
+                    None => "no tolerance given".to_string(),
+                },
+            ),
             (
                 "per-term outputs",
                 e.terms,

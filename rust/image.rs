@@ -22,6 +22,8 @@ pub struct Frame {
     pub instance_id: Vec<i32>,
     /// `W H` face indices within their mesh, -1 on a miss.
     pub primitive_id: Vec<i32>,
+    /// `W H` colour samples taken per pixel.
+    pub sample_count: Vec<i32>,
     /// Per-term outputs, `3 W H` linear RGB each, named as requested.
     pub terms: Vec<(String, Vec<f32>)>,
 }
@@ -42,12 +44,14 @@ pub struct Band<'a> {
     pub instance_id: &'a mut [i32],
     /// Face indices of the band's pixels.
     pub primitive_id: &'a mut [i32],
+    /// Samples taken at the band's pixels.
+    pub sample_count: &'a mut [i32],
     /// Per-term outputs of the band's pixels, in `Outputs::terms` order.
     pub terms: Vec<&'a mut [f32]>,
 }
 
 /// `n` consecutive slices of `per` elements each (all empty when `buf` is empty).
-fn split<T>(buf: &mut [T], per: usize, n: usize) -> Vec<&mut [T]> {
+pub fn split<T>(buf: &mut [T], per: usize, n: usize) -> Vec<&mut [T]> {
     if buf.is_empty() {
         return (0..n).map(|_| <&mut [T]>::default()).collect();
     }
@@ -67,6 +71,7 @@ impl Frame {
             normal: vec![0.0; take(outputs.normal, 3 * n)],
             instance_id: vec![-1; take(outputs.instance_id, n)],
             primitive_id: vec![-1; take(outputs.primitive_id, n)],
+            sample_count: vec![0; take(outputs.sample_count, n)],
             terms: outputs
                 .terms
                 .iter()
@@ -84,6 +89,7 @@ impl Frame {
         let normal = split(&mut self.normal, 3 * w * band_rows, n);
         let instance_id = split(&mut self.instance_id, w * band_rows, n);
         let primitive_id = split(&mut self.primitive_id, w * band_rows, n);
+        let sample_count = split(&mut self.sample_count, w * band_rows, n);
         let mut terms: Vec<std::vec::IntoIter<&mut [f32]>> = self
             .terms
             .iter_mut()
@@ -94,22 +100,26 @@ impl Frame {
             .zip(depth)
             .zip(normal)
             .zip(instance_id)
-            .zip(primitive_id);
+            .zip(primitive_id)
+            .zip(sample_count);
         parts
             .enumerate()
             .map(
-                |(i, ((((color, depth), normal), instance_id), primitive_id))| Band {
-                    row0: i * band_rows,
-                    rows: band_rows.min(self.height - i * band_rows),
-                    color,
-                    depth,
-                    normal,
-                    instance_id,
-                    primitive_id,
-                    terms: terms
-                        .iter_mut()
-                        .map(|t| t.next().unwrap_or_default())
-                        .collect(),
+                |(i, (((((color, depth), normal), instance_id), primitive_id), sample_count))| {
+                    Band {
+                        row0: i * band_rows,
+                        rows: band_rows.min(self.height - i * band_rows),
+                        color,
+                        depth,
+                        normal,
+                        instance_id,
+                        primitive_id,
+                        sample_count,
+                        terms: terms
+                            .iter_mut()
+                            .map(|t| t.next().unwrap_or_default())
+                            .collect(),
+                    }
                 },
             )
             .collect()

@@ -26,6 +26,7 @@ use crate::light::Light;
 use crate::material::{self, Material, SpecularModel};
 use crate::mesh::Mesh;
 use crate::render::{self, Progress};
+use crate::sample::Sampler;
 use crate::scene::{check_transform, Geometry, Instance};
 
 impl From<Error> for PyErr {
@@ -45,6 +46,24 @@ type MaterialArgs = (Rgb, Rgb, Rgb, Rgb, f64, String, Rgb);
 type LightArgs = (String, Rgb, Rgb, Rgb, Rgb, f64, f64, bool);
 /// `(eye, target, up, fov_deg, width, height)`.
 type CameraArgs = (Rgb, Rgb, Rgb, f64, u32, u32);
+
+/// A render's arguments, as the dict `phongtrace.render` validated and built (one key each).
+#[derive(FromPyObject)]
+#[pyo3(from_item_all)]
+struct RenderArgs {
+    camera: CameraArgs,
+    lights: Vec<LightArgs>,
+    materials: Vec<MaterialArgs>,
+    background: Rgb,
+    outputs: Vec<String>,
+    spp: u32,
+    seed: u64,
+    sampler: String,
+    tolerance: Option<f64>,
+    max_depth: u32,
+    threads: usize,
+    bvh: String,
+}
 
 fn vec3(v: Rgb) -> Vec3A {
     Vec3A::new(v[0] as f32, v[1] as f32, v[2] as f32)
@@ -199,21 +218,25 @@ struct PyScene {
 impl PyScene {
     /// Validates a render's arguments, builds or reuses the BVH, and places the camera and the
     /// lights in its render space: `(geometry, build seconds, camera, plan)`.
-    #[allow(clippy::too_many_arguments)]
     fn plan(
         &mut self,
         py: Python<'_>,
-        camera: CameraArgs,
-        lights: Vec<LightArgs>,
-        materials: Vec<MaterialArgs>,
-        background: Rgb,
-        outputs: Vec<String>,
-        spp: u32,
-        seed: u64,
-        max_depth: u32,
-        threads: usize,
-        bvh: &str,
+        args: RenderArgs,
     ) -> PyResult<(Arc<Geometry>, f64, Camera, Plan)> {
+        let RenderArgs {
+            camera,
+            lights,
+            materials,
+            background,
+            outputs,
+            spp,
+            seed,
+            sampler,
+            tolerance,
+            max_depth,
+            threads,
+            bvh,
+        } = args;
         // Validate everything before any work; the BVH is built (or reused) first because
         // the camera and lights are placed in its render space.
         let (eye, target, up, fov, width, height) = camera;
@@ -237,7 +260,13 @@ impl PyScene {
             .into());
         }
         let outputs = Outputs::parse(&outputs, lights.len())?;
-        let quality = quality_from(bvh)?;
+        let sampler = Sampler::parse(&sampler).ok_or_else(|| {
+            Error::value(
+                "sampler",
+                format!("must be \"stratified\" or \"random\", got {sampler:?}"),
+            )
+        })?;
+        let quality = quality_from(&bvh)?;
         let (geometry, build_s) = self.geometry(py, quality, threads)?;
         let place = |p: Rgb| geometry.to_render_space(p);
         // Render space is f32 centred on the geometry: a camera that is valid in world space
@@ -267,6 +296,8 @@ impl PyScene {
             outputs,
             spp,
             seed,
+            sampler,
+            tolerance,
             max_depth,
             background,
         };
@@ -340,49 +371,25 @@ impl PyScene {
 
     /// Each effect and whether a render with these arguments would simulate it, with the reason:
     /// a list of `(name, on, why)` (builds the BVH if needed, renders nothing).
-    #[allow(clippy::too_many_arguments)]
-    #[pyo3(signature = (camera, lights, materials, background, outputs, spp=1, seed=0, max_depth=1, threads=0, bvh="fast"))]
     fn explain(
         &mut self,
         py: Python<'_>,
-        camera: CameraArgs,
-        lights: Vec<LightArgs>,
-        materials: Vec<MaterialArgs>,
-        background: Rgb,
-        outputs: Vec<String>,
-        spp: u32,
-        seed: u64,
-        max_depth: u32,
-        threads: usize,
-        bvh: &str,
+        args: RenderArgs,
     ) -> PyResult<Vec<(&'static str, bool, String)>> {
-        let (_, _, _, plan) = self.plan(
-            py, camera, lights, materials, background, outputs, spp, seed, max_depth, threads, bvh,
-        )?;
+        let (_, _, _, plan) = self.plan(py, args)?;
         Ok(plan.explain())
     }
 
     /// Renders; returns a dict of NumPy arrays plus `"stats"`.
-    #[allow(clippy::too_many_arguments)]
-    #[pyo3(signature = (camera, lights, materials, background, outputs, spp=1, seed=0, max_depth=1, threads=0, bvh="fast", progress=None))]
+    #[pyo3(signature = (args, progress=None))]
     fn render<'py>(
         &mut self,
         py: Python<'py>,
-        camera: CameraArgs,
-        lights: Vec<LightArgs>,
-        materials: Vec<MaterialArgs>,
-        background: Rgb,
-        outputs: Vec<String>,
-        spp: u32,
-        seed: u64,
-        max_depth: u32,
-        threads: usize,
-        bvh: &str,
+        args: RenderArgs,
         progress: Option<Bound<'py, PyAny>>,
     ) -> PyResult<Bound<'py, PyDict>> {
-        let (geometry, build_s, camera, plan) = self.plan(
-            py, camera, lights, materials, background, outputs, spp, seed, max_depth, threads, bvh,
-        )?;
+        let (threads, bvh, spp) = (args.threads, args.bvh.clone(), args.spp);
+        let (geometry, build_s, camera, plan) = self.plan(py, args)?;
         let height = camera.height;
 
         // Render on the pool; this thread polls for Ctrl-C and reports progress.
@@ -479,6 +486,14 @@ impl PyScene {
                     .into_pyarray(py),
             )?;
         }
+        if outputs.sample_count {
+            out.set_item(
+                "sample_count",
+                Array2::from_shape_vec((h, w), frame.sample_count)
+                    .map_err(shape_err)?
+                    .into_pyarray(py),
+            )?;
+        }
         for ((name, _), buf) in outputs.terms.iter().zip(frame.terms) {
             out.set_item(
                 name,
@@ -500,6 +515,7 @@ impl PyScene {
         s.set_item("camera_rays", stats.camera_rays)?;
         s.set_item("shadow_rays", stats.shadow_rays)?;
         s.set_item("reflection_rays", stats.reflection_rays)?;
+        s.set_item("samples", stats.samples)?;
         let on: Vec<&str> = effects.iter().filter(|e| e.1).map(|e| e.0).collect();
         s.set_item("effects", on)?;
         s.set_item("triangles", geometry.triangle_count())?;

@@ -27,7 +27,7 @@ use crate::effects::{
     TERM_REFLECTED, TERM_SPECULAR,
 };
 use crate::error::{Error, Result};
-use crate::image::{Band, Frame};
+use crate::image::{split, Band, Frame};
 use crate::light::{saturate, Incident, Light};
 use crate::material::{lobe_power, specular_cosine, Material};
 use crate::sample;
@@ -61,6 +61,8 @@ pub struct Stats {
     pub shadow_rays: u64,
     /// Mirror reflection rays traced.
     pub reflection_rays: u64,
+    /// Colour samples taken (camera rays that were shaded into the colour).
+    pub samples: u64,
 }
 
 impl Stats {
@@ -70,6 +72,7 @@ impl Stats {
         self.camera_rays += other.camera_rays;
         self.shadow_rays += other.shadow_rays;
         self.reflection_rays += other.reflection_rays;
+        self.samples += other.samples;
     }
 }
 
@@ -405,146 +408,368 @@ impl<K: Kernel> Ctx<'_, K> {
     }
 }
 
-/// Renders one band: its tiles left to right, each sample index in turn.
+/// The sample positions of one pass over a tile: sample `index` of the pixels' `spp`-sample
+/// patterns, or the pixel centre when `index` is `None` (the auxiliary outputs' ray).
+#[derive(Clone, Copy)]
+struct Pass {
+    index: Option<u32>,
+    /// Write depth, normal and ids from this pass.
+    aux: bool,
+}
+
+/// What one pixel's colour samples add up to so far (kept between the passes of adaptive
+/// sampling; the per-term sums are kept beside it).
+#[derive(Clone, Copy, Debug)]
+pub struct PixelSum {
+    /// Sum of the colour samples.
+    sum: Vec3A,
+    /// Per-channel smallest and largest sample.
+    lo: Vec3A,
+    hi: Vec3A,
+    /// Samples taken.
+    taken: u32,
+}
+
+impl Default for PixelSum {
+    fn default() -> Self {
+        PixelSum {
+            sum: Vec3A::ZERO,
+            lo: Vec3A::INFINITY,
+            hi: Vec3A::NEG_INFINITY,
+            taken: 0,
+        }
+    }
+}
+
+impl PixelSum {
+    /// The mean of the samples taken.
+    fn mean(&self) -> Vec3A {
+        self.sum / self.taken.max(1) as f32
+    }
+}
+
+/// Which of a band's samples `render_band` takes, and where the sums between passes live.
+enum Phase<'a> {
+    /// Every sample, then the film (no adaptive sampling).
+    All,
+    /// Adaptive sampling's first pass: the base samples of every pixel, sums kept in `sums`.
+    Base {
+        sums: &'a mut [PixelSum],
+        terms: &'a mut [Vec3A],
+    },
+    /// Its second pass: the remaining samples where `refine` is set, then the film.
+    Refine {
+        sums: &'a mut [PixelSum],
+        terms: &'a mut [Vec3A],
+        refine: &'a [bool],
+    },
+}
+
+/// One tile's buffers, kept across the tiles of a band (no allocation per tile or pixel).
+struct TileBuffers {
+    rays: [Ray; TILE_PIXELS],
+    hits: [Option<Hit>; TILE_PIXELS],
+    sums: [PixelSum; TILE_PIXELS],
+    /// Sum of each term's samples, `slots` per pixel.
+    terms: Vec<Vec3A>,
+    /// One sample's terms.
+    sample_terms: Vec<Vec3A>,
+}
+
+/// Renders one band: its tiles left to right; per tile the colour samples of `phase` pass by
+/// pass, then (above 1 spp, if needed) the centre ray for the auxiliary outputs.
 fn render_band<K: Kernel>(
     k: K,
     geometry: &Geometry,
     camera: &Camera,
     plan: &Plan,
     band: &mut Band,
+    mut phase: Phase,
 ) -> Stats {
     let ctx = Ctx { k, geometry, plan };
     let width = camera.width as usize;
     let mut stats = Stats::default();
     let mut counts = Secondary::default();
-    let mut rays = [new_ray(Vec3A::ZERO, Vec3A::Z, 0.0, f32::INFINITY); TILE_PIXELS];
-    let mut hits = [None::<Hit>; TILE_PIXELS];
-    let mut accum = [Vec3A::ZERO; TILE_PIXELS];
     // Per-term accumulators: one allocation per band, only when terms were requested.
     let slots = if k.terms() { plan.term_count } else { 0 };
-    let mut term_accum = vec![Vec3A::ZERO; slots * TILE_PIXELS];
-    let mut sample_terms = vec![Vec3A::ZERO; slots];
-    let weight = 1.0 / plan.spp as f32;
+    let mut buf = TileBuffers {
+        rays: [new_ray(Vec3A::ZERO, Vec3A::Z, 0.0, f32::INFINITY); TILE_PIXELS],
+        hits: [None; TILE_PIXELS],
+        sums: [PixelSum::default(); TILE_PIXELS],
+        terms: vec![Vec3A::ZERO; slots * TILE_PIXELS],
+        sample_terms: vec![Vec3A::ZERO; slots],
+    };
     let outputs = &plan.outputs;
-    let any_color = outputs.color || k.terms();
-    let centre_pass = plan.spp > 1 && outputs.any_auxiliary();
+    let any_color = outputs.color || k.terms() || outputs.sample_count;
+    let aux = outputs.any_auxiliary();
+    let samples = match phase {
+        Phase::All => 0..plan.spp,
+        Phase::Base { .. } => 0..plan.base,
+        Phase::Refine { .. } => plan.base..plan.spp,
+    };
     let forward = camera.plane_point(0.5 * width as f32, 0.5 * camera.height as f32);
+    let mut active = [0u8; TILE_PIXELS];
     for x0 in (0..width).step_by(TILE) {
         let tw = TILE.min(width - x0);
         let count = tw * band.rows;
-        let pixel = |i: usize| (band.row0 + i / tw, x0 + i % tw);
-        accum[..count].fill(Vec3A::ZERO);
-        term_accum.fill(Vec3A::ZERO);
         // The tile's pyramid: its outer pixel corners, so every sample of every pixel is inside.
         let (xa, xb) = (x0 as f32, (x0 + tw) as f32);
         let (ya, yb) = (band.row0 as f32, (band.row0 + band.rows) as f32);
-        let tile_visible = geometry.bvh.may_hit_frustum(
-            camera.eye,
-            [
-                camera.plane_point(xa, ya),
-                camera.plane_point(xb, ya),
-                camera.plane_point(xb, yb),
-                camera.plane_point(xa, yb),
-            ],
-            forward,
-        );
-        // The colour samples, then (above 1 spp, if needed) the centre ray for the aux outputs.
-        let passes = plan.spp + u32::from(centre_pass);
-        for s in 0..passes {
-            let aux_pass = s == plan.spp || (plan.spp == 1 && outputs.any_auxiliary());
-            let color_pass = s < plan.spp && any_color;
-            if !aux_pass && !color_pass {
-                continue;
-            }
-            // Generate: one camera ray per pixel of the tile.
-            for (i, ray) in rays[..count].iter_mut().enumerate() {
-                let (row, col) = pixel(i);
-                let (dx, dy) = if s < plan.spp {
-                    let p = sample::pattern(plan.seed, (row * width + col) as u64);
-                    sample::offset(s, plan.spp, p)
-                } else {
-                    (0.5, 0.5)
-                };
-                *ray = camera.ray(col as f32 + dx, row as f32 + dy);
-            }
-            // Trace, unless the tile's pyramid misses the scene's bounds: then every ray
-            // misses (about 70% of the bunny benchmark's tiles).
-            let t0 = Instant::now();
-            if tile_visible {
-                for (ray, hit) in rays[..count].iter().zip(hits.iter_mut()) {
-                    *hit = geometry.bvh.closest_hit(ray);
-                }
-            } else {
-                hits[..count].fill(None);
-            }
-            let t1 = Instant::now();
-            stats.trace += t1 - t0;
-            stats.camera_rays += count as u64;
-            // Shade and write.
-            for i in 0..count {
-                let Some(hit) = &hits[i] else {
-                    if color_pass {
-                        accum[i] += plan.background * weight;
-                        // The background is light from infinity: it counts as emitted, so the
-                        // terms sum to the colour on misses too.
-                        if k.terms() {
-                            term_accum[i * slots + TERM_EMISSIVE] += plan.background * weight;
-                        }
-                    }
-                    continue;
-                };
-                if k.terms() {
-                    sample_terms.fill(Vec3A::ZERO);
-                }
-                let surf = if color_pass {
-                    let (c, surf) = ctx.shade(&rays[i], hit, 0, &mut sample_terms, &mut counts);
-                    accum[i] += c * weight;
-                    if k.terms() {
-                        for (acc, t) in term_accum[i * slots..(i + 1) * slots]
-                            .iter_mut()
-                            .zip(&sample_terms)
-                        {
-                            *acc += *t * weight;
-                        }
-                    }
-                    surf
-                } else {
-                    surface(k, geometry, &rays[i], hit)
-                };
-                if aux_pass {
-                    let (row, col) = pixel(i);
-                    let p = (row - band.row0) * width + col;
-                    if outputs.depth {
-                        band.depth[p] = hit.t * plan.depth_scale;
-                    }
-                    if outputs.normal {
-                        band.normal[3 * p..3 * p + 3].copy_from_slice(&surf.normal.to_array());
-                    }
-                    if outputs.instance_id {
-                        band.instance_id[p] = surf.instance as i32;
-                    }
-                    if outputs.primitive_id {
-                        band.primitive_id[p] = surf.face as i32;
-                    }
-                }
-            }
-            stats.shade += t1.elapsed();
-        }
-        // Film: write the tile's accumulated colour and terms.
+        let tile = Tile {
+            x0,
+            width: tw,
+            visible: geometry.bvh.may_hit_frustum(
+                camera.eye,
+                [
+                    camera.plane_point(xa, ya),
+                    camera.plane_point(xb, ya),
+                    camera.plane_point(xb, yb),
+                    camera.plane_point(xa, yb),
+                ],
+                forward,
+            ),
+        };
+        // The pixels this phase samples, and their sums so far.
+        let mut n = 0;
         for i in 0..count {
-            let (row, col) = pixel(i);
-            let p = 3 * ((row - band.row0) * width + col);
-            if outputs.color {
-                band.color[p..p + 3].copy_from_slice(&accum[i].to_array());
+            let p = tile.offset(band, i, width);
+            let (sum, take) = match &phase {
+                Phase::All | Phase::Base { .. } => (PixelSum::default(), true),
+                Phase::Refine { sums, refine, .. } => (sums[p], refine[p]),
+            };
+            buf.sums[i] = sum;
+            match &phase {
+                Phase::Refine { terms, .. } if slots > 0 => buf.terms[i * slots..(i + 1) * slots]
+                    .copy_from_slice(&terms[p * slots..(p + 1) * slots]),
+                _ => buf.terms[i * slots..(i + 1) * slots].fill(Vec3A::ZERO),
             }
-            for ((_, slot), buf) in outputs.terms.iter().zip(band.terms.iter_mut()) {
-                buf[p..p + 3].copy_from_slice(&term_accum[i * slots + slot].to_array());
+            if take {
+                active[n] = i as u8;
+                n += 1;
+            }
+        }
+        if any_color && n > 0 {
+            for s in samples.clone() {
+                let pass = Pass {
+                    index: Some(plan.order[s as usize]),
+                    aux: plan.spp == 1 && aux,
+                };
+                run_pass(
+                    &ctx,
+                    camera,
+                    band,
+                    &tile,
+                    &active[..n],
+                    pass,
+                    &mut buf,
+                    &mut stats,
+                    &mut counts,
+                );
+            }
+        }
+        if let Phase::Base { sums, terms } = &mut phase {
+            // Keep the sums for the refining pass; the film is written after it.
+            for i in 0..count {
+                let p = tile.offset(band, i, width);
+                sums[p] = buf.sums[i];
+                terms[p * slots..(p + 1) * slots]
+                    .copy_from_slice(&buf.terms[i * slots..(i + 1) * slots]);
+            }
+            continue;
+        }
+        if aux && (plan.spp > 1 || !any_color) {
+            for (i, a) in active[..count].iter_mut().enumerate() {
+                *a = i as u8;
+            }
+            let pass = Pass {
+                index: None,
+                aux: true,
+            };
+            run_pass(
+                &ctx,
+                camera,
+                band,
+                &tile,
+                &active[..count],
+                pass,
+                &mut buf,
+                &mut stats,
+                &mut counts,
+            );
+        }
+        // Film: the box-filtered mean of each pixel's samples, for the colour and the terms.
+        for i in 0..count {
+            let p = tile.offset(band, i, width);
+            let sum = &buf.sums[i];
+            if outputs.color {
+                band.color[3 * p..3 * p + 3].copy_from_slice(&sum.mean().to_array());
+            }
+            if outputs.sample_count {
+                band.sample_count[p] = sum.taken as i32;
+            }
+            let taken = sum.taken.max(1) as f32;
+            for ((_, slot), out) in outputs.terms.iter().zip(band.terms.iter_mut()) {
+                let t = buf.terms[i * slots + slot] / taken;
+                out[3 * p..3 * p + 3].copy_from_slice(&t.to_array());
             }
         }
     }
     stats.shadow_rays = counts.shadow;
     stats.reflection_rays = counts.reflection;
     stats
+}
+
+/// Where a tile lies in its band, and whether its pyramid can see any geometry.
+struct Tile {
+    x0: usize,
+    width: usize,
+    visible: bool,
+}
+
+impl Tile {
+    /// Image row and column of the tile's pixel `i` (row-major within the tile).
+    #[inline(always)]
+    fn pixel(&self, band: &Band, i: usize) -> (usize, usize) {
+        (band.row0 + i / self.width, self.x0 + i % self.width)
+    }
+
+    /// Index of the tile's pixel `i` within its band's buffers.
+    #[inline(always)]
+    fn offset(&self, band: &Band, i: usize, width: usize) -> usize {
+        let (row, col) = self.pixel(band, i);
+        (row - band.row0) * width + col
+    }
+}
+
+/// One sample at each of the tile's `pixels`: generate the camera rays, trace them, shade the
+/// hits (background on a miss) into the tile's sums, and write the auxiliary outputs if
+/// `pass.aux`; a pass without a sample index (the pixel centres) adds no colour.
+#[allow(clippy::too_many_arguments)]
+fn run_pass<K: Kernel>(
+    ctx: &Ctx<K>,
+    camera: &Camera,
+    band: &mut Band,
+    tile: &Tile,
+    pixels: &[u8],
+    pass: Pass,
+    buf: &mut TileBuffers,
+    stats: &mut Stats,
+    counts: &mut Secondary,
+) {
+    let (k, geometry, plan) = (ctx.k, ctx.geometry, ctx.plan);
+    let width = camera.width as usize;
+    let slots = buf.sample_terms.len();
+    let n = pixels.len();
+    // Generate: one camera ray per pixel.
+    for (ray, &i) in buf.rays[..n].iter_mut().zip(pixels) {
+        let (row, col) = tile.pixel(band, i as usize);
+        let (dx, dy) = match pass.index {
+            Some(s) => {
+                let p = sample::pattern(plan.seed, (row * width + col) as u64);
+                sample::sampled_offset(plan.sampler, s, plan.spp, p)
+            }
+            None => (0.5, 0.5),
+        };
+        *ray = camera.ray(col as f32 + dx, row as f32 + dy);
+    }
+    // Trace, unless the tile's pyramid misses the scene's bounds: then every ray misses (about
+    // 70% of the bunny benchmark's tiles).
+    let t0 = Instant::now();
+    if tile.visible {
+        for (ray, hit) in buf.rays[..n].iter().zip(buf.hits.iter_mut()) {
+            *hit = geometry.bvh.closest_hit(ray);
+        }
+    } else {
+        buf.hits[..n].fill(None);
+    }
+    let t1 = Instant::now();
+    stats.trace += t1 - t0;
+    stats.camera_rays += n as u64;
+    // Shade and accumulate.
+    let shade = pass.index.is_some();
+    for (j, &i) in pixels.iter().enumerate() {
+        let i = i as usize;
+        let mut color = plan.background;
+        if let Some(hit) = &buf.hits[j] {
+            if k.terms() {
+                buf.sample_terms.fill(Vec3A::ZERO);
+            }
+            let surf = if shade {
+                let (c, surf) = ctx.shade(&buf.rays[j], hit, 0, &mut buf.sample_terms, counts);
+                color = c;
+                surf
+            } else {
+                surface(k, geometry, &buf.rays[j], hit)
+            };
+            if pass.aux {
+                let p = tile.offset(band, i, width);
+                let o = &plan.outputs;
+                if o.depth {
+                    band.depth[p] = hit.t * plan.depth_scale;
+                }
+                if o.normal {
+                    band.normal[3 * p..3 * p + 3].copy_from_slice(&surf.normal.to_array());
+                }
+                if o.instance_id {
+                    band.instance_id[p] = surf.instance as i32;
+                }
+                if o.primitive_id {
+                    band.primitive_id[p] = surf.face as i32;
+                }
+            }
+        } else if k.terms() {
+            // The background is light from infinity: it counts as emitted, so the terms sum
+            // to the colour on misses too.
+            buf.sample_terms.fill(Vec3A::ZERO);
+            buf.sample_terms[TERM_EMISSIVE] = plan.background;
+        }
+        if !shade {
+            continue;
+        }
+        let sum = &mut buf.sums[i];
+        sum.sum += color;
+        sum.lo = sum.lo.min(color);
+        sum.hi = sum.hi.max(color);
+        sum.taken += 1;
+        if k.terms() {
+            for (acc, t) in buf.terms[i * slots..(i + 1) * slots]
+                .iter_mut()
+                .zip(&buf.sample_terms)
+            {
+                *acc += *t;
+            }
+        }
+    }
+    stats.shade += t1.elapsed();
+    if shade {
+        stats.samples += n as u64;
+    }
+}
+
+/// Adaptive sampling's decision, per pixel of a `width`-wide image: refine where the base
+/// samples spread by more than `tolerance` in some channel, or where the pixel's mean differs
+/// by more than that from a neighbour's (a thin edge or highlight can slip between one
+/// pixel's base samples and still show in its neighbours').
+fn refine_mask(sums: &[PixelSum], width: usize, tolerance: f32) -> Vec<bool> {
+    let height = sums.len() / width.max(1);
+    let differs = |a: Vec3A, b: Vec3A| (a - b).abs().max_element() > tolerance;
+    (0..sums.len())
+        .into_par_iter()
+        .map(|p| {
+            let s = &sums[p];
+            if (s.hi - s.lo).max_element() > tolerance {
+                return true;
+            }
+            let (row, col) = (p / width, p % width);
+            let mean = s.mean();
+            let rows = row.saturating_sub(1)..(row + 2).min(height);
+            rows.into_iter().any(|r| {
+                let cols = col.saturating_sub(1)..(col + 2).min(width);
+                cols.into_iter()
+                    .any(|c| differs(mean, sums[r * width + c].mean()))
+            })
+        })
+        .collect()
 }
 
 /// Renders a frame with kernel `k` on the current rayon pool.
@@ -556,19 +781,75 @@ pub fn render_with<K: Kernel>(
     progress: &Progress,
 ) -> Result<(Frame, Stats)> {
     let start = Instant::now();
-    let mut frame = Frame::new(camera.width as usize, camera.height as usize, &plan.outputs);
+    let (width, height) = (camera.width as usize, camera.height as usize);
+    let mut frame = Frame::new(width, height, &plan.outputs);
     let mut bands = frame.bands(TILE);
-    let parts: Vec<Stats> = bands
-        .par_iter_mut()
-        .map(|band| {
-            if progress.cancel.load(Ordering::Relaxed) {
-                return Stats::default();
+    let cancelled = || progress.cancel.load(Ordering::Relaxed);
+    let any_color = plan.outputs.color || k.terms() || plan.outputs.sample_count;
+    let parts: Vec<Stats> = match plan.tolerance {
+        Some(tolerance) if any_color && plan.base < plan.spp => {
+            // Adaptive: the base samples everywhere, then the rest where the image needs them.
+            // The sums live frame-wide between the passes (the decision looks across tiles).
+            let slots = if k.terms() { plan.term_count } else { 0 };
+            let mut sums = vec![PixelSum::default(); width * height];
+            let mut terms = vec![Vec3A::ZERO; width * height * slots];
+            let rows = TILE * width;
+            let mut parts: Vec<Stats> = bands
+                .par_iter_mut()
+                .zip(sums.par_chunks_mut(rows))
+                .zip(split(&mut terms, rows * slots, height.div_ceil(TILE)))
+                .map(|((band, sums), terms)| {
+                    if cancelled() {
+                        return Stats::default();
+                    }
+                    let s =
+                        render_band(k, geometry, camera, plan, band, Phase::Base { sums, terms });
+                    progress
+                        .rows_done
+                        .fetch_add(band.rows / 2, Ordering::Relaxed);
+                    s
+                })
+                .collect();
+            if cancelled() {
+                return Err(Error::Cancelled);
             }
-            let s = render_band(k, geometry, camera, plan, band);
-            progress.rows_done.fetch_add(band.rows, Ordering::Relaxed);
-            s
-        })
-        .collect();
+            let refine = refine_mask(&sums, width, tolerance);
+            let second: Vec<Stats> = bands
+                .par_iter_mut()
+                .zip(sums.par_chunks_mut(rows))
+                .zip(split(&mut terms, rows * slots, height.div_ceil(TILE)))
+                .zip(refine.par_chunks(rows))
+                .map(|(((band, sums), terms), refine)| {
+                    if cancelled() {
+                        return Stats::default();
+                    }
+                    let phase = Phase::Refine {
+                        sums,
+                        terms,
+                        refine,
+                    };
+                    let s = render_band(k, geometry, camera, plan, band, phase);
+                    progress
+                        .rows_done
+                        .fetch_add(band.rows - band.rows / 2, Ordering::Relaxed);
+                    s
+                })
+                .collect();
+            parts.extend(second);
+            parts
+        }
+        _ => bands
+            .par_iter_mut()
+            .map(|band| {
+                if cancelled() {
+                    return Stats::default();
+                }
+                let s = render_band(k, geometry, camera, plan, band, Phase::All);
+                progress.rows_done.fetch_add(band.rows, Ordering::Relaxed);
+                s
+            })
+            .collect(),
+    };
     drop(bands);
     if progress.cancel.load(Ordering::Relaxed) {
         return Err(Error::Cancelled);

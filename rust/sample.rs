@@ -1,10 +1,70 @@
 //! Pixel sample positions: the centre at 1 spp, correlated multi-jittered samples above.
 //!
 //! Kensler (2013), "Correlated Multi-Jittered Sampling" (Pixar TM 13-01): `spp` samples on an
-//! `m x n` grid (`m = floor(sqrt(spp))`, `n = ceil(spp / m)`), each jittered inside its cell and
-//! stratified in x and y alike; permutations come from a hash of the pixel and the seed, so the
-//! pattern depends only on (seed, pixel, sample), never on threads or tile order. When
-//! `spp < m n` (not a rectangle) the first `spp` samples of the grid are taken.
+//! `m x n` grid with `m n = spp` (`m` the largest divisor of `spp` up to its square root, see
+//! `grid`), each jittered inside its cell and stratified in x and y alike; permutations come
+//! from a hash of the pixel and the seed, so the pattern depends only on (seed, pixel, sample),
+//! never on threads or tile order.
+//!
+//! `Sampler::Random` (independent uniform positions, the baseline stratification is measured
+//! against) and the sample order of adaptive sampling (`adaptive_order`) live here too.
+
+/// How sample positions are spread over a pixel.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Sampler {
+    /// Correlated multi-jittered: stratified in 2D and in x and y alone.
+    #[default]
+    Stratified,
+    /// Independent uniform positions (no stratification): the baseline.
+    Random,
+}
+
+impl Sampler {
+    /// Parses the user-facing name.
+    pub fn parse(name: &str) -> Option<Self> {
+        match name {
+            "stratified" => Some(Self::Stratified),
+            "random" => Some(Self::Random),
+            _ => None,
+        }
+    }
+}
+
+/// The order adaptive sampling takes the `spp` samples of a pixel's pattern in, and how many
+/// of them (the first `base`) every pixel gets before it decides where to spend the rest.
+///
+/// The base samples are `m` of the pattern's `m x n` cells (`grid`), one in each column
+/// and each in another row (n-rooks), so they are stratified in x and in y on their own; the
+/// refining samples are the rest of the same pattern. A pixel that is refined therefore gets
+/// exactly the samples of a uniform `spp` render. Fewer than 4 base samples cannot tell an edge
+/// from noise, so a budget below 16 is taken whole.
+pub fn adaptive_order(spp: u32) -> (Vec<u32>, u32) {
+    let (m, n) = grid(spp);
+    if m < 4 {
+        return ((0..spp).collect(), spp);
+    }
+    // Column c, row c n / m: distinct rows since n >= m.
+    let mut base: Vec<u32> = (0..m).map(|c| (c * n / m) * m + c).collect();
+    base.sort_unstable();
+    let count = m;
+    let rest: Vec<u32> = (0..spp)
+        .filter(|s| base.binary_search(s).is_err())
+        .collect();
+    base.extend(rest);
+    (base, count)
+}
+
+/// The `m x n` cell grid of a `spp`-sample pattern: `m n = spp` exactly, `m <= n`, as square as
+/// the divisors of `spp` allow (a prime `spp` gives `1 x spp`, still stratified in x and y). A
+/// grid with cells left over would leave them in its last row, every pixel alike: a bias.
+pub fn grid(spp: u32) -> (u32, u32) {
+    let mut m = (spp as f64).sqrt() as u32;
+    while m > 1 && spp % m != 0 {
+        m -= 1;
+    }
+    let m = m.max(1);
+    (m, spp / m)
+}
 
 /// Kensler's hashed permutation of `i` in `0..len` with pattern `p`.
 fn permute(mut i: u32, len: u32, p: u32) -> u32 {
@@ -69,8 +129,7 @@ pub fn offset(s: u32, spp: u32, p: u32) -> (f32, f32) {
     if spp == 1 {
         return (0.5, 0.5);
     }
-    let m = (spp as f32).sqrt() as u32;
-    let n = spp.div_ceil(m);
+    let (m, n) = grid(spp);
     let sx = permute(s % m, m, p.wrapping_mul(0xa511e9b3));
     let sy = permute(s / m, n, p.wrapping_mul(0x63d83595));
     let jx = randfloat(s, p.wrapping_mul(0xa399d265));
@@ -80,24 +139,41 @@ pub fn offset(s: u32, spp: u32, p: u32) -> (f32, f32) {
     (x.min(1.0 - f32::EPSILON), y.min(1.0 - f32::EPSILON))
 }
 
+/// Offset of sample `s` of `spp` with `sampler` (the centre when `spp == 1`, for both).
+pub fn sampled_offset(sampler: Sampler, s: u32, spp: u32, p: u32) -> (f32, f32) {
+    match sampler {
+        _ if spp == 1 => (0.5, 0.5),
+        Sampler::Stratified => offset(s, spp, p),
+        Sampler::Random => (
+            randfloat(s, p.wrapping_mul(0x2c1b3c6d)),
+            randfloat(s, p.wrapping_mul(0x297a2d39)),
+        ),
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
 
     #[test]
     fn samples_are_stratified_in_both_axes() {
-        for spp in [4u32, 16, 64] {
-            let m = (spp as f32).sqrt() as usize;
+        for spp in [2u32, 4, 7, 8, 12, 16, 32, 64, 128] {
+            let (m, n) = grid(spp);
+            assert_eq!(m * n, spp);
+            let (m, n) = (m as usize, n as usize);
             let mut cols = vec![0; spp as usize];
+            let mut rows = vec![0; spp as usize];
             let mut cells = vec![0; spp as usize];
             for s in 0..spp {
                 let (x, y) = offset(s, spp, pattern(7, 123));
                 assert!((0.0..1.0).contains(&x) && (0.0..1.0).contains(&y));
                 cols[(x * spp as f32) as usize] += 1;
-                cells[(y * m as f32) as usize * m + (x * m as f32) as usize] += 1;
+                rows[(y * spp as f32) as usize] += 1;
+                cells[(y * n as f32) as usize * m + (x * m as f32) as usize] += 1;
             }
-            assert!(cols.iter().all(|&c| c == 1), "x strata {cols:?}");
-            assert!(cells.iter().all(|&c| c == 1), "cells {cells:?}");
+            assert!(cols.iter().all(|&c| c == 1), "spp {spp}: x strata {cols:?}");
+            assert!(rows.iter().all(|&c| c == 1), "spp {spp}: y strata {rows:?}");
+            assert!(cells.iter().all(|&c| c == 1), "spp {spp}: cells {cells:?}");
         }
     }
 
@@ -106,5 +182,45 @@ mod tests {
         assert_eq!(offset(0, 1, 99), (0.5, 0.5));
         assert_eq!(offset(3, 8, pattern(1, 2)), offset(3, 8, pattern(1, 2)));
         assert_ne!(offset(3, 8, pattern(1, 2)), offset(3, 8, pattern(2, 2)));
+    }
+
+    #[test]
+    fn random_samples_are_in_the_pixel_and_not_stratified() {
+        let p = pattern(3, 5);
+        let xs: Vec<f32> = (0..64)
+            .map(|s| sampled_offset(Sampler::Random, s, 64, p).0)
+            .collect();
+        assert!(xs.iter().all(|x| (0.0..1.0).contains(x)));
+        // 64 independent positions leave some of 64 x-strata empty (all filled has odds 64!/64^64).
+        let mut cols = [0; 64];
+        for x in &xs {
+            cols[(x * 64.0) as usize] += 1;
+        }
+        assert!(cols.contains(&0));
+        assert_eq!(sampled_offset(Sampler::Random, 0, 1, p), (0.5, 0.5));
+    }
+
+    #[test]
+    fn adaptive_order_is_a_permutation_with_n_rooks_base() {
+        for spp in [2u32, 7, 8, 10, 16, 50, 64, 128, 256] {
+            let (order, base) = adaptive_order(spp);
+            let mut sorted = order.clone();
+            sorted.sort_unstable();
+            assert_eq!(sorted, (0..spp).collect::<Vec<_>>(), "spp {spp}");
+            let (m, _) = grid(spp);
+            if m < 4 {
+                assert_eq!(base, spp);
+                continue;
+            }
+            assert_eq!(base, m, "spp {spp}");
+            // One base sample per column of cells, and no two in the same row.
+            let cols: Vec<u32> = order[..base as usize].iter().map(|s| s % m).collect();
+            let mut rows: Vec<u32> = order[..base as usize].iter().map(|s| s / m).collect();
+            let mut c = cols.clone();
+            c.sort_unstable();
+            assert_eq!(c, (0..m).collect::<Vec<_>>());
+            rows.dedup();
+            assert_eq!(rows.len() as u32, base);
+        }
     }
 }

@@ -8,7 +8,7 @@ checks them again. Use :mod:`phongtrace` instead.
 
 from collections.abc import Callable, Sequence
 from os import PathLike
-from typing import Any, final
+from typing import Any, TypedDict, final
 
 import numpy as np
 import numpy.typing as npt
@@ -22,6 +22,22 @@ _MaterialArgs = tuple[_Rgb, _Rgb, _Rgb, _Rgb, float, str, _Rgb]
 _LightArgs = tuple[str, _Rgb, _Rgb, _Rgb, _Rgb, float, float, bool]
 #: ``(eye, target, up, fov_deg, width, height)``.
 _CameraArgs = tuple[_Rgb, _Rgb, _Rgb, float, int, int]
+
+class _RenderArgs(TypedDict):
+    """A render's validated arguments, one key each (built by ``phongtrace.render``)."""
+
+    camera: _CameraArgs
+    lights: Sequence[_LightArgs]
+    materials: Sequence[_MaterialArgs]
+    background: _Rgb
+    outputs: Sequence[str]
+    spp: int
+    seed: int
+    sampler: str
+    tolerance: float | None
+    max_depth: int
+    threads: int
+    bvh: str
 #: One OBJ object: ``(name, vertices, faces, normals or None, material tuple or None)``.
 _Loaded = tuple[
     str,
@@ -73,33 +89,12 @@ class Scene:
         """True when a BVH is built and current."""
     def build(self, bvh: str = "fast", threads: int = 0) -> float:
         """Builds the BVH now if it is missing or was built with another preset; returns seconds."""
-    def explain(
-        self,
-        camera: _CameraArgs,
-        lights: Sequence[_LightArgs],
-        materials: Sequence[_MaterialArgs],
-        background: _Rgb,
-        outputs: Sequence[str],
-        spp: int = 1,
-        seed: int = 0,
-        max_depth: int = 1,
-        threads: int = 0,
-        bvh: str = "fast",
-    ) -> list[tuple[str, bool, str]]:
+    def explain(self, args: _RenderArgs) -> list[tuple[str, bool, str]]:
         """Each effect and whether a render with these arguments would simulate it, with the
         reason: ``(name, on, why)`` (builds the BVH if needed, renders nothing)."""
     def render(
         self,
-        camera: _CameraArgs,
-        lights: Sequence[_LightArgs],
-        materials: Sequence[_MaterialArgs],
-        background: _Rgb,
-        outputs: Sequence[str],
-        spp: int = 1,
-        seed: int = 0,
-        max_depth: int = 1,
-        threads: int = 0,
-        bvh: str = "fast",
+        args: _RenderArgs,
         progress: Callable[[int, int], object] | None = None,
     ) -> dict[str, Any]:
         """Renders; returns a dict of NumPy arrays (the outputs asked for) plus ``"stats"``.

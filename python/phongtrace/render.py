@@ -8,7 +8,7 @@ from collections.abc import Callable, Iterable
 import numpy as np
 
 from . import _core
-from ._validate import integer
+from ._validate import integer, number
 from .camera import Camera
 from .scene import Scene
 
@@ -16,6 +16,10 @@ from .scene import Scene
 OUTPUTS = tuple(_core.OUTPUTS)
 #: The most worker threads a render accepts.
 MAX_THREADS = 1024
+#: The outputs a Frame holds as attributes (the terms are in ``Frame.terms``).
+_FIXED = ("color", "depth", "normal", "instance_id", "primitive_id", "sample_count")
+#: Sample placements ``render(sampler=...)`` accepts.
+SAMPLERS = ("stratified", "random")
 #: The per-term outputs among them: with ``"light:<index>"`` they sum exactly to ``color``.
 TERMS = ("emissive", "ambient", "diffuse", "specular", "reflected")
 
@@ -33,24 +37,25 @@ class Frame:
     - ``normal``: (H, W, 3) float32 world-space unit shading normal facing the viewer, zeros on a miss
     - ``instance_id``: (H, W) int32 instance id, -1 on a miss
     - ``primitive_id``: (H, W) int32 face index within its mesh, -1 on a miss
+    - ``sample_count``: (H, W) int32 colour samples taken per pixel (``spp`` unless adaptive)
     - ``terms``: the requested per-term outputs by name (``"emissive"``, ``"ambient"``,
       ``"diffuse"``, ``"specular"``, ``"reflected"``, ``"light:<index>"``), (H, W, 3) float32 each;
       ``frame["diffuse"]`` reads any output by name. The terms sum to ``color`` at every pixel
       (where a ray escapes, the background counts as ``emissive``)
     - ``stats``: seconds per phase (``build_s``, ``trace_s``, ``shade_s`` summed over threads,
       ``render_s`` wall clock), rays by kind (``camera_rays``, ``shadow_rays``,
-      ``reflection_rays``), triangles, threads, and ``effects``: what was simulated
+      ``reflection_rays``), ``samples`` (colour samples taken), triangles, threads, and ``effects``: what was simulated
     """
 
     def __init__(self, arrays: dict) -> None:
         self.stats: dict = arrays.pop("stats")
-        fixed = ("color", "depth", "normal", "instance_id", "primitive_id")
-        self.terms: dict[str, np.ndarray] = {k: v for k, v in arrays.items() if k not in fixed}
+        self.terms: dict[str, np.ndarray] = {k: v for k, v in arrays.items() if k not in _FIXED}
         self.color: np.ndarray | None = arrays.get("color")
         self.depth: np.ndarray | None = arrays.get("depth")
         self.normal: np.ndarray | None = arrays.get("normal")
         self.instance_id: np.ndarray | None = arrays.get("instance_id")
         self.primitive_id: np.ndarray | None = arrays.get("primitive_id")
+        self.sample_count: np.ndarray | None = arrays.get("sample_count")
 
     def to_srgb8(self) -> np.ndarray:
         """Colour clamped to [0, 1], sRGB-encoded, as (H, W, 3) uint8."""
@@ -100,8 +105,7 @@ class Frame:
         """Any requested output by name, e.g. ``frame["depth"]`` or ``frame["light:0"]``."""
         if name in self.terms:
             return self.terms[name]
-        fixed = ("color", "depth", "normal", "instance_id", "primitive_id")
-        value = getattr(self, name) if name in fixed else None
+        value = getattr(self, name) if name in _FIXED else None
         if value is None:
             raise KeyError(f"{name!r} was not rendered; this frame has {self.outputs}")
         return value
@@ -109,7 +113,7 @@ class Frame:
     @property
     def outputs(self) -> list[str]:
         """The names of the outputs this frame holds."""
-        fixed = [n for n in ("color", "depth", "normal", "instance_id", "primitive_id") if getattr(self, n) is not None]
+        fixed = [n for n in _FIXED if getattr(self, n) is not None]
         return fixed + list(self.terms)
 
     def __repr__(self) -> str:
@@ -125,6 +129,8 @@ def render(
     outputs: Iterable[str] = ("color",),
     *,
     seed: int = 0,
+    sampler: str = "stratified",
+    tolerance: float | None = None,
     max_depth: int = 1,
     threads: int | None = None,
     progress: Callable[[int, int], object] | None = None,
@@ -132,7 +138,15 @@ def render(
     """Ray traces ``scene`` through ``camera`` and returns a :class:`Frame`.
 
     ``spp=1`` traces one ray through each pixel centre; ``spp=N`` averages N stratified
-    (correlated multi-jittered) samples with a box filter, deterministic for a given ``seed``.
+    (correlated multi-jittered) samples with a box filter, deterministic for a given ``seed``
+    whatever the thread count. ``sampler="random"`` places them independently instead (the
+    unstratified baseline, for comparison).
+
+    Adaptive sampling: with ``tolerance=t``, ``spp`` is a budget. Every pixel first takes
+    ``max(4, spp // 8)`` samples; only pixels where those differ by more than ``t`` in some
+    colour channel (silhouettes, shadow and spot edges, highlights) take the rest.
+    ``frame.stats["samples"]`` counts the samples taken and the ``"sample_count"`` output gives
+    them per pixel.
     Only the ``outputs`` named are computed (see :data:`OUTPUTS`). ``threads`` sets the worker
     count (``None`` = one per core); the image is the same for any count. ``progress`` is called
     as ``progress(rows_done, rows_total)`` about 20 times a second. The GIL is released while
@@ -143,8 +157,8 @@ def render(
     computed only when requested; ``frame.stats["effects"]`` lists what was simulated and
     :func:`explain` says why.
     """
-    return Frame(scene._native.render(**_native_args(scene, camera, spp, outputs, seed, max_depth, threads),
-                                      progress=_progress(progress)))
+    args = _native_args(scene, camera, spp, outputs, seed, max_depth, threads, sampler, tolerance)
+    return Frame(scene._native.render(args, progress=_progress(progress)))
 
 
 def _progress(progress: object) -> object:
@@ -154,7 +168,7 @@ def _progress(progress: object) -> object:
 
 
 def _native_args(scene: object, camera: object, spp: object, outputs: object, seed: object, max_depth: object,
-                 threads: object) -> dict:
+                 threads: object, sampler: object = "stratified", tolerance: object = None) -> dict:
     """Validates render arguments and returns the native call's keyword arguments."""
     if not isinstance(scene, Scene):
         raise TypeError(f"scene must be a phongtrace.Scene, got {type(scene).__name__}")
@@ -182,6 +196,14 @@ def _native_args(scene: object, camera: object, spp: object, outputs: object, se
     if depth > _core.MAX_DEPTH:
         raise ValueError(f"max_depth must be at most {_core.MAX_DEPTH}, got {depth}")
     nthreads = 0 if threads is None else integer("threads", threads, minimum=1, maximum=MAX_THREADS)
+    if not isinstance(sampler, str) or sampler not in SAMPLERS:
+        raise ValueError(f"sampler must be one of {SAMPLERS}, got {sampler!r}")
+    if tolerance is not None:
+        tolerance = number("tolerance", tolerance)
+        if tolerance < 0:
+            raise ValueError(f"tolerance must be >= 0, got {tolerance}")
+        if spp < 2:
+            raise ValueError(f"tolerance needs a sample budget spp >= 2 to adapt, got spp={spp}")
     return {
         "camera": camera._args(),
         "lights": [light._args() for light in scene.lights],
@@ -190,6 +212,8 @@ def _native_args(scene: object, camera: object, spp: object, outputs: object, se
         "outputs": names,
         "spp": spp,
         "seed": seed % (1 << 64),
+        "sampler": sampler,
+        "tolerance": tolerance,
         "max_depth": depth,
         "threads": nthreads,
         "bvh": scene.bvh,
@@ -197,8 +221,10 @@ def _native_args(scene: object, camera: object, spp: object, outputs: object, se
 
 
 def explain(scene: Scene, camera: Camera, spp: int = 1, outputs: Iterable[str] = ("color",), *, seed: int = 0,
-            max_depth: int = 1, threads: int | None = None) -> list[tuple[str, bool, str]]:
+            sampler: str = "stratified", tolerance: float | None = None, max_depth: int = 1,
+            threads: int | None = None) -> list[tuple[str, bool, str]]:
     """What a :func:`render` with these arguments would simulate: ``(effect, on, why)`` per effect,
     e.g. ``("spot lights", False, "the scene has 0 spot lights (cone test)")``. Renders nothing
     (the BVH is built if it was not)."""
-    return scene._native.explain(**_native_args(scene, camera, spp, outputs, seed, max_depth, threads))
+    args = _native_args(scene, camera, spp, outputs, seed, max_depth, threads, sampler, tolerance)
+    return scene._native.explain(args)
