@@ -15,7 +15,7 @@ from .defaults import add_default_rig, default_scene, frame_camera
 from .light import AmbientLight, DirectionalLight, PointLight, SpotLight
 from .material import PRESETS, Material, brdf
 from .mesh import Mesh, load_obj
-from .render import OUTPUTS, TERMS, Frame, explain, render
+from .render import OUTPUTS, SAMPLERS, TERMS, Frame, explain, render
 from .scene import BVH_PRESETS, Scene
 from .scenefile import SceneFile, load_scene, save_scene
 
@@ -28,6 +28,7 @@ __all__ = [
     "BVH_PRESETS",
     "ACCURACY_SETTINGS",
     "OUTPUTS",
+    "SAMPLERS",
     "TERMS",
     "PRESETS",
     "AccuracyReport",
