@@ -211,7 +211,32 @@ def edge_scene(width: int = 40, height: int = 30) -> tuple[pt.Scene, pt.Camera, 
     return scene, camera, np.repeat(coverage[..., None], 3, axis=-1)
 
 
+@pytest.mark.parametrize("spp", [4, 16, 64])
+def test_stratified_beats_random_sampling_at_equal_spp(spp):
+    scene, camera, exact = edge_scene()
+    stratified = errors(pt.render(scene, camera, spp=spp, seed=3).color, exact, 1 / 255)["rmse"]
+    random = [errors(pt.render(scene, camera, spp=spp, seed=s, sampler="random").color, exact, 1 / 255)["rmse"]
+              for s in (3, 4, 5)]
+    assert stratified < min(random), (stratified, random)
+
+
 def test_edge_scene_reference_is_the_renderers_limit():
     # The exact coverage is what many stratified samples converge to (guards the scene's own maths).
     scene, camera, exact = edge_scene()
     assert errors(pt.render(scene, camera, spp=1024, seed=0).color, exact, 1 / 255)["rmse"] < 0.004
+
+
+def test_report_rows_of_the_random_sampler_and_adaptive_sampling(tmp_path):
+    scene, camera = thin_bars(32, 24)
+    settings = [pt.Setting("spp 1"), pt.Setting("spp 64", 64), pt.Setting("random spp 64", 64, sampler="random"),
+                pt.Setting("adaptive 64", 64, tolerance=0.02)]
+    report = pt.accuracy_report(scene, camera, settings, out_dir=tmp_path, reference_spp=256, repeat=1)
+    assert report.skipped == []
+    rows = {r["label"]: r for r in report.rows}
+    pixels = 32 * 24
+    assert pixels < rows["adaptive 64"]["samples"] < 64 * pixels  # extra samples only where they disagree
+    assert rows["adaptive 64"]["rmse"] < rows["spp 1"]["rmse"]
+    assert rows["spp 64"]["rmse"] < rows["random spp 64"]["rmse"]
+    counts = np.asarray(Image.open(report.paths["samples:adaptive 64"]))
+    assert counts.shape == (24, 32) and counts.min() < counts.max() == 255  # some pixels took all 64
+    assert "adaptive 64: RMSE" in report.markdown and "x that of spp 64" in report.markdown
