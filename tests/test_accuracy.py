@@ -106,6 +106,7 @@ def test_report_rows_are_sane_and_files_exist(tmp_path):
     report = pt.accuracy_report(scene, camera, tiny_settings(), out_dir=tmp_path, reference_spp=128, repeat=2,
                                 progress=lines.append)
     rows = {r["label"]: r for r in report.rows}
+    assert scene.bvh == "fast"  # the presets were tried on copies
     assert list(rows) == [s["label"] if isinstance(s, dict) else s.label for s in tiny_settings()]
     assert rows["spp 64"]["rmse"] < rows["spp 4"]["rmse"] < rows["spp 1"]["rmse"]
     assert all(rows[k]["samples"] == rows[k]["spp"] * 32 * 24 for k in ("spp 1", "spp 4", "spp 64"))
@@ -115,7 +116,8 @@ def test_report_rows_are_sane_and_files_exist(tmp_path):
     for r in report.rows:
         assert r["time_s"] > 0 and r["build_s"] > 0 and r["total_100_s"] > r["total_1_s"] > r["time_s"]
         assert 0 <= r["over_threshold"] <= 1 and r["max_abs"] >= r["rmse"] > 0
-    assert len(lines) == 1 + len(rows)  # the reference, then one line per row
+    assert len(lines) == 1 + len(rows) + 1  # the reference, one line per row, the second timing round
+    assert lines[-1] == "timing round 2/2 of all rows" and "image identical to fast's" in lines[-2]
     # The files: the CSV parses back to the rows, the images are images.
     with open(report.paths["csv"]) as f:
         parsed = list(csv.DictReader(f))

@@ -78,8 +78,8 @@ class Setting:
 ACCURACY_SETTINGS: tuple[Setting, ...] = (
     *(Setting(f"spp {n}", n) for n in (1, 4, 16, 64)),
     *(Setting(f"random spp {n}", n, sampler="random") for n in (4, 16, 64)),
-    Setting("adaptive 64, tol 0.05", 64, tolerance=0.05),
-    Setting("adaptive 64, tol 0.01", 64, tolerance=0.01),
+    Setting("adaptive 64, tol 0.1", 64, tolerance=0.1),
+    Setting("adaptive 64, tol 0.02", 64, tolerance=0.02),
     Setting("f64 spp 1", 1, precision="f64"),
     Setting("far f32 spp 1", 1, far=True),
     Setting("far f64 spp 1", 1, precision="f64", far=True),
@@ -160,54 +160,50 @@ def errors(image: np.ndarray, reference: np.ndarray, threshold: float) -> dict[s
 
 
 class _Renderer:
-    """Renders the rows of one report: the base and the far scene, build and render timing, and
-    the images already rendered with the scene's own preset (to check the BVH rows against)."""
+    """Renders the rows of one report. Each BVH preset (and the far scene) gets its own copy of the
+    scene, built once, so rows can be timed in turns without rebuilding between them."""
 
     def __init__(self, scene: Scene, camera: Camera, seed: int, threads: int | None, repeat: int,
                  far_offset: float) -> None:
-        self.scenes = {False: (scene, camera)}
-        self.seed, self.threads, self.repeat, self.far_offset = seed, threads, repeat, far_offset
         self.preset = scene.bvh
-        self.images: dict[tuple, np.ndarray] = {}
+        self.scenes = {(False, scene.bvh): (scene, camera)}
+        self.seed, self.threads, self.repeat, self.far_offset = seed, threads, repeat, far_offset
         self.build_times: dict[tuple[bool, str], float] = {}
 
-    def scene(self, far: bool) -> tuple[Scene, Camera]:
-        if far not in self.scenes:
-            self.scenes[far] = translated(*self.scenes[False], self.far_offset)
-        return self.scenes[far]
+    def scene(self, far: bool, preset: str) -> tuple[Scene, Camera]:
+        """The scene (moved far from the origin, or not) with ``preset``'s BVH built."""
+        key = (far, preset)
+        if key not in self.scenes:
+            base, camera = self.scenes[(False, self.preset)]
+            if far:
+                base, camera = translated(base, camera, self.far_offset)
+            copy = pickle.loads(pickle.dumps(base))  # without the BVH (see Scene.__getstate__)
+            copy.bvh = preset
+            self.scenes[key] = (copy, camera)
+        scene, camera = self.scenes[key]
+        scene._native.build(preset, self.threads or 0)  # renders are timed with the BVH built
+        return scene, camera
 
     def build_s(self, far: bool, preset: str) -> float:
         """Median seconds of ``repeat`` builds with ``preset`` on fresh copies of the scene."""
         key = (far, preset)
         if key not in self.build_times:
-            scene, _ = self.scene(far)
+            scene, _ = self.scene(far, self.preset)
             times = []
             for _ in range(self.repeat):
-                fresh = pickle.loads(pickle.dumps(scene))  # a copy without a BVH (see Scene.__getstate__)
+                fresh = pickle.loads(pickle.dumps(scene))
                 times.append(fresh._native.build(preset, self.threads or 0))
             self.build_times[key] = statistics.median(times)
         return self.build_times[key]
 
-    def render(self, s: Setting, seed: int | None = None, repeat: int | None = None) -> tuple[Frame, float]:
-        """The frame of setting ``s`` and the median render seconds over ``repeat`` runs."""
-        scene, camera = self.scene(s.far)
-        scene.bvh = s.bvh or self.preset
-        try:
-            scene._native.build(scene.bvh, self.threads or 0)  # time the renders with the BVH built
-            # Adaptive rows also map where their samples went.
-            outputs = ["color", "sample_count"] if s.tolerance is not None and "sample_count" in OUTPUTS else ["color"]
-            times, frame = [], None
-            for _ in range(repeat or self.repeat):
-                frame = render(scene, camera, spp=s.spp, outputs=outputs, seed=self.seed if seed is None else seed,
-                               threads=self.threads, **s.knobs())
-                times.append(frame.stats["render_s"])
-        finally:
-            scene.bvh = self.preset
-        assert frame is not None
-        return frame, statistics.median(times)
-
-    def same_image_key(self, s: Setting) -> tuple:
-        return (s.spp, s.sampler, s.tolerance, s.precision, s.far)
+    def render(self, s: Setting, seed: int | None = None) -> tuple[Frame, float]:
+        """The frame of setting ``s`` and its render seconds."""
+        scene, camera = self.scene(s.far, s.bvh or self.preset)
+        # Adaptive rows also map where their samples went.
+        outputs = ["color", "sample_count"] if s.tolerance is not None and "sample_count" in OUTPUTS else ["color"]
+        frame = render(scene, camera, spp=s.spp, outputs=outputs, seed=self.seed if seed is None else seed,
+                       threads=self.threads, **s.knobs())
+        return frame, frame.stats["render_s"]
 
 
 def _samples(frame: Frame, spp: int) -> int:
@@ -271,7 +267,7 @@ def accuracy_report(
     ref_setting = Setting(f"reference: {precision} spp {reference_spp}", reference_spp, precision=precision)
     t0 = time.perf_counter()
     # A seed apart from the rows' so the reference's samples are not the rows' own samples.
-    ref_frame, ref_s = r.render(ref_setting, seed=seed + 1, repeat=1)
+    ref_frame, ref_s = r.render(ref_setting, seed=seed + 1)
     reference_image = ref_frame.color.astype(np.float64)
     reference = {
         "label": ref_setting.label, "spp": reference_spp, "precision": precision, "time_s": ref_s,
@@ -280,32 +276,42 @@ def accuracy_report(
     note = f"  ({reference['note']})" if reference["note"] else ""
     say(f"reference   {ref_setting.label:28} {ref_s:8.3f} s{note}")
 
-    rows, images, counts = [], {}, {}
+    # The first round renders every row (its image, and its first time); the later rounds time
+    # the rows again in the same order, so a change in the machine's load falls on all rows alike.
+    images, counts, times, samples, identical = {}, {}, {}, {}, {}
+    own_preset: dict[tuple, np.ndarray] = {}  # images with the scene's own preset, by the other options
     for i, s in enumerate(todo):
         frame, seconds = r.render(s)
-        image = frame.color
-        key = r.same_image_key(s)
-        if s.bvh is None or s.bvh == r.preset:
-            r.images.setdefault(key, image)
-        identical = None
+        images[s.label], times[s.label], samples[s.label] = frame.color, [seconds], _samples(frame, s.spp)
+        if frame.sample_count is not None:
+            counts[s.label] = frame.sample_count
+        options = (s.spp, s.far, tuple(sorted(s.knobs().items())))
+        if s.bvh in (None, r.preset):
+            own_preset.setdefault(options, frame.color)
+        check = ""
         if s.bvh is not None:
-            if key not in r.images:
-                r.images[key] = r.render(dataclasses.replace(s, bvh=None), repeat=1)[0].color
-            identical = bool(np.array_equal(image, r.images[key]))
+            if options not in own_preset:
+                own_preset[options] = r.render(dataclasses.replace(s, bvh=None))[0].color
+            identical[s.label] = bool(np.array_equal(frame.color, own_preset[options]))
+            check = f"  image {'identical' if identical[s.label] else 'DIFFERS'} to {r.preset}'s"
+        rmse = errors(frame.color, reference_image, threshold)["rmse"]
+        say(f"row {i + 1:2}/{len(todo):<2} {s.label:28} {seconds:8.3f} s  RMSE {rmse:.3e}{check}")
+    for round_ in range(2, repeat + 1):
+        say(f"timing round {round_}/{repeat} of all rows")
+        for s in todo:
+            times[s.label].append(r.render(s)[1])
+
+    rows = []
+    for s in todo:
+        seconds = statistics.median(times[s.label])
         build_s = r.build_s(s.far, s.bvh or r.preset)
-        row = {
+        rows.append({
             "label": s.label, "kind": s.kind, "spp": s.spp, "sampler": s.sampler, "tolerance": s.tolerance,
-            "precision": s.precision, "bvh": s.bvh or r.preset, "far": s.far, "samples": _samples(frame, s.spp),
+            "precision": s.precision, "bvh": s.bvh or r.preset, "far": s.far, "samples": samples[s.label],
             "time_s": seconds, "build_s": build_s, "total_1_s": build_s + seconds,
-            "total_100_s": build_s + 100 * seconds, **errors(image, reference_image, threshold),
-            "identical": identical,
-        }
-        rows.append(row)
-        images[s.label] = image
-        if "sample_count" in frame.outputs:
-            counts[s.label] = frame["sample_count"]
-        say(f"row {i + 1:2}/{len(todo):<2} {s.label:28} {seconds:8.3f} s  RMSE {row['rmse']:.3e}"
-            + ("" if identical is None else f"  image {'identical' if identical else 'DIFFERS'}"))
+            "total_100_s": build_s + 100 * seconds, **errors(images[s.label], reference_image, threshold),
+            "identical": identical.get(s.label),
+        })
 
     pairs = _precision_pairs(rows, images)
     paths: dict[str, Path] = {"csv": out / "accuracy.csv"}
