@@ -78,8 +78,7 @@ class Setting:
 ACCURACY_SETTINGS: tuple[Setting, ...] = (
     *(Setting(f"spp {n}", n) for n in (1, 4, 16, 64)),
     *(Setting(f"random spp {n}", n, sampler="random") for n in (4, 16, 64)),
-    Setting("adaptive 64, tol 0.1", 64, tolerance=0.1),
-    Setting("adaptive 64, tol 0.02", 64, tolerance=0.02),
+    *(Setting(f"adaptive 64, tol {t}", 64, tolerance=t) for t in (0.1, 0.05, 0.02)),
     Setting("f64 spp 1", 1, precision="f64"),
     Setting("far f32 spp 1", 1, far=True),
     Setting("far f64 spp 1", 1, precision="f64", far=True),

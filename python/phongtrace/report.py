@@ -108,17 +108,10 @@ def plot(path: Path, rows: list[dict], reference_label: str) -> Path:
     fig, ax = plt.subplots(figsize=(8, 5.5), dpi=100)
     styles = {"stratified": ("o", "C0", "uniform stratified"), "random": ("s", "C1", "random sampler"),
               "adaptive": ("D", "C3", "adaptive"), "precision": ("^", "C4", "f64 / far from the origin")}
-    placed: list[tuple[float, float]] = []
     for r in points:
         group = "adaptive" if r["tolerance"] is not None else "precision" if r["kind"] == "precision" else r["sampler"]
         marker, colour, name = styles.get(group, ("o", "C5", group))
         ax.scatter(r["time_s"], r["rmse"], marker=marker, color=colour, zorder=3, label=name)
-        # Stack the labels of points that nearly coincide (within 15% on both axes) instead of overprinting.
-        near = sum(1 for t, e in placed
-                   if abs(math.log(r["time_s"] / t)) < 0.14 and abs(math.log(r["rmse"] / e)) < 0.14)
-        placed.append((r["time_s"], r["rmse"]))
-        ax.annotate(r["label"], (r["time_s"], r["rmse"]), textcoords="offset points", xytext=(5, 4 - 10 * near),
-                    fontsize=8)
     if bvh:
         ax.scatter([r["time_s"] for r in bvh], [r["rmse"] for r in bvh], marker="x", color="grey",
                    label="BVH presets (same image, time only)", zorder=2)
@@ -128,16 +121,45 @@ def plot(path: Path, rows: list[dict], reference_label: str) -> Path:
                 label="Pareto front (nothing is both faster and more accurate)")
     ax.set_xscale("log")
     ax.set_yscale("log")
+    shown = [r["time_s"] for r in points + bvh]
+    if shown:
+        ax.set_xlim(min(shown) / 1.5, max(shown) * 3)  # room for the labels right of the slowest point
     ax.set_xlabel("render time per frame, s (median, BVH built)")
     ax.set_ylabel(f"RMSE against {reference_label.removeprefix('reference: ')}")
     ax.grid(True, which="both", alpha=0.3)
     handles, names = ax.get_legend_handles_labels()
     unique = dict(zip(names, handles))  # one legend entry per group
-    ax.legend(unique.values(), unique.keys(), fontsize=8, loc="upper right")
+    ax.legend(unique.values(), unique.keys(), fontsize=8, loc="lower left")  # fast and exact: always empty
     fig.tight_layout()
+    _label(fig, ax, points)
     fig.savefig(path)
     plt.close(fig)
     return path
+
+
+def _label(fig, ax, points: list[dict]) -> None:
+    """Labels each point beside it, moving a label down (then to the left) until it overlaps no
+    marker and no label placed before it: points with the same error (spp 1 in f32, f64, far away)
+    stay readable."""
+    from matplotlib.transforms import Bbox
+
+    fig.canvas.draw()
+    renderer = fig.canvas.get_renderer()
+    centres = ax.transData.transform([(r["time_s"], r["rmse"]) for r in points])
+    placed = [Bbox.from_extents(x - 5, y - 5, x + 5, y + 5) for x, y in centres]  # the markers
+    for r in sorted(points, key=lambda r: (-r["rmse"], r["time_s"])):
+        for dx, dy in [(5, 4 - 10 * k) for k in range(6)] + [(-5, 4 - 10 * k) for k in range(6)]:
+            text = ax.annotate(r["label"], (r["time_s"], r["rmse"]), textcoords="offset points", xytext=(dx, dy),
+                               fontsize=8, ha="left" if dx > 0 else "right")
+            box = text.get_window_extent(renderer)
+            if not any(box.overlaps(other) for other in placed):
+                break
+            text.remove()
+        else:
+            text = ax.annotate(r["label"], (r["time_s"], r["rmse"]), textcoords="offset points", xytext=(5, 4),
+                               fontsize=8)
+            box = text.get_window_extent(renderer)
+        placed.append(box)
 
 
 def _fmt(value: object, digits: int = 3) -> str:
