@@ -19,6 +19,7 @@ pub mod light;
 pub mod material;
 pub mod mesh;
 pub mod obj;
+pub mod precise;
 pub mod render;
 pub mod sample;
 pub mod scene;

@@ -25,6 +25,7 @@ use crate::error::Error;
 use crate::light::Light;
 use crate::material::{self, Material, SpecularModel};
 use crate::mesh::Mesh;
+use crate::precise::{self, LightF64, MaterialF64, PreciseGeometry, PrecisePlan};
 use crate::render::{self, Progress};
 use crate::sample::Sampler;
 use crate::scene::{check_transform, Geometry, Instance};
@@ -48,7 +49,7 @@ type LightArgs = (String, Rgb, Rgb, Rgb, Rgb, f64, f64, bool);
 type CameraArgs = (Rgb, Rgb, Rgb, f64, u32, u32);
 
 /// A render's arguments, as the dict `phongtrace.render` validated and built (one key each).
-#[derive(FromPyObject)]
+#[derive(Clone, FromPyObject)]
 #[pyo3(from_item_all)]
 struct RenderArgs {
     camera: CameraArgs,
@@ -63,6 +64,7 @@ struct RenderArgs {
     max_depth: u32,
     threads: usize,
     bvh: String,
+    precision: String,
 }
 
 fn vec3(v: Rgb) -> Vec3A {
@@ -213,6 +215,8 @@ struct PyScene {
     instances: Vec<Instance>,
     /// The built geometry and the preset it was built with; `None` after any change.
     built: Option<(Arc<Geometry>, BuildQuality)>,
+    /// The double-precision geometry, built on the first `precision="f64"` render.
+    precise: Option<Arc<PreciseGeometry>>,
 }
 
 impl PyScene {
@@ -236,7 +240,15 @@ impl PyScene {
             max_depth,
             threads,
             bvh,
+            precision,
         } = args;
+        if precision != "f32" && precision != "f64" {
+            return Err(Error::value(
+                "precision",
+                format!("must be \"f32\" or \"f64\", got {precision:?}"),
+            )
+            .into());
+        }
         // Validate everything before any work; the BVH is built (or reused) first because
         // the camera and lights are placed in its render space.
         let (eye, target, up, fov, width, height) = camera;
@@ -327,6 +339,170 @@ impl PyScene {
         self.built = Some((g.clone(), quality));
         Ok((g, start.elapsed().as_secs_f64()))
     }
+
+    /// `render(precision="f64")`: validates as the fast path does, then renders with
+    /// `precise.rs` from the caller's f64 numbers, and returns float64 arrays.
+    fn render_f64<'py>(
+        &mut self,
+        py: Python<'py>,
+        args: RenderArgs,
+        progress: Option<Bound<'py, PyAny>>,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        if args.tolerance.is_some() {
+            return Err(Error::value(
+                "tolerance",
+                "must not be given with precision=\"f64\": the reference mode samples every pixel uniformly",
+            )
+            .into());
+        }
+        let raw = args.clone();
+        let (geometry, mut build_s, _, plan) = self.plan(py, args)?;
+        if !plan.outputs.terms.is_empty() {
+            let names: Vec<&String> = plan.outputs.terms.iter().map(|(n, _)| n).collect();
+            return Err(Error::value(
+                "outputs",
+                format!("per-term outputs are not available with precision=\"f64\", got {names:?}"),
+            )
+            .into());
+        }
+        let precise = match &self.precise {
+            Some(p) => p.clone(),
+            None => {
+                let start = Instant::now();
+                let instances = self.instances.clone();
+                let (origin, scale) = (geometry.origin(), geometry.scale());
+                let p = py.detach(move || {
+                    render::with_threads(raw.threads, || {
+                        PreciseGeometry::build(&instances, origin, scale)
+                    })
+                });
+                build_s += start.elapsed().as_secs_f64();
+                let p = Arc::new(p);
+                self.precise = Some(p.clone());
+                p
+            }
+        };
+        let (eye, target, up, fov, width, height) = raw.camera;
+        let d = DVec3::from_array;
+        let place = |p: Rgb| d(geometry.to_render_space(p));
+        let forward = (d(target) - d(eye)).normalize();
+        let right = forward.cross(d(up)).normalize();
+        let lights = raw
+            .lights
+            .iter()
+            .map(|l| {
+                let (kind, intensity, position, direction, attenuation, cutoff, exponent, shadows) =
+                    l.clone();
+                let intensity = d(intensity);
+                match kind.as_str() {
+                    "ambient" => LightF64::Ambient { intensity },
+                    "directional" => LightF64::Directional {
+                        to_light: -d(direction).normalize(),
+                        intensity,
+                        shadows,
+                    },
+                    spot => LightF64::Local {
+                        position: place(position),
+                        axis: d(direction).normalize_or_zero(),
+                        intensity,
+                        attenuation: d(geometry.attenuation_to_render_space(attenuation)),
+                        cos_cutoff: cutoff.to_radians().cos(),
+                        exponent,
+                        spot: spot == "spot",
+                        shadows,
+                    },
+                }
+            })
+            .collect();
+        let materials = raw
+            .materials
+            .iter()
+            .map(|m| MaterialF64 {
+                emissive: d(m.0),
+                ambient: d(m.1),
+                diffuse: d(m.2),
+                specular: d(m.3),
+                shininess: m.4,
+                phong: m.5 == "phong",
+                reflectivity: d(m.6),
+            })
+            .collect();
+        let outputs = plan.outputs.clone();
+        let pplan = PrecisePlan {
+            outputs: outputs.clone(),
+            eye: place(eye),
+            forward,
+            right,
+            up: right.cross(forward),
+            tan_half_fov: (fov.to_radians() * 0.5).tan(),
+            width,
+            height,
+            spp: plan.spp,
+            sampler: plan.sampler,
+            seed: plan.seed,
+            max_depth: plan.max_depth,
+            lights,
+            materials,
+            background: d(raw.background),
+        };
+        let start = Instant::now();
+        let threads = raw.threads;
+        let job = {
+            let precise = precise.clone();
+            move |state: &Progress| {
+                render::with_threads(threads, || precise::render(&precise, &pplan, state))
+            }
+        };
+        let frame = run_polled(py, height as usize, progress.as_ref(), job)?;
+        let wall = start.elapsed();
+        let (h, w) = (height as usize, width as usize);
+        let out = PyDict::new(py);
+        let shape_err = |e: numpy::ndarray::ShapeError| PyValueError::new_err(e.to_string());
+        if outputs.color {
+            let a = Array3::from_shape_vec((h, w, 3), frame.color).map_err(shape_err)?;
+            out.set_item("color", a.into_pyarray(py))?;
+        }
+        if outputs.depth {
+            let a = Array2::from_shape_vec((h, w), frame.depth).map_err(shape_err)?;
+            out.set_item("depth", a.into_pyarray(py))?;
+        }
+        if outputs.normal {
+            let a = Array3::from_shape_vec((h, w, 3), frame.normal).map_err(shape_err)?;
+            out.set_item("normal", a.into_pyarray(py))?;
+        }
+        for (on, name, ids) in [
+            (outputs.instance_id, "instance_id", frame.instance_id),
+            (outputs.primitive_id, "primitive_id", frame.primitive_id),
+            (outputs.sample_count, "sample_count", frame.sample_count),
+        ] {
+            if on {
+                let a = Array2::from_shape_vec((h, w), ids).map_err(shape_err)?;
+                out.set_item(name, a.into_pyarray(py))?;
+            }
+        }
+        let [camera_rays, shadow_rays, reflection_rays] = frame.rays;
+        let stats = render::Stats {
+            trace: wall,
+            wall,
+            camera_rays,
+            shadow_rays,
+            reflection_rays,
+            samples: if outputs.color {
+                u64::from(plan.spp) * (w * h) as u64
+            } else {
+                0
+            },
+            ..render::Stats::default()
+        };
+        let effects = plan.explain();
+        let on: Vec<&str> = effects.iter().filter(|e| e.1).map(|e| e.0).collect();
+        let s = stats_dict(
+            py, &geometry, build_s, &stats, on, threads, plan.spp, &raw.bvh,
+        )?;
+        s.set_item("precision", "f64")?;
+        out.set_item("stats", s)?;
+        Ok(out)
+    }
 }
 
 #[pymethods]
@@ -336,6 +512,7 @@ impl PyScene {
         PyScene {
             instances: Vec::new(),
             built: None,
+            precise: None,
         }
     }
 
@@ -347,6 +524,7 @@ impl PyScene {
             world_from_object,
         });
         self.built = None;
+        self.precise = None;
         Ok(self.instances.len() - 1)
     }
 
@@ -388,60 +566,22 @@ impl PyScene {
         args: RenderArgs,
         progress: Option<Bound<'py, PyAny>>,
     ) -> PyResult<Bound<'py, PyDict>> {
+        if args.precision == "f64" {
+            return self.render_f64(py, args, progress);
+        }
         let (threads, bvh, spp) = (args.threads, args.bvh.clone(), args.spp);
         let (geometry, build_s, camera, plan) = self.plan(py, args)?;
         let height = camera.height;
 
-        // Render on the pool; this thread polls for Ctrl-C and reports progress.
-        let state = Arc::new(Progress::default());
-        let (tx, rx) = mpsc::channel();
-        // A Receiver is not Sync; the Mutex lets `detach` borrow it (only this thread locks it).
-        let rx = std::sync::Mutex::new(rx);
-        let recv = |timeout: Option<Duration>| {
-            let rx = rx.lock().unwrap_or_else(|e| e.into_inner());
-            match timeout {
-                Some(t) => rx.recv_timeout(t),
-                None => rx.recv().map_err(|_| mpsc::RecvTimeoutError::Disconnected),
-            }
-        };
         let outputs = plan.outputs.clone();
         let effects = plan.explain();
-        let worker = {
-            let (geometry, state) = (geometry.clone(), state.clone());
-            std::thread::spawn(move || {
-                let r = render::with_threads(threads, || {
-                    render::render(&geometry, &camera, &plan, &state)
-                });
-                let _ = tx.send(r);
-            })
-        };
-        let rows = height as usize;
-        let result = loop {
-            match py.detach(|| recv(Some(Duration::from_millis(50)))) {
-                Ok(r) => break r,
-                Err(mpsc::RecvTimeoutError::Disconnected) => {
-                    break Err(Error::value(
-                        "render",
-                        "the render thread stopped unexpectedly",
-                    ))
-                }
-                Err(mpsc::RecvTimeoutError::Timeout) => {}
-            }
-            let polled = py.check_signals().and_then(|_| match &progress {
-                Some(cb) => cb
-                    .call1((state.rows_done.load(Ordering::Relaxed), rows))
-                    .map(drop),
-                None => Ok(()),
-            });
-            if let Err(e) = polled {
-                state.cancel.store(true, Ordering::Relaxed);
-                let _ = py.detach(|| recv(None));
-                let _ = worker.join();
-                return Err(e);
+        let job = {
+            let geometry = geometry.clone();
+            move |state: &Progress| {
+                render::with_threads(threads, || render::render(&geometry, &camera, &plan, state))
             }
         };
-        let _ = worker.join();
-        let (frame, stats) = result?;
+        let (frame, stats) = run_polled(py, height as usize, progress.as_ref(), job)?;
 
         let out = PyDict::new(py);
         let (h, w) = (frame.height, frame.width);
@@ -502,33 +642,103 @@ impl PyScene {
                     .into_pyarray(py),
             )?;
         }
-        let s = PyDict::new(py);
-        s.set_item("build_s", build_s)?;
-        s.set_item("bvh_reused", build_s == 0.0)?;
-        s.set_item("trace_s", stats.trace.as_secs_f64())?;
-        s.set_item("shade_s", stats.shade.as_secs_f64())?;
-        s.set_item("render_s", stats.wall.as_secs_f64())?;
-        s.set_item(
-            "rays",
-            stats.camera_rays + stats.shadow_rays + stats.reflection_rays,
-        )?;
-        s.set_item("camera_rays", stats.camera_rays)?;
-        s.set_item("shadow_rays", stats.shadow_rays)?;
-        s.set_item("reflection_rays", stats.reflection_rays)?;
-        s.set_item("samples", stats.samples)?;
         let on: Vec<&str> = effects.iter().filter(|e| e.1).map(|e| e.0).collect();
-        s.set_item("effects", on)?;
-        s.set_item("triangles", geometry.triangle_count())?;
-        s.set_item("bvh_triangles", geometry.bvh.triangle_count())?;
-        s.set_item(
-            "threads",
-            render::with_threads(threads, rayon::current_num_threads),
-        )?;
-        s.set_item("spp", spp)?;
-        s.set_item("bvh", bvh)?;
+        let s = stats_dict(py, &geometry, build_s, &stats, on, threads, spp, &bvh)?;
+        s.set_item("precision", "f32")?;
         out.set_item("stats", s)?;
         Ok(out)
     }
+}
+
+/// `frame.stats`: seconds per phase, rays by kind, the effects simulated, sizes and settings.
+#[allow(clippy::too_many_arguments)]
+fn stats_dict<'py>(
+    py: Python<'py>,
+    geometry: &Geometry,
+    build_s: f64,
+    stats: &render::Stats,
+    effects: Vec<&str>,
+    threads: usize,
+    spp: u32,
+    bvh: &str,
+) -> PyResult<Bound<'py, PyDict>> {
+    let s = PyDict::new(py);
+    s.set_item("build_s", build_s)?;
+    s.set_item("bvh_reused", build_s == 0.0)?;
+    s.set_item("trace_s", stats.trace.as_secs_f64())?;
+    s.set_item("shade_s", stats.shade.as_secs_f64())?;
+    s.set_item("render_s", stats.wall.as_secs_f64())?;
+    s.set_item(
+        "rays",
+        stats.camera_rays + stats.shadow_rays + stats.reflection_rays,
+    )?;
+    s.set_item("camera_rays", stats.camera_rays)?;
+    s.set_item("shadow_rays", stats.shadow_rays)?;
+    s.set_item("reflection_rays", stats.reflection_rays)?;
+    s.set_item("samples", stats.samples)?;
+    s.set_item("effects", effects)?;
+    s.set_item("triangles", geometry.triangle_count())?;
+    s.set_item("bvh_triangles", geometry.bvh.triangle_count())?;
+    s.set_item(
+        "threads",
+        render::with_threads(threads, rayon::current_num_threads),
+    )?;
+    s.set_item("spp", spp)?;
+    s.set_item("bvh", bvh)?;
+    Ok(s)
+}
+
+/// Runs `job` on a worker thread while this thread, every 50 ms, checks for Ctrl-C and calls
+/// `progress(rows_done, rows)`; an exception from either cancels the job and is raised.
+fn run_polled<T: Send + 'static>(
+    py: Python<'_>,
+    rows: usize,
+    progress: Option<&Bound<'_, PyAny>>,
+    job: impl FnOnce(&Progress) -> crate::error::Result<T> + Send + 'static,
+) -> PyResult<T> {
+    let state = Arc::new(Progress::default());
+    let (tx, rx) = mpsc::channel();
+    // A Receiver is not Sync; the Mutex lets `detach` borrow it (only this thread locks it).
+    let rx = std::sync::Mutex::new(rx);
+    let recv = |timeout: Option<Duration>| {
+        let rx = rx.lock().unwrap_or_else(|e| e.into_inner());
+        match timeout {
+            Some(t) => rx.recv_timeout(t),
+            None => rx.recv().map_err(|_| mpsc::RecvTimeoutError::Disconnected),
+        }
+    };
+    let worker = {
+        let state = state.clone();
+        std::thread::spawn(move || {
+            let _ = tx.send(job(&state));
+        })
+    };
+    let result = loop {
+        match py.detach(|| recv(Some(Duration::from_millis(50)))) {
+            Ok(r) => break r,
+            Err(mpsc::RecvTimeoutError::Disconnected) => {
+                break Err(Error::value(
+                    "render",
+                    "the render thread stopped unexpectedly",
+                ))
+            }
+            Err(mpsc::RecvTimeoutError::Timeout) => {}
+        }
+        let polled = py.check_signals().and_then(|_| match progress {
+            Some(cb) => cb
+                .call1((state.rows_done.load(Ordering::Relaxed), rows))
+                .map(drop),
+            None => Ok(()),
+        });
+        if let Err(e) = polled {
+            state.cancel.store(true, Ordering::Relaxed);
+            let _ = py.detach(|| recv(None));
+            let _ = worker.join();
+            return Err(e);
+        }
+    };
+    let _ = worker.join();
+    Ok(result?)
 }
 
 /// One OBJ object: `(name, vertices, faces, normals or None, material tuple or None)`.

@@ -485,6 +485,7 @@ fn render_band<K: Kernel>(
     plan: &Plan,
     band: &mut Band,
     mut phase: Phase,
+    cancel: &AtomicBool,
 ) -> Stats {
     let ctx = Ctx { k, geometry, plan };
     let width = camera.width as usize;
@@ -510,6 +511,10 @@ fn render_band<K: Kernel>(
     let forward = camera.plane_point(0.5 * width as f32, 0.5 * camera.height as f32);
     let mut active = [0u8; TILE_PIXELS];
     for x0 in (0..width).step_by(TILE) {
+        // A cancelled render stops within a tile (the caller discards the frame).
+        if cancel.load(Ordering::Relaxed) {
+            break;
+        }
         let tw = TILE.min(width - x0);
         let count = tw * band.rows;
         // The tile's pyramid: its outer pixel corners, so every sample of every pixel is inside.
@@ -802,8 +807,15 @@ pub fn render_with<K: Kernel>(
                     if cancelled() {
                         return Stats::default();
                     }
-                    let s =
-                        render_band(k, geometry, camera, plan, band, Phase::Base { sums, terms });
+                    let s = render_band(
+                        k,
+                        geometry,
+                        camera,
+                        plan,
+                        band,
+                        Phase::Base { sums, terms },
+                        &progress.cancel,
+                    );
                     progress
                         .rows_done
                         .fetch_add(band.rows / 2, Ordering::Relaxed);
@@ -828,7 +840,7 @@ pub fn render_with<K: Kernel>(
                         terms,
                         refine,
                     };
-                    let s = render_band(k, geometry, camera, plan, band, phase);
+                    let s = render_band(k, geometry, camera, plan, band, phase, &progress.cancel);
                     progress
                         .rows_done
                         .fetch_add(band.rows - band.rows / 2, Ordering::Relaxed);
@@ -844,7 +856,15 @@ pub fn render_with<K: Kernel>(
                 if cancelled() {
                     return Stats::default();
                 }
-                let s = render_band(k, geometry, camera, plan, band, Phase::All);
+                let s = render_band(
+                    k,
+                    geometry,
+                    camera,
+                    plan,
+                    band,
+                    Phase::All,
+                    &progress.cancel,
+                );
                 progress.rows_done.fetch_add(band.rows, Ordering::Relaxed);
                 s
             })

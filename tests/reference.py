@@ -9,13 +9,15 @@ import numpy as np
 import phongtrace as pt
 
 
-def world_triangles(scene: pt.Scene):
-    """Per-instance world-space triangles (T, 3, 3), vertex normals (T, 3, 3) or None, ids."""
+def world_triangles(scene: pt.Scene, exact: bool = False):
+    """Per-instance world-space triangles (T, 3, 3), vertex normals (T, 3, 3) or None, ids.
+    ``exact`` keeps the float64 world vertices (the ``precision="f64"`` renderer's geometry)."""
     out = []
     for iid, (mesh, material, m) in enumerate(scene.instances):
         v = mesh.vertices.astype(np.float64) @ m[:3, :3].T + m[:3, 3]
-        # Store world vertices rounded to float32 as the renderer does, so geometry matches.
-        v = v.astype(np.float32).astype(np.float64)
+        if not exact:
+            # World vertices rounded to float32 as the fast renderer does, so geometry matches.
+            v = v.astype(np.float32).astype(np.float64)
         f = mesh.faces
         normals = None
         if mesh.normals is not None:
@@ -100,12 +102,13 @@ def shade_point(material: pt.Material, lights, x, n, view):
     return color
 
 
-def render(scene: pt.Scene, camera: pt.Camera):
-    """Reference outputs: color, depth, normal, instance_id, primitive_id, and the edge margin."""
+def render(scene: pt.Scene, camera: pt.Camera, exact: bool = False):
+    """Reference outputs: color, depth, normal, instance_id, primitive_id, and the edge margin.
+    ``exact``: float64 world geometry (see ``world_triangles``)."""
     h, w = camera.height, camera.width
     dirs = camera.ray_directions().reshape(-1, 3)
     eye = np.array(camera.eye)
-    insts = world_triangles(scene)
+    insts = world_triangles(scene, exact)
     all_tris = np.concatenate([t for _, t, _, _ in insts])
     owner = np.concatenate([np.full(len(t), iid) for iid, t, _, _ in insts])
     first = np.concatenate([np.arange(len(t)) for _, t, _, _ in insts])

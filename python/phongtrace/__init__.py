@@ -14,7 +14,7 @@ from .defaults import add_default_rig, default_scene, frame_camera
 from .light import AmbientLight, DirectionalLight, PointLight, SpotLight
 from .material import PRESETS, Material, brdf
 from .mesh import Mesh, load_obj
-from .render import OUTPUTS, SAMPLERS, TERMS, Frame, explain, render
+from .render import OUTPUTS, PRECISIONS, SAMPLERS, TERMS, Frame, explain, render
 from .scene import BVH_PRESETS, Scene
 from .scenefile import SceneFile, load_scene, save_scene
 
@@ -26,6 +26,7 @@ except PackageNotFoundError:  # running from a source tree without an install
 __all__ = [
     "BVH_PRESETS",
     "OUTPUTS",
+    "PRECISIONS",
     "SAMPLERS",
     "TERMS",
     "PRESETS",

@@ -38,6 +38,7 @@ class _RenderArgs(TypedDict):
     max_depth: int
     threads: int
     bvh: str
+    precision: str
 #: One OBJ object: ``(name, vertices, faces, normals or None, material tuple or None)``.
 _Loaded = tuple[
     str,

@@ -18,6 +18,8 @@ OUTPUTS = tuple(_core.OUTPUTS)
 MAX_THREADS = 1024
 #: The outputs a Frame holds as attributes (the terms are in ``Frame.terms``).
 _FIXED = ("color", "depth", "normal", "instance_id", "primitive_id", "sample_count")
+#: Arithmetic ``render(precision=...)`` accepts: the fast float32 path, or the float64 reference.
+PRECISIONS = ("f32", "f64")
 #: Sample placements ``render(sampler=...)`` accepts.
 SAMPLERS = ("stratified", "random")
 #: The per-term outputs among them: with ``"light:<index>"`` they sum exactly to ``color``.
@@ -32,7 +34,8 @@ def _srgb_encode(linear: np.ndarray) -> np.ndarray:
 class Frame:
     """The arrays of one render; outputs that were not requested are ``None``.
 
-    - ``color``: (H, W, 3) float32 linear RGB, not clamped
+    - ``color``: (H, W, 3) float32 linear RGB, not clamped (float64, as depth and normal, when
+      rendered with ``precision="f64"``)
     - ``depth``: (H, W) float32 distance from the eye along the unit ray, ``inf`` on a miss
     - ``normal``: (H, W, 3) float32 world-space unit shading normal facing the viewer, zeros on a miss
     - ``instance_id``: (H, W) int32 instance id, -1 on a miss
@@ -131,6 +134,7 @@ def render(
     seed: int = 0,
     sampler: str = "stratified",
     tolerance: float | None = None,
+    precision: str = "f32",
     max_depth: int = 1,
     threads: int | None = None,
     progress: Callable[[int, int], object] | None = None,
@@ -147,6 +151,11 @@ def render(
     colour channel (silhouettes, shadow and spot edges, highlights) take the rest.
     ``frame.stats["samples"]`` counts the samples taken and the ``"sample_count"`` output gives
     them per pixel.
+
+    ``precision="f64"`` is the exact reference mode: geometry, rays, intersection and shading in
+    double precision (a separate, slower path), returning float64 ``color``, ``depth`` and
+    ``normal``; per-term outputs and ``tolerance`` are not available there, and
+    ``stats["trace_s"]`` is the whole render's time.
     Only the ``outputs`` named are computed (see :data:`OUTPUTS`). ``threads`` sets the worker
     count (``None`` = one per core); the image is the same for any count. ``progress`` is called
     as ``progress(rows_done, rows_total)`` about 20 times a second. The GIL is released while
@@ -157,7 +166,7 @@ def render(
     computed only when requested; ``frame.stats["effects"]`` lists what was simulated and
     :func:`explain` says why.
     """
-    args = _native_args(scene, camera, spp, outputs, seed, max_depth, threads, sampler, tolerance)
+    args = _native_args(scene, camera, spp, outputs, seed, max_depth, threads, sampler, tolerance, precision)
     return Frame(scene._native.render(args, progress=_progress(progress)))
 
 
@@ -168,7 +177,8 @@ def _progress(progress: object) -> object:
 
 
 def _native_args(scene: object, camera: object, spp: object, outputs: object, seed: object, max_depth: object,
-                 threads: object, sampler: object = "stratified", tolerance: object = None) -> dict:
+                 threads: object, sampler: object = "stratified", tolerance: object = None,
+                 precision: object = "f32") -> dict:
     """Validates render arguments and returns the native call's keyword arguments."""
     if not isinstance(scene, Scene):
         raise TypeError(f"scene must be a phongtrace.Scene, got {type(scene).__name__}")
@@ -198,6 +208,8 @@ def _native_args(scene: object, camera: object, spp: object, outputs: object, se
     nthreads = 0 if threads is None else integer("threads", threads, minimum=1, maximum=MAX_THREADS)
     if not isinstance(sampler, str) or sampler not in SAMPLERS:
         raise ValueError(f"sampler must be one of {SAMPLERS}, got {sampler!r}")
+    if not isinstance(precision, str) or precision not in PRECISIONS:
+        raise ValueError(f"precision must be one of {PRECISIONS}, got {precision!r}")
     if tolerance is not None:
         tolerance = number("tolerance", tolerance)
         if tolerance < 0:
@@ -214,6 +226,7 @@ def _native_args(scene: object, camera: object, spp: object, outputs: object, se
         "seed": seed % (1 << 64),
         "sampler": sampler,
         "tolerance": tolerance,
+        "precision": precision,
         "max_depth": depth,
         "threads": nthreads,
         "bvh": scene.bvh,
