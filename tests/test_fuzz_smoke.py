@@ -284,3 +284,19 @@ def test_collinear_triangle_is_never_hit_with_a_nan_normal(faces, transform, dty
     frame = pt.render(scene, camera, outputs=["color", "depth", "normal"])
     assert np.isfinite(frame.normal).all(), f"NaN normal at {np.argwhere(~np.isfinite(frame.normal).all(-1)).tolist()}"
     assert np.isfinite(frame.color).all()
+
+
+def test_outputs_as_a_numpy_array_are_accepted_and_bad_ones_name_the_argument():
+    # Found: outputs=np.array("color") (0-d) raised "iteration over a 0-d array".
+    scene, camera = pt.default_scene(4, 4)
+    assert pt.render(scene, camera, outputs=np.array("depth")).outputs == ["depth"]
+    assert pt.render(scene, camera, outputs=np.array(["color", "depth"])).outputs == ["color", "depth"]
+    with pytest.raises(TypeError, match="outputs must be a list of output names"):
+        pt.render(scene, camera, outputs=np.array(3))
+
+
+def test_brdf_arrays_that_do_not_broadcast_name_the_arguments():
+    # Found: numpy's "shape mismatch" message named none of w_in, w_out, normal.
+    with pytest.raises(ValueError, match=r"w_in, w_out and normal must broadcast together, got shapes "
+                                         r"w_in \(3, 3\), w_out \(2, 3\), normal \(3,\)"):
+        pt.brdf(pt.Material(), np.ones((3, 3)), np.ones((2, 3)), (0.0, 0.0, 1.0))

@@ -123,9 +123,12 @@ def brdf(material: Material, w_in: object, w_out: object, normal: object = (0.0,
     """
     if not isinstance(material, Material):
         raise TypeError(f"material must be a Material, got {type(material).__name__}")
-    wi, wo, n = np.broadcast_arrays(
-        _directions("w_in", w_in), _directions("w_out", w_out), _directions("normal", normal)
-    )
+    arrays = _directions("w_in", w_in), _directions("w_out", w_out), _directions("normal", normal)
+    try:
+        wi, wo, n = np.broadcast_arrays(*arrays)
+    except ValueError:
+        shapes = ", ".join(f"{name} {a.shape}" for name, a in zip(("w_in", "w_out", "normal"), arrays))
+        raise ValueError(f"w_in, w_out and normal must broadcast together, got shapes {shapes}") from None
     shape = wi.shape
     flat = [np.ascontiguousarray(a.reshape(-1, 3)) for a in (wi, wo, n)]
     out = _core.brdf(material._args(), *flat)

@@ -187,6 +187,8 @@ def _native_args(scene: object, camera: object, spp: object, outputs: object, se
     spp = integer("spp", spp, minimum=1)
     if spp > _core.MAX_SPP:
         raise ValueError(f"spp must be at most {_core.MAX_SPP}, got {spp}")
+    if isinstance(outputs, np.ndarray):
+        outputs = outputs.tolist()  # a 0-d array becomes its one element
     if isinstance(outputs, str):
         outputs = (outputs,)
     if not isinstance(outputs, Iterable):
