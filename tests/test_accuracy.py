@@ -242,3 +242,21 @@ def test_report_rows_of_the_random_sampler_and_adaptive_sampling(tmp_path):
     counts = np.asarray(Image.open(report.paths["samples:adaptive 64"]))
     assert counts.shape == (24, 32) and counts.min() < counts.max() == 255  # some pixels took all 64
     assert "adaptive 64: RMSE" in report.markdown and "x that of spp 64" in report.markdown
+
+
+# precision= (float64): written against its contract, before main has it.
+
+
+def test_report_rows_of_f64_and_the_far_scene(tmp_path):
+    scene, camera = thin_bars(32, 24)
+    settings = [pt.Setting("spp 1"), pt.Setting("f64 spp 1", precision="f64"),
+                pt.Setting("far f32 spp 1", far=True), pt.Setting("far f64 spp 1", precision="f64", far=True)]
+    report = pt.accuracy_report(scene, camera, settings, out_dir=tmp_path, reference_spp=256, repeat=1)
+    assert report.skipped == [] and report.reference["precision"] == "f64" and report.reference["note"] == ""
+    assert report.reference["label"] == "reference: f64 spp 256" and "Skipped" not in report.markdown
+    rows = {r["label"]: r for r in report.rows}
+    assert rows["f64 spp 1"]["rmse"] == pytest.approx(rows["spp 1"]["rmse"], rel=1e-3)  # same samples
+    pairs = {p["label"]: p for p in report.precision_pairs}
+    assert {k: p["against"] for k, p in pairs.items()} == {
+        "spp 1": "f64 spp 1", "far f32 spp 1": "f64 spp 1", "far f64 spp 1": "f64 spp 1"}
+    assert pairs["spp 1"]["max_abs"] < 1e-3 and pairs["far f64 spp 1"]["max_abs"] < 1e-6
