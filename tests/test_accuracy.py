@@ -244,9 +244,6 @@ def test_report_rows_of_the_random_sampler_and_adaptive_sampling(tmp_path):
     assert "adaptive 64: RMSE" in report.markdown and "x that of spp 64" in report.markdown
 
 
-# precision= (float64): written against its contract, before main has it.
-
-
 def test_report_rows_of_f64_and_the_far_scene(tmp_path):
     scene, camera = thin_bars(32, 24)
     settings = [pt.Setting("spp 1"), pt.Setting("f64 spp 1", precision="f64"),
@@ -259,4 +256,5 @@ def test_report_rows_of_f64_and_the_far_scene(tmp_path):
     pairs = {p["label"]: p for p in report.precision_pairs}
     assert {k: p["against"] for k, p in pairs.items()} == {
         "spp 1": "f64 spp 1", "far f32 spp 1": "f64 spp 1", "far f64 spp 1": "f64 spp 1"}
-    assert pairs["spp 1"]["max_abs"] < 1e-3 and pairs["far f64 spp 1"]["max_abs"] < 1e-6
+    assert 0 < pairs["spp 1"]["max_abs"] < 1e-5  # float32 rounding, and nothing more
+    assert pairs["far f64 spp 1"]["max_abs"] < 1e-9

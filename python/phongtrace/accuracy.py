@@ -205,13 +205,6 @@ class _Renderer:
         return frame, frame.stats["render_s"]
 
 
-def _samples(frame: Frame, spp: int) -> int:
-    if "samples" in frame.stats:
-        return int(frame.stats["samples"])
-    h, w = frame.color.shape[:2]
-    return spp * h * w
-
-
 def accuracy_report(
     scene: Scene,
     camera: Camera,
@@ -281,7 +274,7 @@ def accuracy_report(
     own_preset: dict[tuple, np.ndarray] = {}  # images with the scene's own preset, by the other options
     for i, s in enumerate(todo):
         frame, seconds = r.render(s)
-        images[s.label], times[s.label], samples[s.label] = frame.color, [seconds], _samples(frame, s.spp)
+        images[s.label], times[s.label], samples[s.label] = frame.color, [seconds], frame.stats["samples"]
         if frame.sample_count is not None:
             counts[s.label] = frame.sample_count
         options = (s.spp, s.far, tuple(sorted(s.knobs().items())))
