@@ -63,13 +63,13 @@ def error_images(out: Path, rows: list[dict], images: dict[str, np.ndarray], ref
     from PIL import Image
 
     # Rows with the same samples (spp 1 in f32, in f64, far away) have nearly the same error image:
-    # show the worst of each such group.
-    chosen, groups = [], set()
-    for r in sorted((r for r in rows if r["rmse"] > 0 and r["kind"] != "bvh"), key=lambda r: -r["rmse"]):
-        group = (r["spp"], r["sampler"], r["tolerance"])
-        if group not in groups and len(chosen) < worst:
-            groups.add(group)
-            chosen.append(r)
+    # show one of each such group, the plain sampling row where there is one.
+    groups: dict[tuple, list[dict]] = {}
+    for r in rows:
+        if r["rmse"] > 0 and r["kind"] != "bvh":
+            groups.setdefault((r["spp"], r["sampler"], r["tolerance"]), []).append(r)
+    ranked = sorted(groups.values(), key=lambda g: -max(r["rmse"] for r in g))[:worst]
+    chosen = [next((r for r in g if r["kind"] == "sampling"), g[0]) for g in ranked]
     maps = {r["label"]: np.abs(images[r["label"]].astype(np.float64) - reference).max(axis=-1) for r in chosen}
     # A log scale: the silhouettes' errors near 0.5 and the shading noise near 1e-3 both show.
     top = math.log10(max(max((m.max() for m in maps.values()), default=0.0), ERROR_FLOOR * 10))
