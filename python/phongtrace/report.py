@@ -129,7 +129,7 @@ def plot(path: Path, rows: list[dict], reference_label: str) -> Path:
     ax.grid(True, which="both", alpha=0.3)
     handles, names = ax.get_legend_handles_labels()
     unique = dict(zip(names, handles))  # one legend entry per group
-    ax.legend(unique.values(), unique.keys(), fontsize=8, loc="lower left")  # fast and exact: always empty
+    ax.legend(unique.values(), unique.keys(), fontsize=8, loc="best")
     fig.tight_layout()
     _label(fig, ax, points)
     fig.savefig(path)
