@@ -225,8 +225,10 @@ def accuracy_report(
     """Renders ``scene`` through ``camera`` at each setting (default :data:`ACCURACY_SETTINGS`; a
     setting may also be a dict of :class:`Setting` fields) and measures error against a reference
     and time. Writes ``accuracy.md``, ``accuracy.csv``, ``accuracy.png`` (with matplotlib, the
-    ``plot`` extra; without it the report says the plot was skipped) and ``error_<row>.png`` for
-    the ``worst`` settings into ``out_dir``, and returns an :class:`AccuracyReport`.
+    ``plot`` extra; without it the report says the plot was skipped), ``error_<row>.png`` for
+    the ``worst`` settings and ``samples_<row>.png`` for the adaptive ones into ``out_dir``, and
+    returns an :class:`AccuracyReport`. Each row's time is the median of ``repeat`` renders, taken
+    in rounds over all rows; ``scene`` is left as it was (the BVH presets are tried on copies).
 
     The reference is ``reference_spp`` stratified samples in float64 (``precision="f64"``); a build
     without float64 uses float32 and the report labels the reference so. Settings that need a
