@@ -408,14 +408,16 @@ impl<K: Kernel> Ctx<'_, K> {
     }
 }
 
-/// The sample positions of one pass over a tile: sample `index` of the pixels' `spp`-sample
-/// patterns, or the pixel centre when `index` is `None` (the auxiliary outputs' ray).
-#[derive(Clone, Copy)]
-struct Pass {
-    index: Option<u32>,
-    /// Write depth, normal and ids from this pass.
-    aux: bool,
+/// One camera ray of a tile: sample `sample` of pixel `pixel`'s `spp`-sample pattern, or its
+/// centre when `sample` is `CENTRE` (the auxiliary outputs' ray, which adds no colour).
+#[derive(Clone, Copy, Default)]
+struct Job {
+    pixel: u8,
+    sample: u32,
 }
+
+/// `Job::sample` of the pixel-centre ray.
+const CENTRE: u32 = u32::MAX;
 
 /// What one pixel's colour samples add up to so far (kept between the passes of adaptive
 /// sampling; the per-term sums are kept beside it).
@@ -510,6 +512,7 @@ fn render_band<K: Kernel>(
     };
     let forward = camera.plane_point(0.5 * width as f32, 0.5 * camera.height as f32);
     let mut active = [0u8; TILE_PIXELS];
+    let mut jobs = [Job::default(); TILE_PIXELS];
     for x0 in (0..width).step_by(TILE) {
         // A cancelled render stops within a tile (the caller discards the frame).
         if cancel.load(Ordering::Relaxed) {
@@ -554,22 +557,51 @@ fn render_band<K: Kernel>(
             }
         }
         if any_color && n > 0 {
-            for s in samples.clone() {
-                let pass = Pass {
-                    index: Some(plan.order[s as usize]),
-                    aux: plan.spp == 1 && aux,
-                };
+            let mut run = |jobs: &[Job], buf: &mut TileBuffers, band: &mut Band| {
+                let aux = plan.spp == 1 && aux;
                 run_pass(
                     &ctx,
                     camera,
                     band,
                     &tile,
-                    &active[..n],
-                    pass,
-                    &mut buf,
+                    jobs,
+                    aux,
+                    buf,
                     &mut stats,
                     &mut counts,
                 );
+            };
+            if let Phase::Refine { .. } = phase {
+                // Pixel by pixel, all its remaining samples together: a few scattered pixels
+                // still make full batches of rays, and rays of one pixel are the most coherent.
+                let mut filled = 0;
+                for &i in &active[..n] {
+                    for s in samples.clone() {
+                        jobs[filled] = Job {
+                            pixel: i,
+                            sample: plan.order[s as usize],
+                        };
+                        filled += 1;
+                        if filled == TILE_PIXELS {
+                            run(&jobs, &mut buf, band);
+                            filled = 0;
+                        }
+                    }
+                }
+                if filled > 0 {
+                    run(&jobs[..filled], &mut buf, band);
+                }
+            } else {
+                // Sample by sample, one ray per pixel of the tile.
+                for s in samples.clone() {
+                    for (job, &i) in jobs.iter_mut().zip(&active[..n]) {
+                        *job = Job {
+                            pixel: i,
+                            sample: plan.order[s as usize],
+                        };
+                    }
+                    run(&jobs[..n], &mut buf, band);
+                }
             }
         }
         if let Phase::Base { sums, terms } = &mut phase {
@@ -583,20 +615,20 @@ fn render_band<K: Kernel>(
             continue;
         }
         if aux && (plan.spp > 1 || !any_color) {
-            for (i, a) in active[..count].iter_mut().enumerate() {
-                *a = i as u8;
+            for (i, job) in jobs[..count].iter_mut().enumerate() {
+                *job = Job {
+                    pixel: i as u8,
+                    sample: CENTRE,
+                };
             }
-            let pass = Pass {
-                index: None,
-                aux: true,
-            };
+            let jobs = &jobs[..count];
             run_pass(
                 &ctx,
                 camera,
                 band,
                 &tile,
-                &active[..count],
-                pass,
+                jobs,
+                true,
                 &mut buf,
                 &mut stats,
                 &mut counts,
@@ -646,17 +678,17 @@ impl Tile {
     }
 }
 
-/// One sample at each of the tile's `pixels`: generate the camera rays, trace them, shade the
-/// hits (background on a miss) into the tile's sums, and write the auxiliary outputs if
-/// `pass.aux`; a pass without a sample index (the pixel centres) adds no colour.
+/// Up to a tile's worth of `jobs`: generate their camera rays, trace them, shade the hits
+/// (background on a miss) into the pixels' sums, and write the auxiliary outputs if `aux`;
+/// centre rays (`CENTRE`) add no colour.
 #[allow(clippy::too_many_arguments)]
 fn run_pass<K: Kernel>(
     ctx: &Ctx<K>,
     camera: &Camera,
     band: &mut Band,
     tile: &Tile,
-    pixels: &[u8],
-    pass: Pass,
+    jobs: &[Job],
+    aux: bool,
     buf: &mut TileBuffers,
     stats: &mut Stats,
     counts: &mut Secondary,
@@ -664,16 +696,15 @@ fn run_pass<K: Kernel>(
     let (k, geometry, plan) = (ctx.k, ctx.geometry, ctx.plan);
     let width = camera.width as usize;
     let slots = buf.sample_terms.len();
-    let n = pixels.len();
-    // Generate: one camera ray per pixel.
-    for (ray, &i) in buf.rays[..n].iter_mut().zip(pixels) {
-        let (row, col) = tile.pixel(band, i as usize);
-        let (dx, dy) = match pass.index {
-            Some(s) => {
-                let p = sample::pattern(plan.seed, (row * width + col) as u64);
-                sample::sampled_offset(plan.sampler, s, plan.spp, p)
-            }
-            None => (0.5, 0.5),
+    let n = jobs.len();
+    // Generate: one camera ray per job.
+    for (ray, job) in buf.rays[..n].iter_mut().zip(jobs) {
+        let (row, col) = tile.pixel(band, job.pixel as usize);
+        let (dx, dy) = if job.sample == CENTRE {
+            (0.5, 0.5)
+        } else {
+            let p = sample::pattern(plan.seed, (row * width + col) as u64);
+            sample::sampled_offset(plan.sampler, job.sample, plan.spp, p)
         };
         *ray = camera.ray(col as f32 + dx, row as f32 + dy);
     }
@@ -691,9 +722,9 @@ fn run_pass<K: Kernel>(
     stats.trace += t1 - t0;
     stats.camera_rays += n as u64;
     // Shade and accumulate.
-    let shade = pass.index.is_some();
-    for (j, &i) in pixels.iter().enumerate() {
-        let i = i as usize;
+    for (j, job) in jobs.iter().enumerate() {
+        let i = job.pixel as usize;
+        let shade = job.sample != CENTRE;
         let mut color = plan.background;
         if let Some(hit) = &buf.hits[j] {
             if k.terms() {
@@ -706,7 +737,7 @@ fn run_pass<K: Kernel>(
             } else {
                 surface(k, geometry, &buf.rays[j], hit)
             };
-            if pass.aux {
+            if aux {
                 let p = tile.offset(band, i, width);
                 let o = &plan.outputs;
                 if o.depth {
@@ -746,9 +777,7 @@ fn run_pass<K: Kernel>(
         }
     }
     stats.shade += t1.elapsed();
-    if shade {
-        stats.samples += n as u64;
-    }
+    stats.samples += jobs.iter().filter(|j| j.sample != CENTRE).count() as u64;
 }
 
 /// Adaptive sampling's decision, per pixel of a `width`-wide image: refine where the base
