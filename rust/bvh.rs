@@ -15,6 +15,7 @@ use std::time::{Duration, Instant};
 
 use glam::{DVec3, UVec2, Vec3A, Vec4};
 use obvhs::{
+    aabb::Aabb,
     bvh2::reinsertion::ReinsertionOptimizer,
     cwbvh::{bvh2_to_cwbvh::bvh2_to_cwbvh, node::extract_byte64, node::CwBvhNode, CwBvh},
     ploc::PlocBuilder,
@@ -139,7 +140,7 @@ pub fn offset_origin(p: Vec3A, n: Vec3A) -> Vec3A {
 /// surface 1e-4 in front of the camera or an occluder 1e-4 from a shadow ray's start. Here the
 /// ray's own interval is used, so visibility does not depend on an absolute distance.
 #[inline(always)]
-fn intersect_node(node: &CwBvhNode, ray: &Ray, oct_inv4: u32) -> u32 {
+pub(crate) fn intersect_node(node: &CwBvhNode, ray: &Ray, oct_inv4: u32) -> u32 {
     let dir_inv = node.compute_extent() * ray.inv_direction;
     let origin = (Vec3A::from(node.p) - ray.origin) * ray.inv_direction;
     let (child_bits8, bit_index8) = node.get_child_and_index_bits(oct_inv4);
@@ -333,10 +334,17 @@ impl Bvh {
     /// `origin` normal to `forward` (every direction of the pyramid has `d.forward > 0`).
     /// Conservative: true whenever unsure. Used to skip camera-ray tiles that see only background.
     pub fn may_hit_frustum(&self, origin: Vec3A, corners: [Vec3A; 4], forward: Vec3A) -> bool {
-        if self.cwbvh.nodes.is_empty() {
-            return false;
-        }
-        let b = self.cwbvh.total_aabb;
+        !self.cwbvh.nodes.is_empty()
+            && Self::box_may_hit_frustum(self.cwbvh.total_aabb, origin, corners, forward)
+    }
+
+    /// `may_hit_frustum` for any box `b`.
+    pub fn box_may_hit_frustum(
+        b: Aabb,
+        origin: Vec3A,
+        corners: [Vec3A; 4],
+        forward: Vec3A,
+    ) -> bool {
         let box_corners = [0, 1, 2, 3, 4, 5, 6, 7].map(|i| {
             Vec3A::new(
                 if i & 1 == 0 { b.min.x } else { b.max.x },

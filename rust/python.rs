@@ -503,7 +503,7 @@ impl PyScene {
         let on: Vec<&str> = effects.iter().filter(|e| e.1).map(|e| e.0).collect();
         s.set_item("effects", on)?;
         s.set_item("triangles", geometry.triangle_count())?;
-        s.set_item("bvh_triangles", geometry.bvh.triangle_count())?;
+        s.set_item("bvh_triangles", geometry.stored_triangle_count())?;
         s.set_item(
             "threads",
             render::with_threads(threads, rayon::current_num_threads),

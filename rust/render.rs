@@ -183,7 +183,7 @@ struct Surface {
 /// Resolves a hit into a shading point (two-sided: both normals face the viewer).
 #[inline(always)]
 fn surface<K: Kernel>(k: K, geometry: &Geometry, ray: &Ray, hit: &Hit) -> Surface {
-    let [v0, v1, v2] = *geometry.bvh.vertices(hit);
+    let [v0, v1, v2] = geometry.vertices(hit);
     let point = (1.0 - hit.u - hit.v) * v0 + hit.u * v1 + hit.v * v2;
     let to_eye = -ray.direction;
     let (instance, face) = geometry.locate(hit.triangle);
@@ -293,7 +293,6 @@ impl<K: Kernel> Ctx<'_, K> {
             f32::INFINITY
         };
         self.geometry
-            .bvh
             .occluded(&new_ray(origin, inc.to_light, 0.0, tmax))
     }
 
@@ -398,7 +397,7 @@ impl<K: Kernel> Ctx<'_, K> {
             0.0,
             f32::INFINITY,
         );
-        match self.geometry.bvh.closest_hit(&ray) {
+        match self.geometry.closest_hit(&ray) {
             Some(hit) => self.shade(&ray, &hit, depth + 1, &mut [], counts).0,
             None => self.plan.background,
         }
@@ -438,7 +437,7 @@ fn render_band<K: Kernel>(
         // The tile's pyramid: its outer pixel corners, so every sample of every pixel is inside.
         let (xa, xb) = (x0 as f32, (x0 + tw) as f32);
         let (ya, yb) = (band.row0 as f32, (band.row0 + band.rows) as f32);
-        let tile_visible = geometry.bvh.may_hit_frustum(
+        let tile_visible = geometry.may_hit_frustum(
             camera.eye,
             [
                 camera.plane_point(xa, ya),
@@ -470,12 +469,17 @@ fn render_band<K: Kernel>(
             // Trace, unless the tile's pyramid misses the scene's bounds: then every ray
             // misses (about 70% of the bunny benchmark's tiles).
             let t0 = Instant::now();
-            if tile_visible {
+            if !tile_visible {
+                hits[..count].fill(None);
+            } else if let Some(bvh) = geometry.flat_bvh() {
                 for (ray, hit) in rays[..count].iter().zip(hits.iter_mut()) {
-                    *hit = geometry.bvh.closest_hit(ray);
+                    *hit = bvh.closest_hit(ray);
                 }
             } else {
-                hits[..count].fill(None);
+                // Shared meshes: every ray through the BVH over instances.
+                for (ray, hit) in rays[..count].iter().zip(hits.iter_mut()) {
+                    *hit = geometry.closest_hit(ray);
+                }
             }
             let t1 = Instant::now();
             stats.trace += t1 - t0;

@@ -1,20 +1,24 @@
 //! Turns scene descriptions into the immutable runtime geometry the renderer traces.
 //!
 //! Data flow: `Mesh` (object space, shared) + `world_from_object` per instance -> `Geometry`:
-//! every instance's triangles transformed to world space in f64, then stored in f32 relative to
-//! the centre of the geometry's bounds and scaled by a power of two ("render space", see
-//! `Geometry::to_render_space`),
-//! normals by the inverse transpose and renormalised, and one BVH over all of them. Triangles
-//! are numbered instance by instance (`first_triangle[i] + face`). A `Geometry` is built once and
+//! the triangles of meshes placed once transformed to world space in f64, then stored in f32
+//! relative to the centre of the geometry's bounds and scaled by a power of two ("render space",
+//! see `Geometry::to_render_space`), normals by the inverse transpose and renormalised, and one
+//! BVH over all of them; meshes placed several times stored once with a BVH each and a BVH over
+//! their instances (`instance.rs`). Triangles are numbered instance by instance
+//! (`first_triangle[i] + face`) in both layouts. A `Geometry` is built once and
 //! reused by every render until the meshes or transforms change; lights, materials and the
 //! camera are not part of it.
 
 use std::sync::Arc;
 
-use glam::{DMat3, DMat4, DVec3, Vec3A};
+use glam::{DAffine3, DMat3, DMat4, DVec3, Vec3A};
+use obvhs::ray::Ray;
+use rayon::prelude::*;
 
 use crate::bvh::{BuildQuality, Bvh, Hit};
 use crate::error::{Error, Result};
+use crate::instance::{normalising_frame, Instanced, Placed};
 use crate::mesh::Mesh;
 
 /// One placement of a mesh in the world.
@@ -58,10 +62,29 @@ pub fn check_transform(rows: [[f64; 4]; 4]) -> Result<DMat4> {
     Ok(m)
 }
 
-/// World-space triangles of every instance, their normals and the BVH over them.
+/// Where an instance's triangles are stored.
+#[derive(Clone, Copy, Debug)]
+enum Storage {
+    /// In `Geometry::bvh`, in render space (the instance's mesh is placed only here).
+    Flat,
+    /// In its mesh's BLAS (the mesh is placed by several instances).
+    Shared {
+        /// The inverse transpose of the linear part, for the vertex normals of a hit.
+        normal_from_object: DMat3,
+    },
+}
+
+/// Every instance's triangles in render space, their normals and the BVHs over them.
+///
+/// Meshes placed by one instance are flattened into render space under one BVH (`bvh`, the
+/// common case, and the path packet tracing takes); a mesh placed by several instances is
+/// stored once, in object space, under its own BVH, with a BVH over those instances on top
+/// (`instance.rs`). `closest_hit` and `occluded` search both.
 pub struct Geometry {
-    /// The BVH; `Hit::triangle` indexes the flattened triangles.
+    /// The BVH over the flattened triangles (every triangle when `flat_bvh()` is `Some`).
     pub bvh: Bvh,
+    /// The shared meshes and their instances; `None` when every mesh is placed once.
+    instanced: Option<Instanced>,
     /// World position of render space's origin: every f32 position here is
     /// `(world - origin) * scale`.
     origin: DVec3,
@@ -69,9 +92,15 @@ pub struct Geometry {
     scale: f64,
     /// Index of each instance's first triangle, plus the total at the end.
     first_triangle: Vec<u32>,
+    /// Index in `bvh`'s input of each flattened instance's first triangle, and the instance's
+    /// first triangle in the scene's numbering (only read when `instanced` is `Some`).
+    flat_first: Vec<(u32, u32)>,
     /// The instances as given (faces are read from their meshes).
     instances: Vec<Instance>,
-    /// Per instance: world-space unit vertex normals (zero where a supplied normal is unusable).
+    /// Per instance: where its triangles are.
+    storage: Vec<Storage>,
+    /// Per flattened instance: world-space unit vertex normals (zero where a supplied normal is
+    /// unusable); `None` for instances without normals and for shared meshes' instances.
     normals: Vec<Option<Vec<Vec3A>>>,
 }
 
@@ -89,9 +118,30 @@ fn unit_or_zero(v: DVec3) -> Vec3A {
     }
 }
 
+/// Which vertices of `mesh` some face uses (bounds ignore the others).
+fn used_vertices(mesh: &Mesh) -> Vec<bool> {
+    let mut used = vec![false; mesh.positions.len()];
+    for &i in mesh.faces.iter().flatten() {
+        used[i as usize] = true;
+    }
+    used
+}
+
 impl Geometry {
-    /// Flattens the instances into world space and builds the BVH.
+    /// Places the instances in render space and builds the BVHs: meshes placed once are
+    /// flattened under one BVH, meshes placed several times are stored once (see the type).
     pub fn build(instances: &[Instance], quality: BuildQuality) -> Result<Self> {
+        Self::build_with(instances, quality, true)
+    }
+
+    /// Like `build`, but every instance is flattened into the one BVH, shared meshes too
+    /// (tests compare the two layouts).
+    #[doc(hidden)]
+    pub fn build_flat(instances: &[Instance], quality: BuildQuality) -> Result<Self> {
+        Self::build_with(instances, quality, false)
+    }
+
+    fn build_with(instances: &[Instance], quality: BuildQuality, share: bool) -> Result<Self> {
         let total: usize = instances.iter().map(|i| i.mesh.triangle_count()).sum();
         if total > u32::MAX as usize / 2 {
             return Err(Error::value(
@@ -99,77 +149,201 @@ impl Geometry {
                 format!("at most {} triangles in all, got {total}", u32::MAX / 2),
             ));
         }
-        // World positions in f64, and their bounds over the vertices faces use.
-        let world: Vec<Vec<DVec3>> = instances
-            .iter()
-            .map(|inst| {
+        // The distinct meshes (by identity), how many instances place each, and which of
+        // their vertices faces use.
+        let mut meshes: Vec<Arc<Mesh>> = Vec::new();
+        let mut uses: Vec<usize> = Vec::new();
+        let mut mesh_of = Vec::with_capacity(instances.len());
+        for inst in instances {
+            let k = match meshes.iter().position(|m| Arc::ptr_eq(m, &inst.mesh)) {
+                Some(k) => k,
+                None => {
+                    meshes.push(inst.mesh.clone());
+                    uses.push(0);
+                    meshes.len() - 1
+                }
+            };
+            uses[k] += 1;
+            mesh_of.push(k);
+        }
+        let used: Vec<Vec<bool>> = meshes.par_iter().map(|m| used_vertices(m)).collect();
+        // World bounds over the vertices faces use, every instance (in parallel).
+        let (lo, hi) = instances
+            .par_iter()
+            .zip(&mesh_of)
+            .map(|(inst, &k)| {
                 let m = inst.world_from_object;
                 inst.mesh
                     .positions
                     .iter()
-                    .map(|p| m.transform_point3(p.as_dvec3()))
-                    .collect()
+                    .zip(&used[k])
+                    .filter(|(_, &u)| u)
+                    .map(|(p, _)| m.transform_point3(p.as_dvec3()))
+                    .fold((DVec3::INFINITY, DVec3::NEG_INFINITY), |(lo, hi), p| {
+                        (lo.min(p), hi.max(p))
+                    })
             })
-            .collect();
-        let (mut lo, mut hi) = (DVec3::INFINITY, DVec3::NEG_INFINITY);
-        for (inst, w) in instances.iter().zip(&world) {
-            for &i in inst.mesh.faces.iter().flatten() {
-                lo = lo.min(w[i as usize]);
-                hi = hi.max(w[i as usize]);
-            }
-        }
+            .reduce(
+                || (DVec3::INFINITY, DVec3::NEG_INFINITY),
+                |a, b| (a.0.min(b.0), a.1.max(b.1)),
+            );
+        drop(used);
         // Render space = (world - origin) * scale, origin at the centre of the bounds and scale a
         // power of two (exact in floating point) that brings the bounds' radius into (0.5, 1]:
         // f32 keeps its full precision for a model far from the world origin (CAD at 1e6), and
         // obvhs's fixed 1e-4 node epsilon stays small against the model (a model of 1e-4).
-        let radius = if lo.x <= hi.x {
-            (hi - lo).length() * 0.5
-        } else {
-            0.0
-        };
-        let scale = if radius > 0.0 && radius.is_finite() {
-            (-radius.log2().ceil()).exp2()
-        } else {
-            1.0
-        };
-        let origin = if lo.x <= hi.x {
-            (lo + hi) * 0.5
-        } else {
-            DVec3::ZERO
-        };
-        let mut tris = Vec::with_capacity(total);
+        let (origin, scale) = normalising_frame([lo, hi].into_iter().filter(|_| lo.x <= hi.x));
+        let render_from_world =
+            DAffine3::from_scale(DVec3::splat(scale)) * DAffine3::from_translation(-origin);
+        let shared_mesh: Vec<bool> = uses.iter().map(|&n| share && n > 1).collect();
+        let flat_total: usize = instances
+            .iter()
+            .zip(&mesh_of)
+            .filter(|(_, &k)| !shared_mesh[k])
+            .map(|(i, _)| i.mesh.triangle_count())
+            .sum();
+        let mut tris = Vec::with_capacity(flat_total);
         let mut first_triangle = Vec::with_capacity(instances.len() + 1);
+        let mut flat_first = Vec::new();
+        let mut storage = Vec::with_capacity(instances.len());
         let mut normals = Vec::with_capacity(instances.len());
-        for (inst, w) in instances.iter().zip(&world) {
-            first_triangle.push(tris.len() as u32);
-            let local: Vec<Vec3A> = w.iter().map(|&p| to_f32((p - origin) * scale)).collect();
-            tris.extend(inst.mesh.faces.iter().map(|f| {
-                [
-                    local[f[0] as usize],
-                    local[f[1] as usize],
-                    local[f[2] as usize],
-                ]
-            }));
+        let mut placed = Vec::new();
+        let mut next = 0u32;
+        for (inst, &k) in instances.iter().zip(&mesh_of) {
+            first_triangle.push(next);
             // Normals transform by the inverse transpose of the linear part.
             let normal_from_object = DMat3::from_mat4(inst.world_from_object)
                 .inverse()
                 .transpose();
-            normals.push(inst.mesh.normals.as_ref().map(|ns| {
-                ns.iter()
-                    .map(|n| unit_or_zero(normal_from_object * n.as_dvec3()))
-                    .collect()
-            }));
+            if shared_mesh[k] {
+                storage.push(Storage::Shared { normal_from_object });
+                normals.push(None);
+                placed.push(Placed {
+                    mesh: shared_mesh[..k].iter().filter(|&&s| s).count(),
+                    render_from_object: render_from_world
+                        * DAffine3::from_mat4(inst.world_from_object),
+                    first_triangle: next,
+                });
+            } else {
+                flat_first.push((tris.len() as u32, next));
+                let m = inst.world_from_object;
+                let local: Vec<Vec3A> = inst
+                    .mesh
+                    .positions
+                    .iter()
+                    .map(|p| to_f32((m.transform_point3(p.as_dvec3()) - origin) * scale))
+                    .collect();
+                tris.extend(inst.mesh.faces.iter().map(|f| {
+                    [
+                        local[f[0] as usize],
+                        local[f[1] as usize],
+                        local[f[2] as usize],
+                    ]
+                }));
+                storage.push(Storage::Flat);
+                normals.push(inst.mesh.normals.as_ref().map(|ns| {
+                    ns.iter()
+                        .map(|n| unit_or_zero(normal_from_object * n.as_dvec3()))
+                        .collect()
+                }));
+            }
+            next += inst.mesh.triangle_count() as u32;
         }
-        first_triangle.push(tris.len() as u32);
+        first_triangle.push(next);
         let bvh = Bvh::build(&tris, quality);
+        drop(tris);
+        let instanced = (!placed.is_empty()).then(|| {
+            let shared: Vec<Arc<Mesh>> = meshes
+                .iter()
+                .zip(&shared_mesh)
+                .filter(|(_, &s)| s)
+                .map(|(m, _)| m.clone())
+                .collect();
+            Instanced::build(&shared, &placed, quality)
+        });
         Ok(Geometry {
             bvh,
+            instanced,
             origin,
             scale,
             first_triangle,
+            flat_first,
             instances: instances.to_vec(),
+            storage,
             normals,
         })
+    }
+
+    /// The one BVH over every triangle, when no mesh is shared between instances (the
+    /// geometry is flat: packet tracing of camera rays applies).
+    #[inline(always)]
+    pub fn flat_bvh(&self) -> Option<&Bvh> {
+        match self.instanced {
+            None => Some(&self.bvh),
+            Some(_) => None,
+        }
+    }
+
+    /// The closest hit along a render-space `ray` in `(ray.tmin, ray.tmax]`; `Hit::triangle`
+    /// is in the scene's numbering (see `locate`) and `Hit::t` is the distance along `ray`.
+    #[inline]
+    pub fn closest_hit(&self, ray: &Ray) -> Option<Hit> {
+        let flat = self.bvh.closest_hit(ray);
+        let Some(instanced) = &self.instanced else {
+            return flat;
+        };
+        let flat = flat.map(|mut hit| {
+            let k = self.flat_first.partition_point(|f| f.0 <= hit.triangle) - 1;
+            hit.triangle = hit.triangle - self.flat_first[k].0 + self.flat_first[k].1;
+            hit
+        });
+        let mut rest = *ray;
+        if let Some(hit) = &flat {
+            rest.tmax = hit.t;
+        }
+        // Ties (the same t) keep the flattened hit: the instances' search ends before tmax.
+        match instanced.closest_hit(&rest) {
+            Some(hit) if flat.map_or(true, |f| hit.t < f.t) => Some(hit),
+            _ => flat,
+        }
+    }
+
+    /// True when anything lies along a render-space `ray` in `(ray.tmin, ray.tmax]`.
+    #[inline]
+    pub fn occluded(&self, ray: &Ray) -> bool {
+        self.bvh.occluded(ray) || self.instanced.as_ref().is_some_and(|i| i.occluded(ray))
+    }
+
+    /// The render-space vertices of the triangle `hit` hit (for the hit point and the
+    /// geometric normal). A shared mesh's triangle is placed exactly as flattening it would
+    /// (f64 transform, then f32), so both layouts shade the same.
+    #[inline(always)]
+    pub fn vertices(&self, hit: &Hit) -> [Vec3A; 3] {
+        if self.instanced.is_none() {
+            return *self.bvh.vertices(hit);
+        }
+        let (instance, face) = self.locate(hit.triangle);
+        match self.storage[instance] {
+            Storage::Flat => *self.bvh.vertices(hit),
+            Storage::Shared { .. } => {
+                let inst = &self.instances[instance];
+                let m = inst.world_from_object;
+                inst.mesh.faces[face].map(|i| {
+                    let p = inst.mesh.positions[i as usize].as_dvec3();
+                    to_f32((m.transform_point3(p) - self.origin) * self.scale)
+                })
+            }
+        }
+    }
+
+    /// True when anything can be hit inside the pyramid from `origin` through `corners`
+    /// (see `Bvh::may_hit_frustum`), over the whole scene's bounds. Conservative.
+    pub fn may_hit_frustum(&self, origin: Vec3A, corners: [Vec3A; 4], forward: Vec3A) -> bool {
+        self.bvh.may_hit_frustum(origin, corners, forward)
+            || self.instanced.as_ref().is_some_and(|i| {
+                i.bounds()
+                    .is_some_and(|b| Bvh::box_may_hit_frustum(b, origin, corners, forward))
+            })
     }
 
     /// World position of the render-space origin (the centre of the geometry's bounds).
@@ -196,7 +370,7 @@ impl Geometry {
 
     /// True when some instance has vertex normals (smooth shading).
     pub fn has_normals(&self) -> bool {
-        self.normals.iter().any(Option::is_some)
+        self.instances.iter().any(|i| i.mesh.normals.is_some())
     }
 
     /// Number of instances.
@@ -209,7 +383,18 @@ impl Geometry {
         *self.first_triangle.last().unwrap_or(&0) as usize
     }
 
-    /// `(instance, face within its mesh)` of a flattened triangle index.
+    /// Triangles stored in the BVHs: a shared mesh's once however many instances place it
+    /// (zero-area triangles excluded).
+    pub fn stored_triangle_count(&self) -> usize {
+        self.bvh.triangle_count() + self.instanced.as_ref().map_or(0, Instanced::triangle_count)
+    }
+
+    /// Number of meshes stored once for several instances.
+    pub fn shared_mesh_count(&self) -> usize {
+        self.instanced.as_ref().map_or(0, Instanced::mesh_count)
+    }
+
+    /// `(instance, face within its mesh)` of a triangle index in the scene's numbering.
     #[inline(always)]
     pub fn locate(&self, triangle: u32) -> (usize, usize) {
         let instance = self.first_triangle.partition_point(|&f| f <= triangle) - 1;
@@ -222,10 +407,19 @@ impl Geometry {
     /// The interpolated unit shading normal at a hit, if the instance has usable vertex normals.
     #[inline(always)]
     pub fn shading_normal(&self, instance: usize, face: usize, hit: &Hit) -> Option<Vec3A> {
-        let ns = self.normals[instance].as_ref()?;
-        let f = self.instances[instance].mesh.faces[face];
+        let mesh = &self.instances[instance].mesh;
+        let f = mesh.faces[face];
+        let [n0, n1, n2] = match (&self.normals[instance], self.storage[instance]) {
+            (Some(ns), _) => f.map(|i| ns[i as usize]),
+            // A shared mesh's normals are placed per hit, as flattening places them.
+            (None, Storage::Shared { normal_from_object }) => {
+                let ns = mesh.normals.as_ref()?;
+                f.map(|i| unit_or_zero(normal_from_object * ns[i as usize].as_dvec3()))
+            }
+            (None, Storage::Flat) => return None,
+        };
         let w0 = 1.0 - hit.u - hit.v;
-        let n = w0 * ns[f[0] as usize] + hit.u * ns[f[1] as usize] + hit.v * ns[f[2] as usize];
+        let n = w0 * n0 + hit.u * n1 + hit.v * n2;
         let len2 = n.length_squared();
         // Opposite normals at the vertices can cancel; below this the direction means nothing.
         if len2 > 1e-12 {
@@ -259,8 +453,17 @@ mod tests {
             let o = centre + r3() * extent * 3.0;
             let target = centre + r3() * extent;
             let ray = new_ray(o, (target - o).normalize(), 0.0, f32::INFINITY);
-            let got = g.bvh.closest_hit(&ray).map(|h| (h.t, h.triangle));
-            assert_eq!(got, brute_force(tris, &ray), "{ray:?}");
+            let got = g.closest_hit(&ray).map(|h| (h.t, h.triangle));
+            let want = brute_force(tris, &ray);
+            if g.flat_bvh().is_some() {
+                assert_eq!(got, want, "{ray:?}");
+            } else {
+                // Shared meshes are tested in their own space: the same triangle, t to rounding.
+                assert_eq!(got.map(|h| h.1), want.map(|h| h.1), "{ray:?}");
+                if let (Some(a), Some(b)) = (got, want) {
+                    assert!((a.0 - b.0).abs() <= 1e-5 * b.0.max(1.0), "{a:?} {b:?}");
+                }
+            }
             hits += usize::from(got.is_some());
         }
         assert!(
@@ -318,8 +521,12 @@ mod tests {
             BuildQuality::Fast,
             BuildQuality::VerySlow,
         ] {
-            let g = Geometry::build(&insts, quality).unwrap();
-            check_against_brute_force(&g, &flat(&g, &insts), 2000);
+            for g in [
+                Geometry::build(&insts, quality).unwrap(),
+                Geometry::build_flat(&insts, quality).unwrap(),
+            ] {
+                check_against_brute_force(&g, &flat(&g, &insts), 2000);
+            }
         }
     }
 
@@ -410,7 +617,7 @@ mod tests {
         assert_eq!(g.locate(1), (1, 0));
         let o = g.to_render_space([0.4, 0.2, 10.0]).map(|c| c as f32);
         let ray = crate::bvh::new_ray(Vec3A::from_array(o), -Vec3A::Z, 0.0, f32::INFINITY);
-        let hit = g.bvh.closest_hit(&ray).unwrap();
+        let hit = g.closest_hit(&ray).unwrap();
         assert_eq!(g.locate(hit.triangle), (1, 0));
         assert!(
             (f64::from(hit.t) - 5.0 * g.scale()).abs() < 1e-6 && (hit.u - 0.2).abs() < 1e-6,

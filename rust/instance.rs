@@ -1,0 +1,541 @@
+//! Instancing: a mesh that several instances place is stored once, in its own BVH.
+//!
+//! Data flow: `scene::Geometry::build` hands every mesh used by two or more instances to
+//! `Instanced::build`, which builds one BVH per mesh (a BLAS, in parallel) over the mesh's
+//! triangles in a normalised object space (`local = (p_object - centre) * scale`, centre of the
+//! mesh's bounds and a power-of-two scale, so f32 keeps its precision for a mesh far from its
+//! own origin or of any size), and one BVH over the instances' render-space boxes (the TLAS).
+//! A ray in render space is carried into an instance's local space by the affine inverse
+//! `local_from_render` (in f64, so the origin of a shadow ray that `offset_origin` moved off the
+//! surface in render space keeps that offset). The direction is then not unit length; the ray
+//! parameter is the same in both spaces (`o_l + t d_l = local_from_render(o + t d)`), so `Hit::t`
+//! stays the distance along the unit render-space ray and `tmin`/`tmax` carry over unchanged.
+//! The watertight test and the slab test take any non-zero direction.
+
+use std::sync::Arc;
+
+use glam::{DAffine3, DVec3, UVec2, Vec3A};
+use obvhs::{
+    aabb::Aabb,
+    cwbvh::{bvh2_to_cwbvh::bvh2_to_cwbvh, CwBvh},
+    ploc::{PlocBuilder, PlocSearchDistance, SortPrecision},
+    ray::Ray,
+};
+use rayon::prelude::*;
+
+use crate::bvh::{intersect_node, new_ray, BuildQuality, Bvh, Hit};
+use crate::mesh::Mesh;
+
+/// A shared mesh's BVH, over its triangles in normalised object space.
+struct Blas {
+    bvh: Bvh,
+    /// Object space from the BVH's local space: `p_object = centre + local / scale`.
+    object_from_local: DAffine3,
+}
+
+/// Centre of the bounds of `points` and the power of two that brings their radius into
+/// (0.5, 1]; `(0, 1)` for no points or a single point.
+pub(crate) fn normalising_frame(points: impl Iterator<Item = DVec3>) -> (DVec3, f64) {
+    let (lo, hi) = points.fold((DVec3::INFINITY, DVec3::NEG_INFINITY), |(lo, hi), p| {
+        (lo.min(p), hi.max(p))
+    });
+    if lo.x > hi.x {
+        return (DVec3::ZERO, 1.0);
+    }
+    let radius = (hi - lo).length() * 0.5;
+    let scale = if radius > 0.0 && radius.is_finite() {
+        (-radius.log2().ceil()).exp2()
+    } else {
+        1.0
+    };
+    ((lo + hi) * 0.5, scale)
+}
+
+impl Blas {
+    fn build(mesh: &Mesh, quality: BuildQuality) -> Blas {
+        let used = mesh
+            .faces
+            .iter()
+            .flatten()
+            .map(|&i| mesh.positions[i as usize].as_dvec3());
+        let (centre, scale) = normalising_frame(used);
+        let local = |i: u32| {
+            let p = (mesh.positions[i as usize].as_dvec3() - centre) * scale;
+            Vec3A::new(p.x as f32, p.y as f32, p.z as f32)
+        };
+        let tris: Vec<[Vec3A; 3]> = mesh
+            .faces
+            .iter()
+            .map(|f| [local(f[0]), local(f[1]), local(f[2])])
+            .collect();
+        let bvh = Bvh::build(&tris, quality);
+        Blas {
+            bvh,
+            object_from_local: DAffine3::from_translation(centre)
+                * DAffine3::from_scale(DVec3::splat(1.0 / scale)),
+        }
+    }
+}
+
+/// One instance of a shared mesh, as the TLAS sees it.
+struct Placement {
+    /// The BLAS's local space from render space (the ray transform).
+    local_from_render: DAffine3,
+    /// Index into `Instanced::blases`.
+    blas: u32,
+    /// Index of the instance's first triangle in the scene's numbering.
+    first_triangle: u32,
+}
+
+/// One instance handed to `Instanced::build`.
+pub(crate) struct Placed {
+    /// Index of the mesh in the list of shared meshes.
+    pub mesh: usize,
+    /// Render space from object space.
+    pub render_from_object: DAffine3,
+    /// Index of the instance's first triangle in the scene's numbering.
+    pub first_triangle: u32,
+}
+
+/// BLASes of the shared meshes and the TLAS over their instances.
+pub struct Instanced {
+    blases: Vec<Blas>,
+    placements: Vec<Placement>,
+    /// Over the placements' render-space boxes; leaf `i` is `placements[i]`.
+    tlas: CwBvh,
+}
+
+/// The box of `b` under `m`, from its eight corners, padded outward by more than the f32
+/// rounding of its coordinates so that the TLAS never culls a ray the BLAS would hit.
+fn transformed_box(m: &DAffine3, lo: DVec3, hi: DVec3) -> Aabb {
+    let (mut tlo, mut thi) = (DVec3::INFINITY, DVec3::NEG_INFINITY);
+    for i in 0..8 {
+        let c = DVec3::new(
+            if i & 1 == 0 { lo.x } else { hi.x },
+            if i & 2 == 0 { lo.y } else { hi.y },
+            if i & 4 == 0 { lo.z } else { hi.z },
+        );
+        let p = m.transform_point3(c);
+        tlo = tlo.min(p);
+        thi = thi.max(p);
+    }
+    let pad = (thi - tlo).max_element() * 1e-5 + tlo.abs().max(thi.abs()).max_element() * 1e-6;
+    let f = |v: DVec3| Vec3A::new(v.x as f32, v.y as f32, v.z as f32);
+    Aabb::new(f(tlo - pad), f(thi + pad))
+}
+
+impl Instanced {
+    /// Builds one BLAS per mesh of `meshes` (in parallel) and the TLAS over `placed`.
+    pub(crate) fn build(meshes: &[Arc<Mesh>], placed: &[Placed], quality: BuildQuality) -> Self {
+        let blases: Vec<Blas> = meshes.par_iter().map(|m| Blas::build(m, quality)).collect();
+        // Local-space bounds of each BLAS (its triangles lie in [-1, 1]^3 by construction).
+        let bounds: Vec<(DVec3, DVec3)> = meshes
+            .iter()
+            .zip(&blases)
+            .map(|(m, b)| {
+                let to_local = b.object_from_local.inverse();
+                m.faces
+                    .iter()
+                    .flatten()
+                    .map(|&i| to_local.transform_point3(m.positions[i as usize].as_dvec3()))
+                    .fold((DVec3::INFINITY, DVec3::NEG_INFINITY), |(lo, hi), p| {
+                        (lo.min(p), hi.max(p))
+                    })
+            })
+            .collect();
+        let mut boxes = Vec::with_capacity(placed.len());
+        let mut placements = Vec::with_capacity(placed.len());
+        for p in placed {
+            let blas = &blases[p.mesh];
+            let render_from_local = p.render_from_object * blas.object_from_local;
+            let (lo, hi) = bounds[p.mesh];
+            if lo.x > hi.x || blas.bvh.triangle_count() == 0 {
+                continue; // nothing to hit
+            }
+            boxes.push(transformed_box(&render_from_local, lo, hi));
+            placements.push(Placement {
+                local_from_render: render_from_local.inverse(),
+                blas: p.mesh as u32,
+                first_triangle: p.first_triangle,
+            });
+        }
+        let tlas = if boxes.is_empty() {
+            CwBvh::default()
+        } else {
+            let bvh2 = PlocBuilder::with_capacity(boxes.len()).build(
+                PlocSearchDistance::Medium,
+                &boxes,
+                (0..boxes.len() as u32).collect(),
+                SortPrecision::U64,
+                1,
+            );
+            bvh2_to_cwbvh(&bvh2, 1, true, false)
+        };
+        Instanced {
+            blases,
+            placements,
+            tlas,
+        }
+    }
+
+    /// Triangles stored in the BLASes (each shared mesh once, zero-area ones excluded).
+    pub fn triangle_count(&self) -> usize {
+        self.blases.iter().map(|b| b.bvh.triangle_count()).sum()
+    }
+
+    /// Number of BLASes (shared meshes).
+    pub fn mesh_count(&self) -> usize {
+        self.blases.len()
+    }
+
+    /// The render-space box around every instance (`None` when there is nothing to hit).
+    pub fn bounds(&self) -> Option<Aabb> {
+        (!self.tlas.nodes.is_empty()).then_some(self.tlas.total_aabb)
+    }
+
+    /// `ray` in the local space of `p`, with the same `tmin` and `tmax`.
+    #[inline(always)]
+    fn local_ray(p: &Placement, ray: &Ray) -> Ray {
+        let m = &p.local_from_render;
+        let o = m.transform_point3(ray.origin.as_dvec3());
+        let d = m.transform_vector3(ray.direction.as_dvec3());
+        new_ray(
+            Vec3A::new(o.x as f32, o.y as f32, o.z as f32),
+            Vec3A::new(d.x as f32, d.y as f32, d.z as f32),
+            ray.tmin,
+            ray.tmax,
+        )
+    }
+
+    /// The closest hit in `(ray.tmin, ray.tmax]` over every instance; `Hit::triangle` is in the
+    /// scene's numbering.
+    #[inline]
+    pub fn closest_hit(&self, ray: &Ray) -> Option<Hit> {
+        if self.tlas.nodes.is_empty() {
+            return None;
+        }
+        let mut traverse_ray = *ray;
+        let mut best = None;
+        let mut state = self.tlas.new_traversal(ray.direction);
+        let mut node;
+        obvhs::traverse!(
+            self.tlas,
+            node,
+            state,
+            intersect_node(node, &traverse_ray, state.oct_inv4),
+            {
+                let p = &self.placements
+                    [self.tlas.primitive_indices[state.primitive_id as usize] as usize];
+                let local = Self::local_ray(p, &traverse_ray);
+                if let Some(mut hit) = self.blases[p.blas as usize].bvh.closest_hit(&local) {
+                    hit.triangle += p.first_triangle;
+                    traverse_ray.tmax = hit.t;
+                    best = Some(hit);
+                }
+            }
+        );
+        best
+    }
+
+    /// True when any instance has a triangle along `ray` in `(ray.tmin, ray.tmax]`.
+    #[inline]
+    pub fn occluded(&self, ray: &Ray) -> bool {
+        if self.tlas.nodes.is_empty() {
+            return false;
+        }
+        // On a hit the interval is emptied, so every remaining node test fails and traversal
+        // ends (a `break` here would only leave the current leaf's primitive loop).
+        let mut traverse_ray = *ray;
+        let mut hit = false;
+        let mut state = self.tlas.new_traversal(ray.direction);
+        let mut node;
+        obvhs::traverse!(
+            self.tlas,
+            node,
+            state,
+            intersect_node(node, &traverse_ray, state.oct_inv4),
+            {
+                let p = &self.placements
+                    [self.tlas.primitive_indices[state.primitive_id as usize] as usize];
+                if !hit
+                    && self.blases[p.blas as usize]
+                        .bvh
+                        .occluded(&Self::local_ray(p, ray))
+                {
+                    hit = true;
+                    traverse_ray.tmax = f32::NEG_INFINITY;
+                }
+            }
+        );
+        hit
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    use glam::{DMat4, DQuat};
+
+    use crate::camera::Camera;
+    use crate::effects::{Options, Outputs, Plan, SceneLight};
+    use crate::image::Frame;
+    use crate::light::Light;
+    use crate::material::Material;
+    use crate::render::{render, Progress, Stats};
+    use crate::scene::{Geometry, Instance};
+
+    fn spot() -> Arc<Mesh> {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("python/phongtrace/data/spot.obj");
+        let loaded = crate::obj::load(&path).unwrap();
+        Arc::new(loaded.meshes.into_iter().next().unwrap().mesh)
+    }
+
+    fn quad() -> Arc<Mesh> {
+        let v = [
+            -1.0, 0.0, -1.0, 1.0, 0.0, -1.0, 1.0, 0.0, 1.0, -1.0, 0.0, 1.0,
+        ];
+        Arc::new(Mesh::new(&v, &[0, 1, 2, 0, 2, 3], None).unwrap())
+    }
+
+    /// Renders `instances` as `geometry` lays them out, the camera and lights given in world
+    /// space: colour, depth, normal and ids at 1 spp, shadows from both lights.
+    fn render_scene(
+        g: &Geometry,
+        eye: DVec3,
+        target: DVec3,
+        materials: &[Material],
+    ) -> (Frame, Stats) {
+        let at = |p: DVec3| g.to_render_space(p.to_array());
+        let camera = Camera::new(at(eye), at(target), [0.0, 1.0, 0.0], 40.0, 96, 72).unwrap();
+        let size = (eye - target).length();
+        let lights = [
+            Light::ambient([0.1; 3]).unwrap(),
+            Light::directional([-0.4, -1.0, -0.3], [0.6; 3]).unwrap(),
+            Light::point(
+                at(target + DVec3::new(0.5, 1.0, 0.8) * size),
+                [0.8; 3],
+                g.attenuation_to_render_space([1.0, 0.0, 0.0]),
+            )
+            .unwrap(),
+        ];
+        let lights: Vec<SceneLight> = lights
+            .into_iter()
+            .enumerate()
+            .map(|(index, light)| SceneLight {
+                light,
+                cast_shadows: index > 0,
+                index,
+            })
+            .collect();
+        let outputs = Outputs::parse(
+            &["color", "depth", "normal", "instance_id", "primitive_id"],
+            3,
+        )
+        .unwrap();
+        let options = Options {
+            outputs,
+            spp: 1,
+            seed: 0,
+            max_depth: 2,
+            background: [0.05, 0.05, 0.08],
+        };
+        let mut plan = Plan::new(options, &lights, materials.to_vec(), g.has_normals()).unwrap();
+        plan.depth_scale = (1.0 / g.scale()) as f32;
+        render(g, &camera, &plan, &Progress::default()).unwrap()
+    }
+
+    /// A herd of cows on two floor tiles, `offset` from the world origin and `size` across:
+    /// plain, mirrored, non-uniformly scaled and rotated instances of one mesh, one of them a
+    /// mirror, shadows falling between instances.
+    fn herd(offset: DVec3, size: f64) -> (Vec<Instance>, Vec<Material>, DVec3, DVec3) {
+        let (cow, floor) = (spot(), quad());
+        let place =
+            |m: DMat4| DMat4::from_translation(offset) * DMat4::from_scale(DVec3::splat(size)) * m;
+        let mut instances = Vec::new();
+        let mut add = |mesh: &Arc<Mesh>, m: DMat4| {
+            instances.push(Instance {
+                mesh: mesh.clone(),
+                world_from_object: place(m),
+            })
+        };
+        add(&cow, DMat4::IDENTITY);
+        add(
+            &cow,
+            DMat4::from_translation(DVec3::new(1.3, 0.0, -0.4))
+                * DMat4::from_scale(DVec3::new(-1.0, 1.0, 1.0)),
+        );
+        add(
+            &cow,
+            DMat4::from_translation(DVec3::new(-1.2, 0.1, 0.3))
+                * DMat4::from_scale(DVec3::new(1.4, 0.6, 0.9)),
+        );
+        add(
+            &cow,
+            DMat4::from_translation(DVec3::new(0.2, 0.3, -1.4))
+                * DMat4::from_quat(DQuat::from_axis_angle(
+                    DVec3::new(1.0, 2.0, 0.5).normalize(),
+                    0.7,
+                )),
+        );
+        add(
+            &floor,
+            DMat4::from_translation(DVec3::new(-1.0, -0.75, 0.0)),
+        );
+        add(
+            &floor,
+            // Beside the first tile and a little lower: no coplanar overlap, no shared edge.
+            DMat4::from_translation(DVec3::new(1.01, -0.77, 0.0)),
+        );
+        let mut materials = vec![Material::default(); instances.len()];
+        materials[1].reflectivity = Vec3A::splat(0.6);
+        materials[5].reflectivity = Vec3A::splat(0.3);
+        let eye = offset + DVec3::new(0.8, 1.6, 4.0) * size;
+        (instances, materials, eye, offset)
+    }
+
+    #[test]
+    fn instanced_scenes_render_as_their_flattened_copies() {
+        for (offset, size) in [
+            (DVec3::ZERO, 1.0),
+            (DVec3::new(1e5, -2e5, 3e5), 1.0),
+            (DVec3::new(1e6, 1e6, -1e6), 1e-4),
+        ] {
+            let (instances, materials, eye, target) = herd(offset, size);
+            let shared = Geometry::build(&instances, BuildQuality::Fast).unwrap();
+            let flat = Geometry::build_flat(&instances, BuildQuality::Fast).unwrap();
+            assert!(shared.flat_bvh().is_none() && flat.flat_bvh().is_some());
+            assert_eq!(shared.shared_mesh_count(), 2);
+            assert_eq!(shared.triangle_count(), flat.triangle_count());
+            assert_eq!(shared.stored_triangle_count(), 5856 + 2);
+            assert_eq!(flat.stored_triangle_count(), 4 * 5856 + 4);
+            let (a, sa) = render_scene(&shared, eye, target, &materials);
+            let (b, sb) = render_scene(&flat, eye, target, &materials);
+            let at = format!("offset {offset}, size {size}");
+            // Every instance is seen, lit points cast shadow rays and the mirrors reflect.
+            let mut seen: Vec<i32> = b.instance_id.clone();
+            seen.sort_unstable();
+            seen.dedup();
+            assert_eq!(seen, [-1, 0, 1, 2, 3, 4, 5], "{at}");
+            assert!(
+                sb.shadow_rays > 1000 && sb.reflection_rays > 500,
+                "{at}: {sb:?}"
+            );
+            let differ: Vec<(usize, i32, i32)> = (0..a.instance_id.len())
+                .filter(|&i| a.instance_id[i] != b.instance_id[i])
+                .map(|i| (i, a.instance_id[i], b.instance_id[i]))
+                .collect();
+            assert!(differ.is_empty(), "{at}: {differ:?}");
+            assert_eq!(
+                (sa.shadow_rays, sa.reflection_rays),
+                (sb.shadow_rays, sb.reflection_rays),
+                "{at}"
+            );
+            assert_eq!(a.primitive_id, b.primitive_id, "{at}");
+            let close = |x: &[f32], y: &[f32], tol: f32, what: &str| {
+                for (i, (p, q)) in x.iter().zip(y).enumerate() {
+                    assert!(
+                        p == q || (p - q).abs() <= tol * q.abs().max(1.0),
+                        "{at}: {what}[{i}] {p} vs {q}"
+                    );
+                }
+            };
+            close(&a.color, &b.color, 1e-5, "color");
+            close(&a.normal, &b.normal, 1e-5, "normal");
+            close(&a.depth, &b.depth, 1e-5, "depth");
+            // The shadows are really there: some lit-side pixels of the floor are darker.
+            assert!(b.color.iter().any(|&c| c > 0.3) && b.color.iter().any(|&c| c < 0.1));
+        }
+    }
+
+    #[test]
+    fn shadow_rays_from_instances_do_not_hit_their_own_surface() {
+        // Rays leaving every hit point of a far, tiny, mirrored instance toward the light must
+        // not be blocked by the surface they start on: a convex mesh (a subdivided
+        // octahedron-like sphere) lit from the outside sees no self-shadowing on its lit side.
+        let (nu, nv) = (48usize, 24usize);
+        let mut v = Vec::new();
+        for j in 0..=nv {
+            for i in 0..nu {
+                let (th, ph) = (
+                    std::f32::consts::PI * j as f32 / nv as f32,
+                    std::f32::consts::TAU * i as f32 / nu as f32,
+                );
+                v.extend([th.sin() * ph.cos(), th.cos(), th.sin() * ph.sin()]);
+            }
+        }
+        let mut f = Vec::new();
+        for j in 0..nv {
+            for i in 0..nu {
+                let k = |i: usize, j: usize| (j * nu + i % nu) as i64;
+                f.extend([
+                    k(i, j),
+                    k(i, j + 1),
+                    k(i + 1, j + 1),
+                    k(i, j),
+                    k(i + 1, j + 1),
+                    k(i + 1, j),
+                ]);
+            }
+        }
+        let ball = Arc::new(Mesh::new(&v, &f, None).unwrap());
+        for (offset, size) in [(1e5, 1.0), (1e6, 1e-4), (0.0, 1.0)] {
+            let place = |x: f64, mirror: f64| Instance {
+                mesh: ball.clone(),
+                world_from_object: DMat4::from_translation(
+                    DVec3::splat(offset) + DVec3::X * x * size,
+                ) * DMat4::from_scale(DVec3::new(
+                    mirror * size,
+                    size,
+                    0.5 * size,
+                )),
+            };
+            let instances = [place(0.0, -1.0), place(3.0, 1.0)];
+            let g = Geometry::build(&instances, BuildQuality::Fast).unwrap();
+            assert!(g.flat_bvh().is_none());
+            let to_light = Vec3A::new(0.3, 1.0, 0.2).normalize();
+            let (mut lit, mut blocked) = (0, 0);
+            let mut rng = crate::bvh::tests::Rng(5);
+            for _ in 0..3000 {
+                let target = g.to_render_space(
+                    (DVec3::splat(offset)
+                        + DVec3::new(
+                            rng.f32() as f64 * 4.0 - 1.0,
+                            rng.f32() as f64 * 2.0 - 1.0,
+                            0.0,
+                        ) * size)
+                        .to_array(),
+                );
+                let o = Vec3A::new(target[0] as f32, target[1] as f32, 3.0);
+                let ray = new_ray(o, -Vec3A::Z, 0.0, f32::INFINITY);
+                let Some(hit) = g.closest_hit(&ray) else {
+                    continue;
+                };
+                let [v0, v1, v2] = g.vertices(&hit);
+                let p = (1.0 - hit.u - hit.v) * v0 + hit.u * v1 + hit.v * v2;
+                let mut n = (v1 - v0).cross(v2 - v0).normalize();
+                if n.dot(to_light) < 0.0 {
+                    n = -n;
+                }
+                // Only points that face the light well: grazing ones may be shadowed by neighbours.
+                if n.dot(to_light) < 0.3 || n.dot(Vec3A::Z) < 0.0 {
+                    continue;
+                }
+                lit += 1;
+                let shadow = new_ray(
+                    crate::bvh::offset_origin(p, n),
+                    to_light,
+                    0.0,
+                    f32::INFINITY,
+                );
+                blocked += usize::from(g.occluded(&shadow));
+            }
+            assert!(lit > 300, "{lit}");
+            assert_eq!(
+                blocked, 0,
+                "offset {offset}, size {size}: {blocked} of {lit} self-shadowed"
+            );
+        }
+    }
+}
