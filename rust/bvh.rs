@@ -14,6 +14,8 @@
 use std::time::{Duration, Instant};
 
 use glam::{DVec3, UVec2, Vec3A, Vec4};
+use rayon::prelude::*;
+
 use obvhs::{
     aabb::Aabb,
     bvh2::reinsertion::ReinsertionOptimizer,
@@ -293,28 +295,34 @@ fn is_degenerate(tri: &[Vec3A; 3]) -> bool {
 impl Bvh {
     /// Builds over `tris` (world space). Zero-area triangles are left out.
     pub fn build(tris: &[[Vec3A; 3]], quality: BuildQuality) -> Bvh {
+        Self::build_owned(tris.to_vec(), quality)
+    }
+
+    /// `build`, taking the triangles: they become the leaf-order copy in place when every
+    /// one is kept (no zero-area ones, no spatial splits), so a large mesh is held once.
+    pub fn build_owned(mut tris: Vec<[Vec3A; 3]>, quality: BuildQuality) -> Bvh {
         let start = Instant::now();
         let kept: Vec<u32> = (0..tris.len() as u32)
+            .into_par_iter()
             .filter(|&i| !is_degenerate(&tris[i as usize]))
             .collect();
-        let prims: Vec<Triangle> = kept
-            .iter()
-            .map(|&i| {
-                let [v0, v1, v2] = tris[i as usize];
-                Triangle { v0, v1, v2 }
-            })
-            .collect();
-        let cwbvh = if prims.is_empty() {
+        let cwbvh = if kept.is_empty() {
             CwBvh::default()
         } else {
-            build_cwbvh(&prims, quality.params())
+            crate::bvh_build::build(&tris, &kept, quality.params())
         };
         let leaf_ids: Vec<u32> = cwbvh
             .primitive_indices
             .iter()
             .map(|&p| kept[p as usize])
             .collect();
-        let leaf_tris = leaf_ids.iter().map(|&i| tris[i as usize]).collect();
+        drop(kept);
+        let leaf_tris = if is_permutation(&leaf_ids, tris.len()) {
+            gather_in_place(&mut tris, &leaf_ids);
+            tris
+        } else {
+            leaf_ids.iter().map(|&i| tris[i as usize]).collect()
+        };
         Bvh {
             cwbvh,
             leaf_tris,
@@ -451,9 +459,40 @@ impl Bvh {
     }
 }
 
+/// True when `ids` holds each of `0..n` exactly once.
+fn is_permutation(ids: &[u32], n: usize) -> bool {
+    let mut seen = vec![false; n];
+    ids.len() == n
+        && ids
+            .iter()
+            .all(|&i| !std::mem::replace(&mut seen[i as usize], true))
+}
+
+/// `v[i] = old v[ids[i]]` for a permutation `ids`, following its cycles (no second array).
+fn gather_in_place<T: Copy>(v: &mut [T], ids: &[u32]) {
+    let mut done = vec![false; v.len()];
+    for start in 0..v.len() {
+        if done[start] {
+            continue;
+        }
+        let first = v[start];
+        let mut j = start;
+        loop {
+            done[j] = true;
+            let k = ids[j] as usize;
+            if k == start {
+                v[j] = first;
+                break;
+            }
+            v[j] = v[k];
+            j = k;
+        }
+    }
+}
+
 /// obvhs's `build_cwbvh_from_tris` without its debug-build validation (which dominates test time
 /// on real meshes); tests call `CwBvh::validate` themselves on small inputs.
-fn build_cwbvh(prims: &[Triangle], params: BvhBuildParams) -> CwBvh {
+pub(crate) fn build_cwbvh(prims: &[Triangle], params: BvhBuildParams) -> CwBvh {
     use obvhs::splits::split_aabbs_preset;
     let mut bvh2 = if params.pre_split {
         let mut aabbs: Vec<_> = prims.iter().map(|t| t.aabb()).collect();

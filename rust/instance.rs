@@ -68,7 +68,7 @@ impl Blas {
             .iter()
             .map(|f| [local(f[0]), local(f[1]), local(f[2])])
             .collect();
-        let bvh = Bvh::build(&tris, quality);
+        let bvh = Bvh::build_owned(tris, quality);
         Blas {
             bvh,
             object_from_local: DAffine3::from_translation(centre)

@@ -11,6 +11,7 @@
 //! only traces and shades. `python.rs` (feature `python`) is the only file that knows PyO3.
 
 pub mod bvh;
+pub mod bvh_build;
 pub mod camera;
 pub mod effects;
 pub mod error;

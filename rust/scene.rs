@@ -230,10 +230,10 @@ impl Geometry {
                 let local: Vec<Vec3A> = inst
                     .mesh
                     .positions
-                    .iter()
+                    .par_iter()
                     .map(|p| to_f32((m.transform_point3(p.as_dvec3()) - origin) * scale))
                     .collect();
-                tris.extend(inst.mesh.faces.iter().map(|f| {
+                tris.par_extend(inst.mesh.faces.par_iter().map(|f| {
                     [
                         local[f[0] as usize],
                         local[f[1] as usize],
@@ -242,7 +242,7 @@ impl Geometry {
                 }));
                 storage.push(Storage::Flat);
                 normals.push(inst.mesh.normals.as_ref().map(|ns| {
-                    ns.iter()
+                    ns.par_iter()
                         .map(|n| unit_or_zero(normal_from_object * n.as_dvec3()))
                         .collect()
                 }));
@@ -250,8 +250,7 @@ impl Geometry {
             next += inst.mesh.triangle_count() as u32;
         }
         first_triangle.push(next);
-        let bvh = Bvh::build(&tris, quality);
-        drop(tris);
+        let bvh = Bvh::build_owned(tris, quality);
         let instanced = (!placed.is_empty()).then(|| {
             let shared: Vec<Arc<Mesh>> = meshes
                 .iter()

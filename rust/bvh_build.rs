@@ -1,0 +1,336 @@
+//! Building large CWBVHs in spatial chunks, in parallel, joined under merge nodes.
+//!
+//! obvhs builds a binary BVH with PLOC and then converts it to the 8-wide CWBVH in one
+//! single-threaded recursive pass whose cost table holds 7 entries per binary node; for 4M
+//! triangles the builder and converter together peak at about 250 bytes per triangle and the
+//! conversion alone took 1.4 s of a 2.8 s build (this machine, `fastest`). Above `CHUNK`
+//! triangles, `build` instead splits the triangles at the median of their centroids along the
+//! longest axis until every part holds at most `CHUNK`, builds each part's CWBVH on its own
+//! (in parallel, so the conversion uses every core and only the parts in flight hold builder
+//! memory), and joins the parts' roots under 8-wide merge nodes. The top levels are then
+//! median splits rather than PLOC's clustering: a tree of the same depth, slightly different
+//! shape. The traversal, and so every hit, is unchanged.
+
+use glam::Vec3A;
+use obvhs::{
+    aabb::Aabb,
+    cwbvh::{node::CwBvhNode, CwBvh},
+    triangle::Triangle,
+    BvhBuildParams,
+};
+use rayon::prelude::*;
+
+use crate::bvh::build_cwbvh;
+
+/// Most triangles built as one part. 2^16: a part's builder holds about 25 MB. Peak RSS of a
+/// 4M-triangle render (Python, mesh and BVH) was 1591 MiB in one part, 652 MiB with parts of
+/// 2^16, 687 MiB with 2^17 and 765 MiB with 2^18 (the allocator keeps more of bigger parts'
+/// freed memory); trace time did not change measurably.
+pub const CHUNK: usize = 1 << 16;
+
+/// The CWBVH over `tris[kept[i]]`, `i` in `0..kept.len()`; its `primitive_indices` index `kept`.
+pub fn build(tris: &[[Vec3A; 3]], kept: &[u32], params: BvhBuildParams) -> CwBvh {
+    build_in_parts(tris, kept, params, CHUNK)
+}
+
+/// `build` with parts of at most `chunk` triangles.
+fn build_in_parts(
+    tris: &[[Vec3A; 3]],
+    kept: &[u32],
+    params: BvhBuildParams,
+    chunk: usize,
+) -> CwBvh {
+    let gather = |ids: &[u32]| -> Vec<Triangle> {
+        ids.iter()
+            .map(|&i| {
+                let [v0, v1, v2] = tris[kept[i as usize] as usize];
+                Triangle { v0, v1, v2 }
+            })
+            .collect()
+    };
+    if kept.len() <= chunk {
+        let all: Vec<u32> = (0..kept.len() as u32).collect();
+        return build_cwbvh(&gather(&all), params);
+    }
+    // Median splits along the longest centroid axis, into 2^levels parts of at most `chunk`,
+    // on (centroid, index) records: the selection then reads memory in order.
+    let levels = (kept.len().div_ceil(chunk))
+        .next_power_of_two()
+        .trailing_zeros();
+    let mut records: Vec<([f32; 3], u32)> = kept
+        .par_iter()
+        .enumerate()
+        .map(|(i, &k)| {
+            let [a, b, c] = tris[k as usize];
+            ((a + b + c).to_array(), i as u32)
+        })
+        .collect();
+    let part = kept.len().div_ceil(1 << levels);
+    split(&mut records, levels, part);
+    let order: Vec<u32> = records.iter().map(|r| r.1).collect();
+    drop(records);
+    let parts: Vec<CwBvh> = order
+        .par_chunks(part)
+        .map(|ids| {
+            let mut bvh = build_cwbvh(&gather(ids), params);
+            for p in &mut bvh.primitive_indices {
+                *p = ids[*p as usize];
+            }
+            // obvhs reserves one node per triangle; a part keeps about one in six. The
+            // allocator hands out memory the part's builder just touched, so unused capacity
+            // is resident: without this the parts of the 4M knot held 280 MB more.
+            bvh.nodes.shrink_to_fit();
+            bvh
+        })
+        .collect();
+    drop(order);
+    join(parts)
+}
+
+/// Reorders `records` so that each of its runs of `part` (the last one shorter) is one side
+/// of `levels` median splits of the centroids.
+fn split(records: &mut [([f32; 3], u32)], levels: u32, part: usize) {
+    if levels == 0 || records.len() < 2 {
+        return;
+    }
+    let (lo, hi) = records
+        .iter()
+        .fold((Vec3A::INFINITY, Vec3A::NEG_INFINITY), |(lo, hi), r| {
+            let c = Vec3A::from_array(r.0);
+            (lo.min(c), hi.max(c))
+        });
+    let extent = hi - lo;
+    let axis = if extent.x >= extent.y && extent.x >= extent.z {
+        0
+    } else if extent.y >= extent.z {
+        1
+    } else {
+        2
+    };
+    // Cut at a multiple of `part`, so the runs line up with the caller's `par_chunks(part)`.
+    let mid = (part << (levels - 1)).min(records.len() - 1);
+    records.select_nth_unstable_by(mid, |a, b| a.0[axis].total_cmp(&b.0[axis]));
+    let (left, right) = records.split_at_mut(mid);
+    rayon::join(
+        || split(left, levels - 1, part),
+        || split(right, levels - 1, part),
+    );
+}
+
+/// One CWBVH over the parts: merge nodes (each over up to 8 consecutive parts or merge
+/// nodes) first, level by level from the root, then each part's nodes.
+fn join(parts: Vec<CwBvh>) -> CwBvh {
+    // Boxes per level, from the parts' roots up to the single root.
+    let mut levels: Vec<Vec<Aabb>> = vec![parts.iter().map(|p| p.total_aabb).collect()];
+    while levels.last().is_some_and(|l| l.len() > 1) {
+        let below = levels.last().unwrap();
+        let up = below
+            .chunks(8)
+            .map(|c| c.iter().fold(Aabb::empty(), |a, b| a.union(b)))
+            .collect();
+        levels.push(up);
+    }
+    // Merge node `j` of level `l` covers items `8j..8j + 8` of level `l - 1`; `rank[l - 1]`
+    // gives each of those its place among its siblings (the order of their slots).
+    let mut merged: Vec<Vec<CwBvhNode>> = vec![Vec::new(); levels.len()];
+    let mut rank: Vec<Vec<usize>> = levels.iter().map(|l| vec![0; l.len()]).collect();
+    for l in 1..levels.len() {
+        for (j, group) in levels[l - 1].chunks(8).enumerate() {
+            let (node, ranks) = merge_node(group);
+            merged[l].push(node);
+            rank[l - 1][8 * j..8 * j + group.len()].copy_from_slice(&ranks[..group.len()]);
+        }
+    }
+    // Node index of the first item of each level, the root level first; item `i` of level `l`
+    // sits at `first[l] + 8 (i / 8) + rank[l][i]`.
+    let mut first = vec![0usize; levels.len()];
+    let mut next = 0;
+    for (l, items) in levels.iter().enumerate().rev() {
+        first[l] = next;
+        next += items.len();
+    }
+    let at = |l: usize, i: usize| first[l] + 8 * (i / 8) + rank[l][i];
+    let mut nodes = vec![CwBvhNode::default(); next];
+    for l in 1..levels.len() {
+        for (j, &node) in merged[l].iter().enumerate() {
+            nodes[at(l, j)] = CwBvhNode {
+                child_base_idx: (first[l - 1] + 8 * j) as u32,
+                ..node
+            };
+        }
+    }
+    let total_aabb = levels.last().unwrap()[0];
+    let mut primitive_indices =
+        Vec::with_capacity(parts.iter().map(|p| p.primitive_indices.len()).sum());
+    let uses_spatial_splits = parts.iter().any(|p| p.uses_spatial_splits);
+    for (c, part) in parts.into_iter().enumerate() {
+        // Part node k lands at `at(0, c)` (its root) or `rest + k - 1`; no node points to a
+        // part's root but the merge node above it.
+        let rest = nodes.len() as u32;
+        let prims = primitive_indices.len() as u32;
+        let relocate = |mut n: CwBvhNode| {
+            n.child_base_idx = rest + n.child_base_idx.saturating_sub(1);
+            n.primitive_base_idx += prims;
+            n
+        };
+        nodes[at(0, c)] = relocate(part.nodes[0]);
+        nodes.extend(part.nodes[1..].iter().map(|&n| relocate(n)));
+        primitive_indices.extend_from_slice(&part.primitive_indices);
+    }
+    CwBvh {
+        nodes,
+        primitive_indices,
+        total_aabb,
+        exact_node_aabbs: None,
+        uses_spatial_splits,
+    }
+}
+
+/// A CWBVH node whose children, all internal, are `children` (at most 8 boxes), and the
+/// place of each child among them in storage (children are stored in slot order: the
+/// traversal counts `imask` bits below a slot to find a child). Quantisation as obvhs's
+/// converter (Ylitie et al. 2017): the node keeps its minimum corner and a power-of-two step
+/// per axis, each child box 8-bit multiples of the step rounded outward. Slots are assigned
+/// greedily by the direction of each child's centre from the node's (obvhs's
+/// `order_children`), so traversal visits near children first. `child_base_idx` is left 0.
+fn merge_node(children: &[Aabb]) -> (CwBvhNode, [usize; 8]) {
+    let aabb = children.iter().fold(Aabb::empty(), |a, b| a.union(b));
+    let e = ((aabb.max - aabb.min).max(Vec3A::splat(1e-20)) * (1.0 / 255.0))
+        .log2()
+        .ceil()
+        .exp2();
+    let rcp_e = 1.0 / e;
+    let mut node = CwBvhNode {
+        p: aabb.min.into(),
+        e: [e.x, e.y, e.z].map(|c| (c.to_bits() >> 23) as u8),
+        ..Default::default()
+    };
+    // Greedy slot assignment: cheapest (child, slot) pair first, cost = d_slot . (c - centre).
+    let centre = aabb.center();
+    let direction = |s: usize| {
+        Vec3A::new(
+            if s & 0b100 != 0 { -1.0 } else { 1.0 },
+            if s & 0b010 != 0 { -1.0 } else { 1.0 },
+            if s & 0b001 != 0 { -1.0 } else { 1.0 },
+        )
+    };
+    let mut slot_of = [usize::MAX; 8];
+    let mut filled = [false; 8];
+    for _ in 0..children.len() {
+        let mut best = (f32::INFINITY, usize::MAX, usize::MAX);
+        for (c, child) in children.iter().enumerate() {
+            if slot_of[c] != usize::MAX {
+                continue;
+            }
+            for s in (0..8).filter(|&s| !filled[s]) {
+                let cost = direction(s).dot(child.center() - centre);
+                if best.1 == usize::MAX || cost < best.0 {
+                    best = (cost, c, s);
+                }
+            }
+        }
+        slot_of[best.1] = best.2;
+        filled[best.2] = true;
+    }
+    let mut ranks = [0usize; 8];
+    for (c, child) in children.iter().enumerate() {
+        let s = slot_of[c];
+        ranks[c] = (0..s).filter(|&t| filled[t]).count();
+        let lo = ((child.min - aabb.min) * rcp_e)
+            .floor()
+            .clamp(Vec3A::ZERO, Vec3A::splat(255.0));
+        let hi = ((child.max - aabb.min) * rcp_e)
+            .ceil()
+            .clamp(Vec3A::ZERO, Vec3A::splat(255.0));
+        node.child_min_x[s] = lo.x as u8;
+        node.child_min_y[s] = lo.y as u8;
+        node.child_min_z[s] = lo.z as u8;
+        node.child_max_x[s] = hi.x as u8;
+        node.child_max_y[s] = hi.y as u8;
+        node.child_max_z[s] = hi.z as u8;
+        node.child_meta[s] = (24 + s as u8) | 0b0010_0000;
+        node.imask |= 1 << s;
+    }
+    (node, ranks)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    use obvhs::ray::RayHit;
+
+    use crate::bvh::new_ray;
+    use crate::bvh::tests::Rng;
+
+    #[test]
+    fn trees_built_in_parts_find_the_same_hits() {
+        // A bumpy sphere of 2 x 96 x 48 triangles, in 1, 4 (one merge node) and 64 parts (two
+        // levels of merge nodes).
+        let (nu, nv) = (96usize, 48usize);
+        let p = |i: usize, j: usize| {
+            let (th, ph) = (
+                std::f32::consts::PI * j as f32 / nv as f32,
+                std::f32::consts::TAU * i as f32 / nu as f32,
+            );
+            let r = 1.0 + 0.1 * (5.0 * ph).sin() * (3.0 * th).cos();
+            Vec3A::new(th.sin() * ph.cos(), th.cos(), th.sin() * ph.sin()) * r
+        };
+        let mut tris = Vec::new();
+        for j in 0..nv {
+            for i in 0..nu {
+                tris.push([p(i, j), p(i, j + 1), p(i + 1, j + 1)]);
+                tris.push([p(i, j), p(i + 1, j + 1), p(i + 1, j)]);
+            }
+        }
+        // Leave out every seventh triangle, as zero-area ones are left out.
+        let kept: Vec<u32> = (0..tris.len() as u32).filter(|i| i % 7 != 3).collect();
+        let prims: Vec<Triangle> = kept
+            .iter()
+            .map(|&i| {
+                let [v0, v1, v2] = tris[i as usize];
+                Triangle { v0, v1, v2 }
+            })
+            .collect();
+        let params = BvhBuildParams::fast_build();
+        let whole = build_in_parts(&tris, &kept, params, kept.len());
+        let mut rng = Rng(99);
+        let rays: Vec<_> = (0..3000)
+            .map(|_| {
+                let o = Vec3A::new(rng.f32(), rng.f32(), rng.f32()) * 6.0 - 3.0;
+                let t = Vec3A::new(rng.f32(), rng.f32(), rng.f32()) - 0.5;
+                new_ray(o, (t - o).normalize(), 0.0, f32::INFINITY)
+            })
+            .collect();
+        let trace = |bvh: &CwBvh| -> Vec<(u32, f32)> {
+            rays.iter()
+                .map(|ray| {
+                    let mut hit = RayHit::none();
+                    bvh.ray_traverse(*ray, &mut hit, |r, slot| {
+                        prims[bvh.primitive_indices[slot] as usize].intersect(r)
+                    });
+                    (
+                        bvh.primitive_indices
+                            .get(hit.primitive_id as usize)
+                            .copied()
+                            .unwrap_or(u32::MAX),
+                        hit.t,
+                    )
+                })
+                .collect()
+        };
+        let want = trace(&whole);
+        assert!(want.iter().filter(|h| h.0 != u32::MAX).count() > 1000);
+        for chunk in [kept.len() / 4 + 1, kept.len() / 60] {
+            let parts = build_in_parts(&tris, &kept, params, chunk);
+            let report = parts.validate(&prims, false);
+            assert_eq!(
+                report.discovered_primitives.len(),
+                prims.len(),
+                "chunk {chunk}"
+            );
+            assert_eq!(parts.primitive_indices.len(), prims.len());
+            assert_eq!(trace(&parts), want, "chunk {chunk}");
+        }
+    }
+}
