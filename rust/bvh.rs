@@ -280,6 +280,12 @@ fn intersect(ray: &Ray, s: &RayShear, tri: &[Vec3A; 3]) -> Option<(f32, f32, f32
     Some((t_scaled * inv, v * inv, w * inv))
 }
 
+/// The watertight test of one triangle against `ray`: `(t, u, v)` for `t` in `(tmin, tmax]`.
+#[inline]
+pub fn intersect_triangle(ray: &Ray, tri: &[Vec3A; 3]) -> Option<(f32, f32, f32)> {
+    intersect(ray, &RayShear::new(ray.direction), tri)
+}
+
 /// True when the triangle has zero area (collinear or repeated vertices), or an area so small
 /// that its normal cannot be computed in f32 (the renderer's `normalize((v1 - v0) x (v2 - v0))`).
 ///

@@ -146,7 +146,12 @@ struct PyMesh {
     inner: Arc<Mesh>,
 }
 
-fn rows3<T: numpy::Element + Copy>(name: &str, a: &PyReadonlyArray2<T>) -> PyResult<Vec<T>> {
+/// The rows of an `(N, 3)` array as one flat slice: borrowed when the array is C-contiguous
+/// (what the Python side passes), copied otherwise, so a mesh is copied once, into `Mesh`.
+fn rows3<'a, T: numpy::Element + Copy>(
+    name: &str,
+    a: &'a PyReadonlyArray2<T>,
+) -> PyResult<std::borrow::Cow<'a, [T]>> {
     let shape = a.as_array().shape().to_vec();
     if shape[1] != 3 {
         return Err(Error::value(
@@ -155,7 +160,10 @@ fn rows3<T: numpy::Element + Copy>(name: &str, a: &PyReadonlyArray2<T>) -> PyRes
         )
         .into());
     }
-    Ok(a.as_array().iter().copied().collect())
+    Ok(match a.as_slice() {
+        Ok(flat) => flat.into(),
+        Err(_) => a.as_array().iter().copied().collect::<Vec<T>>().into(),
+    })
 }
 
 #[pymethods]

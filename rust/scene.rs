@@ -300,9 +300,24 @@ impl Geometry {
         if let Some(hit) = &flat {
             rest.tmax = hit.t;
         }
-        // Ties (the same t) keep the flattened hit: the instances' search ends before tmax.
+        // Ties (the same t) keep the flattened hit.
         match instanced.closest_hit(&rest) {
-            Some(hit) if flat.map_or(true, |f| hit.t < f.t) => Some(hit),
+            Some(mut hit) if flat.map_or(true, |f| hit.t < f.t) => {
+                // t, u, v again from the render-space triangle (the one flattening would
+                // store) and the render-space ray: the same inputs to the same test, so a
+                // shared mesh's hit shades exactly as its flattened copy would. (In object
+                // space they differ by rounding, relative to the triangle's size, and smooth
+                // normals amplify that.) The test can only miss on an edge, by rounding.
+                let tri = self.vertices(&hit);
+                let whole = Ray {
+                    tmax: f32::INFINITY,
+                    ..*ray
+                };
+                if let Some((t, u, v)) = crate::bvh::intersect_triangle(&whole, &tri) {
+                    (hit.t, hit.u, hit.v) = (t, u, v);
+                }
+                Some(hit)
+            }
             _ => flat,
         }
     }
@@ -408,12 +423,12 @@ impl Geometry {
     pub fn shading_normal(&self, instance: usize, face: usize, hit: &Hit) -> Option<Vec3A> {
         let mesh = &self.instances[instance].mesh;
         let f = mesh.faces[face];
-        let [n0, n1, n2] = match (&self.normals[instance], self.storage[instance]) {
+        let [n0, n1, n2] = match (&self.normals[instance], &self.storage[instance]) {
             (Some(ns), _) => f.map(|i| ns[i as usize]),
             // A shared mesh's normals are placed per hit, as flattening places them.
             (None, Storage::Shared { normal_from_object }) => {
                 let ns = mesh.normals.as_ref()?;
-                f.map(|i| unit_or_zero(normal_from_object * ns[i as usize].as_dvec3()))
+                f.map(|i| unit_or_zero(*normal_from_object * ns[i as usize].as_dvec3()))
             }
             (None, Storage::Flat) => return None,
         };
