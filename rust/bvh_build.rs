@@ -3,8 +3,8 @@
 //! obvhs builds a binary BVH with PLOC and then converts it to the 8-wide CWBVH in one
 //! single-threaded recursive pass whose cost table holds 7 entries per binary node; for 4M
 //! triangles the builder and converter together peak at about 250 bytes per triangle and the
-//! conversion alone took 1.4 s of a 2.8 s build (this machine, `fastest`). Above `CHUNK`
-//! triangles, `build` instead splits the triangles at the median of their centroids along the
+//! conversion alone took 1.4 s of a 2.8 s build (this machine, `fastest`). Above
+//! `SPLIT_ABOVE` triangles, `build` instead splits the triangles at the median of their centroids along the
 //! longest axis until every part holds at most `CHUNK`, builds each part's CWBVH on its own
 //! (in parallel, so the conversion uses every core and only the parts in flight hold builder
 //! memory), and joins the parts' roots under 8-wide merge nodes. The top levels are then
@@ -28,9 +28,19 @@ use crate::bvh::build_cwbvh;
 /// freed memory); trace time did not change measurably.
 pub const CHUNK: usize = 1 << 16;
 
+/// Up to this many triangles the tree is built whole: their builder memory is small, and
+/// PLOC's top levels trace a little faster than median splits (the bunny's camera rays took
+/// about 5% longer in two parts).
+pub const SPLIT_ABOVE: usize = 1 << 18;
+
 /// The CWBVH over `tris[kept[i]]`, `i` in `0..kept.len()`; its `primitive_indices` index `kept`.
 pub fn build(tris: &[[Vec3A; 3]], kept: &[u32], params: BvhBuildParams) -> CwBvh {
-    build_in_parts(tris, kept, params, CHUNK)
+    let chunk = if kept.len() <= SPLIT_ABOVE {
+        kept.len()
+    } else {
+        CHUNK
+    };
+    build_in_parts(tris, kept, params, chunk)
 }
 
 /// `build` with parts of at most `chunk` triangles.
