@@ -23,9 +23,10 @@ use rayon::prelude::*;
 use crate::bvh::build_cwbvh;
 
 /// Most triangles built as one part. 2^16: a part's builder holds about 25 MB. Peak RSS of a
-/// 4M-triangle render (Python, mesh and BVH) was 1591 MiB in one part, 652 MiB with parts of
-/// 2^16, 687 MiB with 2^17 and 765 MiB with 2^18 (the allocator keeps more of bigger parts'
-/// freed memory); trace time did not change measurably.
+/// 1080p render of the 4M knot from Python (arrays, mesh, BVH, frame) was 1591 MiB in one
+/// part, 652 to 711 MiB (four runs) with parts of 2^16, 687 MiB with 2^17 and 765 MiB with
+/// 2^18 (the allocator keeps more of bigger parts' freed memory). Build 2.73 s -> 1.50 s,
+/// trace 0.151 s -> 0.145 s (`fast`, 2 threads, same run).
 pub const CHUNK: usize = 1 << 16;
 
 /// Up to this many triangles the tree is built whole: their builder memory is small, and
