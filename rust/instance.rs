@@ -360,6 +360,14 @@ mod tests {
                 world_from_object: place(m),
             })
         };
+        // A wall behind the herd, the one mesh placed once: the layout is hybrid (a flat BVH
+        // and the instances' one), and the flat triangles' numbers are remapped.
+        add(
+            &quad(),
+            DMat4::from_translation(DVec3::new(0.0, 0.2, -2.6))
+                * DMat4::from_quat(DQuat::from_rotation_x(std::f64::consts::FRAC_PI_2))
+                * DMat4::from_scale(DVec3::splat(2.5)),
+        );
         add(&cow, DMat4::IDENTITY);
         add(
             &cow,
@@ -389,8 +397,8 @@ mod tests {
             DMat4::from_translation(DVec3::new(1.01, -0.77, 0.0)),
         );
         let mut materials = vec![Material::default(); instances.len()];
-        materials[1].reflectivity = Vec3A::splat(0.6);
-        materials[5].reflectivity = Vec3A::splat(0.3);
+        materials[2].reflectivity = Vec3A::splat(0.6);
+        materials[6].reflectivity = Vec3A::splat(0.3);
         let eye = offset + DVec3::new(0.8, 1.6, 4.0) * size;
         (instances, materials, eye, offset)
     }
@@ -408,8 +416,8 @@ mod tests {
             assert!(shared.flat_bvh().is_none() && flat.flat_bvh().is_some());
             assert_eq!(shared.shared_mesh_count(), 2);
             assert_eq!(shared.triangle_count(), flat.triangle_count());
-            assert_eq!(shared.stored_triangle_count(), 5856 + 2);
-            assert_eq!(flat.stored_triangle_count(), 4 * 5856 + 4);
+            assert_eq!(shared.stored_triangle_count(), 2 + 5856 + 2);
+            assert_eq!(flat.stored_triangle_count(), 2 + 4 * 5856 + 4);
             let (a, sa) = render_scene(&shared, eye, target, &materials);
             let (b, sb) = render_scene(&flat, eye, target, &materials);
             let at = format!("offset {offset}, size {size}");
@@ -417,7 +425,7 @@ mod tests {
             let mut seen: Vec<i32> = b.instance_id.clone();
             seen.sort_unstable();
             seen.dedup();
-            assert_eq!(seen, [-1, 0, 1, 2, 3, 4, 5], "{at}");
+            assert_eq!(seen, [-1, 0, 1, 2, 3, 4, 5, 6], "{at}");
             assert!(
                 sb.shadow_rays > 1000 && sb.reflection_rays > 500,
                 "{at}: {sb:?}"

@@ -10,6 +10,7 @@
 //! reused by every render until the meshes or transforms change; lights, materials and the
 //! camera are not part of it.
 
+use std::collections::HashMap;
 use std::sync::Arc;
 
 use glam::{DAffine3, DMat3, DMat4, DVec3, Vec3A};
@@ -154,15 +155,13 @@ impl Geometry {
         let mut meshes: Vec<Arc<Mesh>> = Vec::new();
         let mut uses: Vec<usize> = Vec::new();
         let mut mesh_of = Vec::with_capacity(instances.len());
+        let mut index_of: HashMap<*const Mesh, usize> = HashMap::new();
         for inst in instances {
-            let k = match meshes.iter().position(|m| Arc::ptr_eq(m, &inst.mesh)) {
-                Some(k) => k,
-                None => {
-                    meshes.push(inst.mesh.clone());
-                    uses.push(0);
-                    meshes.len() - 1
-                }
-            };
+            let k = *index_of.entry(Arc::as_ptr(&inst.mesh)).or_insert_with(|| {
+                meshes.push(inst.mesh.clone());
+                uses.push(0);
+                meshes.len() - 1
+            });
             uses[k] += 1;
             mesh_of.push(k);
         }
@@ -196,6 +195,15 @@ impl Geometry {
         let render_from_world =
             DAffine3::from_scale(DVec3::splat(scale)) * DAffine3::from_translation(-origin);
         let shared_mesh: Vec<bool> = uses.iter().map(|&n| share && n > 1).collect();
+        // Position of each shared mesh among the shared ones (its BLAS).
+        let shared_index: Vec<usize> = shared_mesh
+            .iter()
+            .scan(0, |next, &s| {
+                let i = *next;
+                *next += usize::from(s);
+                Some(i)
+            })
+            .collect();
         let flat_total: usize = instances
             .iter()
             .zip(&mesh_of)
@@ -219,7 +227,7 @@ impl Geometry {
                 storage.push(Storage::Shared { normal_from_object });
                 normals.push(None);
                 placed.push(Placed {
-                    mesh: shared_mesh[..k].iter().filter(|&&s| s).count(),
+                    mesh: shared_index[k],
                     render_from_object: render_from_world
                         * DAffine3::from_mat4(inst.world_from_object),
                     first_triangle: next,

@@ -36,6 +36,12 @@ def _herd(shared: bool, offset: float, size: float) -> tuple[pt.Scene, pt.Camera
     scene = pt.Scene()
     scene.background = (0.05, 0.05, 0.08)
     mirror = pt.Material.preset("metal", (0.9, 0.9, 0.9), reflectivity=0.6)
+    # A wall behind the herd, the one mesh placed once: the layout is hybrid (a flat BVH and
+    # the instances' one) and the flat triangles' numbers are remapped.
+    wall = pt.Mesh([[-2.5, -1, -2.6], [2.5, -1, -2.6], [2.5, 2, -2.6], [-2.5, 2, -2.6]], [[0, 1, 2], [0, 2, 3]])
+    t = np.diag([size, size, size, 1.0])
+    t[:3, 3] = offset
+    scene.add_mesh(wall, pt.Material.preset("matte", (0.5, 0.6, 0.5)), transform=t)
     for i, t in enumerate(_placed(offset, size)):
         mesh = cow if shared else pt.Mesh(cow.vertices, cow.faces, cow.normals)
         scene.add_mesh(mesh, mirror if i == 1 else pt.Material.preset("plastic", (0.8, 0.5, 0.3)), transform=t)
@@ -57,11 +63,11 @@ def test_shared_meshes_render_as_separate_copies(offset: float, size: float) -> 
     shared = pt.render(*_herd(True, offset, size), outputs=OUTPUTS, max_depth=2)
     copies = pt.render(*_herd(False, offset, size), outputs=OUTPUTS, max_depth=2)
     # Stored once: the cow's and the floor's triangles, whatever the number of instances.
-    assert shared.stats["triangles"] == copies.stats["triangles"] == 4 * 5856 + 2 * 2
-    assert copies.stats["bvh_triangles"] == 4 * 5856 + 2 * 2
-    assert shared.stats["bvh_triangles"] == 5856 + 2
+    assert shared.stats["triangles"] == copies.stats["triangles"] == 2 + 4 * 5856 + 2 * 2
+    assert copies.stats["bvh_triangles"] == 2 + 4 * 5856 + 2 * 2
+    assert shared.stats["bvh_triangles"] == 2 + 5856 + 2
     # Every instance is seen, shadows and mirror rays are traced.
-    assert set(np.unique(copies.instance_id)) == {-1, 0, 1, 2, 3, 4, 5}
+    assert set(np.unique(copies.instance_id)) == {-1, 0, 1, 2, 3, 4, 5, 6}
     assert copies.stats["shadow_rays"] > 1000 and copies.stats["reflection_rays"] > 200
     assert shared.stats["shadow_rays"] == copies.stats["shadow_rays"]
     assert shared.stats["reflection_rays"] == copies.stats["reflection_rays"]
