@@ -98,6 +98,26 @@ fn build_in_parts(
     join(parts)
 }
 
+/// Hands memory the build freed back to the operating system (called once a build is done).
+///
+/// glibc raises its mmap threshold after large frees, so the builder's temporaries of a big
+/// mesh come from the heap arenas, and their freed pages stay resident: after building the 4M
+/// knot the process held 638 MiB, 48 MiB of them free. Trimming after every part as well
+/// lowered the build's peak from 650 to 615 MiB but cost about 0.5 s of a 2.5 s build (loaded
+/// machine), so it is done once. Elsewhere than Linux with glibc this does nothing.
+pub fn release_free_memory() {
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    {
+        extern "C" {
+            fn malloc_trim(pad: usize) -> i32;
+        }
+        // SAFETY: malloc_trim only releases memory glibc's allocator holds as free.
+        unsafe {
+            malloc_trim(0);
+        }
+    }
+}
+
 /// Reorders `records` so that each of its runs of `part` (the last one shorter) is one side
 /// of `levels` median splits of the centroids.
 fn split(records: &mut [([f32; 3], u32)], levels: u32, part: usize) {

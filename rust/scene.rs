@@ -268,6 +268,7 @@ impl Geometry {
                 .collect();
             Instanced::build(&shared, &placed, quality)
         });
+        crate::bvh_build::release_free_memory();
         Ok(Geometry {
             bvh,
             instanced,
