@@ -4,12 +4,12 @@
 //! single-threaded recursive pass whose cost table holds 7 entries per binary node; for 4M
 //! triangles the builder and converter together peak at about 250 bytes per triangle and the
 //! conversion alone took 1.4 s of a 2.8 s build (this machine, `fastest`). Above
-//! `SPLIT_ABOVE` triangles, `build` instead splits the triangles at the median of their centroids along the
-//! longest axis until every part holds at most `CHUNK`, builds each part's CWBVH on its own
-//! (in parallel, so the conversion uses every core and only the parts in flight hold builder
-//! memory), and joins the parts' roots under 8-wide merge nodes. The top levels are then
-//! median splits rather than PLOC's clustering: a tree of the same depth, slightly different
-//! shape. The traversal, and so every hit, is unchanged.
+//! `SPLIT_ABOVE` triangles, `build` instead splits the triangles at the median of their
+//! centroids along the longest axis until every part holds at most `CHUNK`, builds each
+//! part's CWBVH on its own (in parallel, so the conversion uses every core and only the parts
+//! in flight hold builder memory), and joins the parts' roots under 8-wide merge nodes. The
+//! top levels are then median splits rather than PLOC's clustering: a tree of the same depth,
+//! slightly different shape. The traversal, and so every hit, is unchanged.
 
 use glam::Vec3A;
 use obvhs::{
