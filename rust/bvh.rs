@@ -14,7 +14,10 @@
 use std::time::{Duration, Instant};
 
 use glam::{DVec3, UVec2, Vec3A, Vec4};
+use rayon::prelude::*;
+
 use obvhs::{
+    aabb::Aabb,
     bvh2::reinsertion::ReinsertionOptimizer,
     cwbvh::{bvh2_to_cwbvh::bvh2_to_cwbvh, node::extract_byte64, node::CwBvhNode, CwBvh},
     ploc::PlocBuilder,
@@ -139,7 +142,7 @@ pub fn offset_origin(p: Vec3A, n: Vec3A) -> Vec3A {
 /// surface 1e-4 in front of the camera or an occluder 1e-4 from a shadow ray's start. Here the
 /// ray's own interval is used, so visibility does not depend on an absolute distance.
 #[inline(always)]
-fn intersect_node(node: &CwBvhNode, ray: &Ray, oct_inv4: u32) -> u32 {
+pub(crate) fn intersect_node(node: &CwBvhNode, ray: &Ray, oct_inv4: u32) -> u32 {
     let dir_inv = node.compute_extent() * ray.inv_direction;
     let origin = (Vec3A::from(node.p) - ray.origin) * ray.inv_direction;
     let (child_bits8, bit_index8) = node.get_child_and_index_bits(oct_inv4);
@@ -277,6 +280,12 @@ fn intersect(ray: &Ray, s: &RayShear, tri: &[Vec3A; 3]) -> Option<(f32, f32, f32
     Some((t_scaled * inv, v * inv, w * inv))
 }
 
+/// The watertight test of one triangle against `ray`: `(t, u, v)` for `t` in `(tmin, tmax]`.
+#[inline]
+pub fn intersect_triangle(ray: &Ray, tri: &[Vec3A; 3]) -> Option<(f32, f32, f32)> {
+    intersect(ray, &RayShear::new(ray.direction), tri)
+}
+
 /// True when the triangle has zero area (collinear or repeated vertices), or an area so small
 /// that its normal cannot be computed in f32 (the renderer's `normalize((v1 - v0) x (v2 - v0))`).
 ///
@@ -292,28 +301,34 @@ fn is_degenerate(tri: &[Vec3A; 3]) -> bool {
 impl Bvh {
     /// Builds over `tris` (world space). Zero-area triangles are left out.
     pub fn build(tris: &[[Vec3A; 3]], quality: BuildQuality) -> Bvh {
+        Self::build_owned(tris.to_vec(), quality)
+    }
+
+    /// `build`, taking the triangles: they become the leaf-order copy in place when every
+    /// one is kept (no zero-area ones, no spatial splits), so a large mesh is held once.
+    pub fn build_owned(mut tris: Vec<[Vec3A; 3]>, quality: BuildQuality) -> Bvh {
         let start = Instant::now();
         let kept: Vec<u32> = (0..tris.len() as u32)
+            .into_par_iter()
             .filter(|&i| !is_degenerate(&tris[i as usize]))
             .collect();
-        let prims: Vec<Triangle> = kept
-            .iter()
-            .map(|&i| {
-                let [v0, v1, v2] = tris[i as usize];
-                Triangle { v0, v1, v2 }
-            })
-            .collect();
-        let cwbvh = if prims.is_empty() {
+        let cwbvh = if kept.is_empty() {
             CwBvh::default()
         } else {
-            build_cwbvh(&prims, quality.params())
+            crate::bvh_build::build(&tris, &kept, quality.params())
         };
         let leaf_ids: Vec<u32> = cwbvh
             .primitive_indices
             .iter()
             .map(|&p| kept[p as usize])
             .collect();
-        let leaf_tris = leaf_ids.iter().map(|&i| tris[i as usize]).collect();
+        drop(kept);
+        let leaf_tris = if is_permutation(&leaf_ids, tris.len()) {
+            gather_in_place(&mut tris, &leaf_ids);
+            tris
+        } else {
+            leaf_ids.iter().map(|&i| tris[i as usize]).collect()
+        };
         Bvh {
             cwbvh,
             leaf_tris,
@@ -333,10 +348,17 @@ impl Bvh {
     /// `origin` normal to `forward` (every direction of the pyramid has `d.forward > 0`).
     /// Conservative: true whenever unsure. Used to skip camera-ray tiles that see only background.
     pub fn may_hit_frustum(&self, origin: Vec3A, corners: [Vec3A; 4], forward: Vec3A) -> bool {
-        if self.cwbvh.nodes.is_empty() {
-            return false;
-        }
-        let b = self.cwbvh.total_aabb;
+        !self.cwbvh.nodes.is_empty()
+            && Self::box_may_hit_frustum(self.cwbvh.total_aabb, origin, corners, forward)
+    }
+
+    /// `may_hit_frustum` for any box `b`.
+    pub fn box_may_hit_frustum(
+        b: Aabb,
+        origin: Vec3A,
+        corners: [Vec3A; 4],
+        forward: Vec3A,
+    ) -> bool {
         let box_corners = [0, 1, 2, 3, 4, 5, 6, 7].map(|i| {
             Vec3A::new(
                 if i & 1 == 0 { b.min.x } else { b.max.x },
@@ -443,9 +465,40 @@ impl Bvh {
     }
 }
 
+/// True when `ids` holds each of `0..n` exactly once.
+fn is_permutation(ids: &[u32], n: usize) -> bool {
+    let mut seen = vec![false; n];
+    ids.len() == n
+        && ids
+            .iter()
+            .all(|&i| !std::mem::replace(&mut seen[i as usize], true))
+}
+
+/// `v[i] = old v[ids[i]]` for a permutation `ids`, following its cycles (no second array).
+fn gather_in_place<T: Copy>(v: &mut [T], ids: &[u32]) {
+    let mut done = vec![false; v.len()];
+    for start in 0..v.len() {
+        if done[start] {
+            continue;
+        }
+        let first = v[start];
+        let mut j = start;
+        loop {
+            done[j] = true;
+            let k = ids[j] as usize;
+            if k == start {
+                v[j] = first;
+                break;
+            }
+            v[j] = v[k];
+            j = k;
+        }
+    }
+}
+
 /// obvhs's `build_cwbvh_from_tris` without its debug-build validation (which dominates test time
 /// on real meshes); tests call `CwBvh::validate` themselves on small inputs.
-fn build_cwbvh(prims: &[Triangle], params: BvhBuildParams) -> CwBvh {
+pub(crate) fn build_cwbvh(prims: &[Triangle], params: BvhBuildParams) -> CwBvh {
     use obvhs::splits::split_aabbs_preset;
     let mut bvh2 = if params.pre_split {
         let mut aabbs: Vec<_> = prims.iter().map(|t| t.aabb()).collect();

@@ -11,10 +11,12 @@
 //! only traces and shades. `python.rs` (feature `python`) is the only file that knows PyO3.
 
 pub mod bvh;
+pub mod bvh_build;
 pub mod camera;
 pub mod effects;
 pub mod error;
 pub mod image;
+pub mod instance;
 pub mod light;
 pub mod material;
 pub mod mesh;

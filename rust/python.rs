@@ -167,7 +167,12 @@ struct PyMesh {
     inner: Arc<Mesh>,
 }
 
-fn rows3<T: numpy::Element + Copy>(name: &str, a: &PyReadonlyArray2<T>) -> PyResult<Vec<T>> {
+/// The rows of an `(N, 3)` array as one flat slice: borrowed when the array is C-contiguous
+/// (what the Python side passes), copied otherwise, so a mesh is copied once, into `Mesh`.
+fn rows3<'a, T: numpy::Element + Copy>(
+    name: &str,
+    a: &'a PyReadonlyArray2<T>,
+) -> PyResult<std::borrow::Cow<'a, [T]>> {
     let shape = a.as_array().shape().to_vec();
     if shape[1] != 3 {
         return Err(Error::value(
@@ -176,7 +181,10 @@ fn rows3<T: numpy::Element + Copy>(name: &str, a: &PyReadonlyArray2<T>) -> PyRes
         )
         .into());
     }
-    Ok(a.as_array().iter().copied().collect())
+    Ok(match a.as_slice() {
+        Ok(flat) => flat.into(),
+        Err(_) => a.as_array().iter().copied().collect::<Vec<T>>().into(),
+    })
 }
 
 #[pymethods]
@@ -678,7 +686,7 @@ fn stats_dict<'py>(
     s.set_item("samples", stats.samples)?;
     s.set_item("effects", effects)?;
     s.set_item("triangles", geometry.triangle_count())?;
-    s.set_item("bvh_triangles", geometry.bvh.triangle_count())?;
+    s.set_item("bvh_triangles", geometry.stored_triangle_count())?;
     s.set_item(
         "threads",
         render::with_threads(threads, rayon::current_num_threads),
