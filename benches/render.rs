@@ -16,7 +16,8 @@ use serde_json::Value;
 
 use phongtrace::{
     check_transform, obj, render, render_with, with_threads, BuildQuality, Camera, Frame, General,
-    Geometry, Instance, Light, Material, Options, Outputs, Plan, Progress, SceneLight, Stats,
+    Geometry, Hit, Instance, Light, Material, Options, Outputs, Plan, Progress, SceneLight, Simd,
+    Stats,
 };
 
 /// The benchmark scene, parsed from the peers' JSON.
@@ -181,6 +182,51 @@ fn trace_all_moller_trumbore(g: &Geometry, camera: &Camera) -> usize {
     })
 }
 
+/// The pixel-centre rays of 8x8 tiles, bands of 8 rows in parallel, handed to `trace` a tile at
+/// a time (the render loop's shape, without the frustum skip); returns how many hit.
+fn trace_tiles(
+    camera: &Camera,
+    trace: impl Fn(&[obvhs::ray::Ray], &mut [Option<Hit>]) + Sync,
+) -> usize {
+    let (w, h) = (camera.width as usize, camera.height as usize);
+    (0..h.div_ceil(8))
+        .into_par_iter()
+        .map(|band| {
+            let rows = 8.min(h - 8 * band);
+            let mut rays = [camera.ray(0.5, 0.5); 64];
+            let mut hits = [None; 64];
+            let mut count = 0;
+            for x0 in (0..w).step_by(8) {
+                let tw = 8.min(w - x0);
+                let n = tw * rows;
+                for (i, ray) in rays[..n].iter_mut().enumerate() {
+                    let (row, col) = (8 * band + i / tw, x0 + i % tw);
+                    *ray = camera.ray(col as f32 + 0.5, row as f32 + 0.5);
+                }
+                trace(&rays[..n], &mut hits[..n]);
+                count += hits[..n].iter().filter(|h| h.is_some()).count();
+            }
+            count
+        })
+        .sum()
+}
+
+/// `trace_tiles` with one `closest_hit` per ray.
+fn trace_tiles_single(g: &Geometry, camera: &Camera) -> usize {
+    trace_tiles(camera, |rays, hits| {
+        for (ray, hit) in rays.iter().zip(hits) {
+            *hit = g.bvh.closest_hit(ray);
+        }
+    })
+}
+
+/// `trace_tiles` with one packet per tile, in the compiled copy `simd`.
+fn trace_tiles_packet(g: &Geometry, camera: &Camera, simd: Simd) -> usize {
+    trace_tiles(camera, |rays, hits| {
+        g.bvh.closest_hits_with(simd, rays, hits)
+    })
+}
+
 /// Times `f` in a benchmark named `name` of `group`.
 fn time_render(
     group: &mut criterion::BenchmarkGroup<'_, criterion::measurement::WallTime>,
@@ -230,6 +276,27 @@ fn benches(c: &mut Criterion) {
     group.bench_function("trace", |b| {
         b.iter(|| with_threads(threads, || trace_all(&geometry, camera)))
     });
+    // Packets: the same hits as single rays (checked ray by ray in the unit tests; here the count).
+    let single_tiles = with_threads(threads, || trace_tiles_single(&geometry, camera));
+    assert_eq!(single_tiles, hits);
+    for simd in [Simd::Avx2, Simd::Portable]
+        .into_iter()
+        .filter(|s| s.available())
+    {
+        let n = with_threads(threads, || trace_tiles_packet(&geometry, camera, simd));
+        assert_eq!(n, hits, "{simd:?}");
+    }
+    group.bench_function("trace_tiles_single", |b| {
+        b.iter(|| with_threads(threads, || trace_tiles_single(&geometry, camera)))
+    });
+    for simd in [Simd::Avx2, Simd::Portable]
+        .into_iter()
+        .filter(|s| s.available())
+    {
+        group.bench_function(format!("trace_tiles_packet_{simd:?}"), |b| {
+            b.iter(|| with_threads(threads, || trace_tiles_packet(&geometry, camera, simd)))
+        });
+    }
     group.bench_function("trace_moller_trumbore", |b| {
         b.iter(|| with_threads(threads, || trace_all_moller_trumbore(&geometry, camera)))
     });

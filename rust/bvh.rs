@@ -15,13 +15,15 @@ use std::time::{Duration, Instant};
 
 use glam::{DVec3, UVec2, Vec3A, Vec4};
 use obvhs::{
-    bvh2::reinsertion::ReinsertionOptimizer,
+    bvh2::{leaf_collapser, reinsertion::ReinsertionOptimizer, Bvh2},
     cwbvh::{bvh2_to_cwbvh::bvh2_to_cwbvh, node::extract_byte64, node::CwBvhNode, CwBvh},
     ploc::PlocBuilder,
     ray::Ray,
     triangle::Triangle,
     BvhBuildParams,
 };
+
+use crate::packet::{PacketBvh, Simd, PACKET_LEAF_MAX};
 
 /// How much work the builder spends on tree quality (obvhs presets).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
@@ -81,12 +83,14 @@ pub struct Hit {
     /// Index of the triangle in the input of `Bvh::build`.
     pub triangle: u32,
     /// Position of the triangle in the BVH's leaf order (for `Bvh::vertices`).
-    slot: u32,
+    pub(crate) slot: u32,
 }
 
 /// The BVH and its triangles in leaf order.
 pub struct Bvh {
     cwbvh: CwBvh,
+    /// The binary tree of the same build, for packets of camera rays (`closest_hits`).
+    packet: PacketBvh,
     /// Triangle vertices, in the order of `cwbvh.primitive_indices`.
     leaf_tris: Vec<[Vec3A; 3]>,
     /// Input index of each entry of `leaf_tris`.
@@ -137,7 +141,8 @@ pub fn offset_origin(p: Vec3A, n: Vec3A) -> Vec3A {
 /// time in SSE), with one change: obvhs clamps the entry distance to a fixed 1e-4 instead of
 /// `ray.tmin`, so boxes a ray leaves within 1e-4 of its origin are skipped, and with them a
 /// surface 1e-4 in front of the camera or an occluder 1e-4 from a shadow ray's start. Here the
-/// ray's own interval is used, so visibility does not depend on an absolute distance.
+/// ray's own interval is used, so visibility does not depend on an absolute distance; and the
+/// far distance is widened by `QUANTIZED_FAR` so rounding never culls a box the ray touches.
 #[inline(always)]
 fn intersect_node(node: &CwBvhNode, ray: &Ray, oct_inv4: u32) -> u32 {
     let dir_inv = node.compute_extent() * ray.inv_direction;
@@ -170,9 +175,10 @@ fn intersect_node(node: &CwBvhNode, ray: &Ray, oct_inv4: u32) -> u32 {
             .max(y0 * dir_inv.y + origin.y)
             .max(z0 * dir_inv.z + origin.z)
             .max(tmin_ray);
-        let far = (x1 * dir_inv.x + origin.x)
+        let far = ((x1 * dir_inv.x + origin.x)
             .min(y1 * dir_inv.y + origin.y)
             .min(z1 * dir_inv.z + origin.z)
+            * QUANTIZED_FAR)
             .min(tmax_ray);
         let mask = near.cmple(far).bitmask();
         for j in 0..4 {
@@ -187,18 +193,18 @@ fn intersect_node(node: &CwBvhNode, ray: &Ray, oct_inv4: u32) -> u32 {
 
 /// Per-ray constants of the watertight test: the axis permutation and the shear.
 #[derive(Clone, Copy, Debug)]
-struct RayShear {
-    kx: usize,
-    ky: usize,
-    kz: usize,
-    sx: f32,
-    sy: f32,
-    sz: f32,
+pub(crate) struct RayShear {
+    pub(crate) kx: usize,
+    pub(crate) ky: usize,
+    pub(crate) kz: usize,
+    pub(crate) sx: f32,
+    pub(crate) sy: f32,
+    pub(crate) sz: f32,
 }
 
 impl RayShear {
     #[inline(always)]
-    fn new(d: Vec3A) -> Self {
+    pub(crate) fn new(d: Vec3A) -> Self {
         // kz = dominant axis of the direction; swap kx, ky to keep the winding when d[kz] < 0.
         let a = d.abs();
         let kz = if a.x > a.y {
@@ -228,9 +234,57 @@ impl RayShear {
     }
 }
 
-/// Watertight ray/triangle test. Returns `(t, u, v)` for `t` in `(tmin, tmax)`.
+/// A triangle hit before it is resolved into a `Hit`.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Candidate {
+    pub(crate) t: f32,
+    pub(crate) u: f32,
+    pub(crate) v: f32,
+    /// Upper bound on the exact distance of this hit, for culling nodes (see `cull_bound`).
+    pub(crate) cull: f32,
+}
+
+/// Multiplier of a slab test's far distance that makes it conservative under rounding: Ize
+/// (2013), "Robust BVH Ray Traversal" (JCGT 2(2)), `1 + 2 gamma(3)` with `gamma(n) = n eps / (1 -
+/// n eps)`, eps = 2^-24; rounded up.
+pub(crate) const ROBUST_FAR: f32 = 1.0 + 4.0 * f32::EPSILON;
+
+/// `ROBUST_FAR` for the CWBVH's quantized node test, whose slab distances are sums of two
+/// products (`q ext / d + (p - o) / d`) that can each be several times the result: 2^-14, about
+/// 40 times the largest error seen (a ray through a fan's shared vertex, touching the corner of
+/// one triangle's box), at the cost of entering boxes the ray passes within 6e-5 of its
+/// distance.
+const QUANTIZED_FAR: f32 = 1.0 + 1.0 / 16_384.0;
+
+/// The distance past which nodes may be culled once a hit at `t` is known, where `magnitude`
+/// is `|sz / det| (|U az| + |V bz| + |W cz|)`, the size of the terms that summed to `t`.
+///
+/// Culling at `t` itself is not enough for a deterministic closest hit: a second triangle hit at
+/// exactly the same computed `t` (a ray through a shared edge or vertex) must still be found, so
+/// the tie can go to the smaller input index whatever the traversal order. Its computed `t` can
+/// differ from the exact distance by rounding, and the node test rounds too; the bound adds a
+/// margin of `2^-18` of the magnitude of the terms (far above the few ulps each of the dozen
+/// operations can lose) and `2^-20` relative for the node test.
 #[inline(always)]
-fn intersect(ray: &Ray, s: &RayShear, tri: &[Vec3A; 3]) -> Option<(f32, f32, f32)> {
+pub(crate) fn cull_bound(t: f32, magnitude: f32) -> f32 {
+    (t + magnitude * (1.0 / 262_144.0)) * (1.0 + 1.0 / 1_048_576.0)
+}
+
+/// True when a hit at `t` on triangle `id` beats the best so far: the closer one, and on an
+/// exact tie in `t` the smaller input index, so the result never depends on traversal order
+/// (nor on the BVH the builder made).
+#[inline(always)]
+pub(crate) fn closer(t: f32, id: u32, best_t: f32, best_id: u32) -> bool {
+    t < best_t || (t == best_t && id < best_id)
+}
+
+/// Watertight ray/triangle test. Returns the hit for `t` in `(tmin, tmax]`.
+///
+/// The division-free range test uses the ray's own interval only, never the best hit so far:
+/// `T > tmax det` can round differently from `T / det > tmax` and so reject an exact tie; the
+/// caller compares computed distances with `closer` instead.
+#[inline(always)]
+pub(crate) fn intersect(ray: &Ray, s: &RayShear, tri: &[Vec3A; 3]) -> Option<Candidate> {
     let a = tri[0] - ray.origin;
     let b = tri[1] - ray.origin;
     let c = tri[2] - ray.origin;
@@ -274,7 +328,15 @@ fn intersect(ray: &Ray, s: &RayShear, tri: &[Vec3A; 3]) -> Option<(f32, f32, f32
         return None;
     }
     let inv = 1.0 / det;
-    Some((t_scaled * inv, v * inv, w * inv))
+    let t = t_scaled * inv;
+    let magnitude =
+        (s.sz * inv).abs() * ((u * a[s.kz]).abs() + (v * b[s.kz]).abs() + (w * c[s.kz]).abs());
+    Some(Candidate {
+        t,
+        u: v * inv,
+        v: w * inv,
+        cull: cull_bound(t, magnitude),
+    })
 }
 
 /// True when the triangle has zero area (collinear or repeated vertices), or an area so small
@@ -303,10 +365,18 @@ impl Bvh {
                 Triangle { v0, v1, v2 }
             })
             .collect();
-        let cwbvh = if prims.is_empty() {
-            CwBvh::default()
+        let (cwbvh, packet) = if prims.is_empty() {
+            (CwBvh::default(), PacketBvh::default())
         } else {
-            build_cwbvh(&prims, quality.params())
+            let (cwbvh, bvh2) = build_trees(&prims, quality.params());
+            // The packet tree's leaves name triangles by their slot in the CWBVH's leaf order
+            // (the first slot, when spatial splits repeat a triangle).
+            let mut slot_of_prim = vec![u32::MAX; prims.len()];
+            for (slot, &p) in cwbvh.primitive_indices.iter().enumerate().rev() {
+                slot_of_prim[p as usize] = slot as u32;
+            }
+            let packet = PacketBvh::new(&bvh2, &slot_of_prim);
+            (cwbvh, packet)
         };
         let leaf_ids: Vec<u32> = cwbvh
             .primitive_indices
@@ -316,6 +386,7 @@ impl Bvh {
         let leaf_tris = leaf_ids.iter().map(|&i| tris[i as usize]).collect();
         Bvh {
             cwbvh,
+            packet,
             leaf_tris,
             leaf_ids,
             build_time: start.elapsed(),
@@ -367,8 +438,9 @@ impl Bvh {
             return None;
         }
         let shear = RayShear::new(ray.direction);
+        // Nodes are culled at `cull_bound` of the best hit, not at its `t` (ties stay findable).
         let mut traverse_ray = *ray;
-        let mut best: Option<(f32, f32, f32, u32)> = None;
+        let mut best: Option<Hit> = None;
         let mut state = self.cwbvh.new_traversal(ray.direction);
         let mut node;
         obvhs::traverse!(
@@ -378,21 +450,38 @@ impl Bvh {
             intersect_node(node, &traverse_ray, state.oct_inv4),
             {
                 let slot = state.primitive_id;
-                if let Some((t, u, v)) =
-                    intersect(&traverse_ray, &shear, &self.leaf_tris[slot as usize])
-                {
-                    traverse_ray.tmax = t;
-                    best = Some((t, u, v, slot));
+                if let Some(c) = intersect(ray, &shear, &self.leaf_tris[slot as usize]) {
+                    let id = self.leaf_ids[slot as usize];
+                    let (best_t, best_id) =
+                        best.map_or((f32::INFINITY, u32::MAX), |b| (b.t, b.triangle));
+                    if closer(c.t, id, best_t, best_id) {
+                        traverse_ray.tmax = traverse_ray.tmax.min(c.cull);
+                        best = Some(Hit {
+                            t: c.t,
+                            u: c.u,
+                            v: c.v,
+                            triangle: id,
+                            slot,
+                        });
+                    }
                 }
             }
         );
-        best.map(|(t, u, v, slot)| Hit {
-            t,
-            u,
-            v,
-            triangle: self.leaf_ids[slot as usize],
-            slot,
-        })
+        best
+    }
+
+    /// The closest hit of each of `rays` into `hits` (same length), exactly as `closest_hit`
+    /// finds it, traced in packets of 64: for coherent rays such as the camera rays of a tile.
+    #[inline]
+    pub fn closest_hits(&self, rays: &[Ray], hits: &mut [Option<Hit>]) {
+        self.closest_hits_with(Simd::detect(), rays, hits);
+    }
+
+    /// `closest_hits` with a chosen compiled copy (`Simd::Avx2` falls back to the portable one
+    /// on CPUs without AVX2); for tests and benchmarks of both.
+    pub fn closest_hits_with(&self, simd: Simd, rays: &[Ray], hits: &mut [Option<Hit>]) {
+        self.packet
+            .closest_hits(simd, &self.leaf_tris, &self.leaf_ids, rays, hits);
     }
 
     /// Benchmark baseline only: closest hit with obvhs's Moller-Trumbore test (not watertight,
@@ -444,8 +533,9 @@ impl Bvh {
 }
 
 /// obvhs's `build_cwbvh_from_tris` without its debug-build validation (which dominates test time
-/// on real meshes); tests call `CwBvh::validate` themselves on small inputs.
-fn build_cwbvh(prims: &[Triangle], params: BvhBuildParams) -> CwBvh {
+/// on real meshes); tests call `CwBvh::validate` themselves on small inputs. Also returns the
+/// binary BVH it converted, with leaves collapsed by SAH (for `PacketBvh`).
+fn build_trees(prims: &[Triangle], params: BvhBuildParams) -> (CwBvh, Bvh2) {
     use obvhs::splits::split_aabbs_preset;
     let mut bvh2 = if params.pre_split {
         let mut aabbs: Vec<_> = prims.iter().map(|t| t.aabb()).collect();
@@ -472,7 +562,9 @@ fn build_cwbvh(prims: &[Triangle], params: BvhBuildParams) -> CwBvh {
     };
     bvh2.uses_spatial_splits = params.pre_split;
     ReinsertionOptimizer::default().run(&mut bvh2, params.reinsertion_batch_ratio, None);
-    bvh2_to_cwbvh(&bvh2, params.max_prims_per_leaf.clamp(1, 3), true, false)
+    let cwbvh = bvh2_to_cwbvh(&bvh2, params.max_prims_per_leaf.clamp(1, 3), true, false);
+    leaf_collapser::collapse(&mut bvh2, PACKET_LEAF_MAX, 1.0);
+    (cwbvh, bvh2)
 }
 
 #[cfg(test)]
@@ -497,16 +589,17 @@ pub(crate) mod tests {
             if is_degenerate(tri) {
                 continue;
             }
-            if let Some((t, _, _)) = intersect(ray, &shear, tri) {
-                if best.is_none_or(|(bt, _)| t < bt) {
-                    best = Some((t, i as u32));
+            if let Some(c) = intersect(ray, &shear, tri) {
+                let (bt, bi) = best.unwrap_or((f32::INFINITY, u32::MAX));
+                if closer(c.t, i as u32, bt, bi) {
+                    best = Some((c.t, i as u32));
                 }
             }
         }
         best
     }
 
-    fn sphere_tris(n: usize) -> Vec<[Vec3A; 3]> {
+    pub(crate) fn sphere_tris(n: usize) -> Vec<[Vec3A; 3]> {
         // UV sphere of radius 1: n rings x 2n segments.
         let p = |i: usize, j: usize| {
             let th = std::f32::consts::PI * i as f32 / n as f32;
@@ -681,6 +774,70 @@ pub(crate) mod tests {
                     bvh.closest_hit(&ray).is_some(),
                     "escaped at {t:?} from {o:?}"
                 );
+            }
+        }
+    }
+
+    #[test]
+    fn build_presets_give_identical_hits_through_shared_edges_and_vertices() {
+        // A 12 x 12 grid of unit squares (two triangles each) in z = 0, and rays from random
+        // points above and below aimed exactly at its vertices and edge midpoints, where two to
+        // six triangles are hit at the same distance: the tie-break makes the answer the same
+        // whatever tree the preset builds, in both the single-ray and the packet traversal.
+        let n = 12;
+        let p = |i: usize, j: usize| Vec3A::new(i as f32 - 6.0, j as f32 - 6.0, 0.0);
+        let mut tris = Vec::new();
+        for i in 0..n {
+            for j in 0..n {
+                tris.push([p(i, j), p(i + 1, j), p(i + 1, j + 1)]);
+                tris.push([p(i, j), p(i + 1, j + 1), p(i, j + 1)]);
+            }
+        }
+        let mut rng = Rng(3);
+        let mut rays = Vec::new();
+        for i in 1..n {
+            for j in 1..n {
+                for target in [
+                    p(i, j),
+                    (p(i, j) + p(i + 1, j)) * 0.5,
+                    (p(i, j) + p(i + 1, j + 1)) * 0.5,
+                ] {
+                    let side = if rng.f32() < 0.5 { 1.0 } else { -1.0 };
+                    let o = Vec3A::new(
+                        rng.f32() * 8.0 - 4.0,
+                        rng.f32() * 8.0 - 4.0,
+                        side * (1.0 + rng.f32() * 5.0),
+                    );
+                    rays.push(new_ray(o, (target - o).normalize(), 0.0, f32::INFINITY));
+                }
+            }
+        }
+        let key =
+            |h: Option<Hit>| h.map(|h| (h.t.to_bits(), h.u.to_bits(), h.v.to_bits(), h.triangle));
+        let mut reference: Option<Vec<_>> = None;
+        for quality in [
+            BuildQuality::Fastest,
+            BuildQuality::VeryFast,
+            BuildQuality::Fast,
+            BuildQuality::Medium,
+            BuildQuality::Slow,
+            BuildQuality::VerySlow,
+        ] {
+            let bvh = Bvh::build(&tris, quality);
+            let single: Vec<_> = rays.iter().map(|r| key(bvh.closest_hit(r))).collect();
+            assert!(
+                single.iter().all(Option::is_some),
+                "{quality:?}: a ray escaped"
+            );
+            let mut hits = vec![None; rays.len()];
+            for simd in [Simd::Portable, Simd::Avx2] {
+                bvh.closest_hits_with(simd, &rays, &mut hits);
+                let packet: Vec<_> = hits.iter().map(|&h| key(h)).collect();
+                assert_eq!(packet, single, "{quality:?} {simd:?}");
+            }
+            match &reference {
+                None => reference = Some(single),
+                Some(r) => assert_eq!(&single, r, "{quality:?}"),
             }
         }
     }

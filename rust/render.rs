@@ -471,9 +471,11 @@ fn render_band<K: Kernel>(
             // misses (about 70% of the bunny benchmark's tiles).
             let t0 = Instant::now();
             if tile_visible {
-                for (ray, hit) in rays[..count].iter().zip(hits.iter_mut()) {
-                    *hit = geometry.bvh.closest_hit(ray);
-                }
+                // One packet: the tile's rays are coherent (`Bvh::closest_hits`, same hits as
+                // `closest_hit` ray by ray).
+                geometry
+                    .bvh
+                    .closest_hits(&rays[..count], &mut hits[..count]);
             } else {
                 hits[..count].fill(None);
             }

@@ -1,0 +1,680 @@
+//! Packets of coherent rays (the camera rays of one 8x8 tile) traced together through a
+//! binary BVH: `Bvh::closest_hits`.
+//!
+//! Traversal is Wald, Boulos and Shirley's ranged packet traversal ("Ray Tracing Deformable
+//! Scenes Using Dynamic Bounding Volume Hierarchies", ACM TOG 26(1), 2007): a packet of up to 64
+//! rays walks the tree once; at each node it looks for the *first active ray* (the first ray,
+//! from the parent's first, whose slab test hits the box), and culls the node when there is
+//! none, so a node costs one 8-ray slab test in the common case where the parent's first ray
+//! still hits. Children are visited near-first by the sign of that ray's direction on the axis
+//! that separates their centroids. Leaves (up to `PACKET_LEAF_MAX` triangles, collapsed by SAH
+//! from the PLOC tree the CWBVH is built from) test each triangle against every 8-ray chunk
+//! that hits the leaf's box.
+//!
+//! Rays are stored as structure of arrays, 8 lanes per chunk; the slab and triangle tests are
+//! plain loops over `[f32; 8]` that LLVM vectorises: compiled once with AVX2 enabled (one ymm
+//! register per chunk) and once for baseline x86-64 (two SSE2 registers), chosen at run time
+//! (`Simd::detect`), never with `target-cpu=native`.
+//!
+//! The result is exactly the single-ray `Bvh::closest_hit`: the same watertight test (Woop,
+//! Benthin and Wald 2013) with the same operations in the same order (Rust never contracts a
+//! product and a sum into an FMA, with or without AVX2), the same tie-break (`closer`), and
+//! every lane that needs the f64 edge recompute, or whose axis permutation differs from the
+//! packet's first ray, traced by the scalar `intersect` itself. Culling is conservative (the
+//! robust slab test of Ize 2013 against `cull_bound`), so the closest hit is found whatever the
+//! order; extra triangle tests of rays that would not have visited a leaf only add candidates
+//! that the tie-break orders the same way.
+
+use std::sync::OnceLock;
+
+use glam::Vec3A;
+use obvhs::{bvh2::Bvh2, faststack::FastStack, ray::Ray};
+
+use crate::bvh::{closer, cull_bound, intersect, Hit, RayShear, ROBUST_FAR};
+
+/// Rays per packet: one 8x8 tile.
+pub const PACKET: usize = 64;
+/// Lanes per chunk: one AVX2 register of f32.
+const LANES: usize = 8;
+const CHUNKS: usize = PACKET / LANES;
+/// Most triangles per leaf of the packet tree. Packets amortise a node over many rays, so
+/// larger leaves than the CWBVH's 3 pay less for traversal.
+pub(crate) const PACKET_LEAF_MAX: u32 = 4;
+
+type F8 = [f32; LANES];
+
+/// Which compiled copy of the packet code runs.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Simd {
+    /// Baseline x86-64 (SSE2) or the target's default: runs everywhere.
+    Portable,
+    /// AVX2 (8 lanes per instruction); used only where the CPU has it.
+    Avx2,
+}
+
+impl Simd {
+    /// The fastest copy this CPU runs, decided once; `PHONGTRACE_SIMD=portable` forces the
+    /// portable one.
+    pub fn detect() -> Simd {
+        static CHOICE: OnceLock<Simd> = OnceLock::new();
+        *CHOICE.get_or_init(|| {
+            let forced = std::env::var("PHONGTRACE_SIMD").is_ok_and(|v| v == "portable");
+            if !forced && Simd::Avx2.available() {
+                Simd::Avx2
+            } else {
+                Simd::Portable
+            }
+        })
+    }
+
+    /// True when this CPU can run this copy.
+    pub fn available(self) -> bool {
+        match self {
+            Simd::Portable => true,
+            #[cfg(target_arch = "x86_64")]
+            Simd::Avx2 => std::arch::is_x86_feature_detected!("avx2"),
+            #[cfg(not(target_arch = "x86_64"))]
+            Simd::Avx2 => false,
+        }
+    }
+}
+
+/// A node of the packet tree: 32 bytes, children side by side.
+#[derive(Clone, Copy, Debug, Default)]
+struct Node {
+    min: [f32; 3],
+    /// Inner node: index of the child with the lower centroid on `axis` (the other follows it).
+    /// Leaf: index of its first entry in `PacketBvh::slots`.
+    first: u32,
+    max: [f32; 3],
+    /// Triangles in the leaf; 0 for an inner node.
+    count: u16,
+    /// Inner node: the axis along which the children's centroids differ most.
+    axis: u16,
+}
+
+/// The binary BVH for packets; leaves name triangles by their slot in `Bvh`'s leaf order.
+#[derive(Default)]
+pub(crate) struct PacketBvh {
+    nodes: Vec<Node>,
+    slots: Vec<u32>,
+    /// Depth of the tree (root = 1): bounds the traversal stack.
+    depth: usize,
+}
+
+impl PacketBvh {
+    /// Converts obvhs's binary tree (node 0 the root, children at `first_index` and the next);
+    /// `slot_of_prim` maps its primitive indices to leaf slots. Depth-first order, so a subtree
+    /// is contiguous in memory.
+    pub(crate) fn new(bvh2: &Bvh2, slot_of_prim: &[u32]) -> PacketBvh {
+        let mut nodes = vec![Node::default()];
+        let mut slots = Vec::with_capacity(bvh2.primitive_indices.len());
+        let mut depth = 0;
+        let mut todo = vec![(0usize, 0usize, 1usize)];
+        while let Some((from, to, level)) = todo.pop() {
+            depth = depth.max(level);
+            let n = &bvh2.nodes[from];
+            let (min, max) = (n.aabb.min.to_array(), n.aabb.max.to_array());
+            if n.is_leaf() {
+                let prims = n.first_index as usize..(n.first_index + n.prim_count) as usize;
+                nodes[to] = Node {
+                    min,
+                    first: slots.len() as u32,
+                    max,
+                    count: n.prim_count as u16,
+                    axis: 0,
+                };
+                slots.extend(
+                    bvh2.primitive_indices[prims]
+                        .iter()
+                        .map(|&p| slot_of_prim[p as usize]),
+                );
+            } else {
+                let (l, r) = (n.first_index as usize, n.first_index as usize + 1);
+                let d = bvh2.nodes[r].aabb.center() - bvh2.nodes[l].aabb.center();
+                let axis = d.abs().max_position();
+                let (low, high) = if d[axis] >= 0.0 { (l, r) } else { (r, l) };
+                let base = nodes.len();
+                nodes.extend([Node::default(); 2]);
+                nodes[to] = Node {
+                    min,
+                    first: base as u32,
+                    max,
+                    count: 0,
+                    axis: axis as u16,
+                };
+                todo.push((high, base + 1, level + 1));
+                todo.push((low, base, level + 1));
+            }
+        }
+        PacketBvh {
+            nodes,
+            slots,
+            depth,
+        }
+    }
+
+    /// Closest hits of `rays` (any number; traced 64 at a time) into `hits`.
+    pub(crate) fn closest_hits(
+        &self,
+        simd: Simd,
+        tris: &[[Vec3A; 3]],
+        ids: &[u32],
+        rays: &[Ray],
+        hits: &mut [Option<Hit>],
+    ) {
+        assert_eq!(rays.len(), hits.len(), "one hit per ray");
+        if self.nodes.is_empty() {
+            hits.fill(None);
+            return;
+        }
+        let simd = if simd.available() {
+            simd
+        } else {
+            Simd::Portable
+        };
+        let scene = Scene {
+            bvh: self,
+            tris,
+            ids,
+        };
+        for (rays, hits) in rays.chunks(PACKET).zip(hits.chunks_mut(PACKET)) {
+            match simd {
+                #[cfg(target_arch = "x86_64")]
+                // SAFETY: `available` checked that this CPU has AVX2.
+                Simd::Avx2 => unsafe { trace_avx2(&scene, rays, hits) },
+                _ => trace_portable(&scene, rays, hits),
+            }
+        }
+    }
+}
+
+/// What a packet traverses: the tree and the triangles it names.
+struct Scene<'a> {
+    bvh: &'a PacketBvh,
+    /// Triangles by leaf slot.
+    tris: &'a [[Vec3A; 3]],
+    /// Input index by leaf slot.
+    ids: &'a [u32],
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn trace_avx2(scene: &Scene, rays: &[Ray], hits: &mut [Option<Hit>]) {
+    trace(scene, rays, hits);
+}
+
+fn trace_portable(scene: &Scene, rays: &[Ray], hits: &mut [Option<Hit>]) {
+    trace(scene, rays, hits);
+}
+
+/// One packet, start to finish; inlined into each compiled copy.
+#[inline(always)]
+fn trace(scene: &Scene, rays: &[Ray], hits: &mut [Option<Hit>]) {
+    let mut p = Packet::new(rays);
+    obvhs::fast_stack!((u32, u32), (48, 96), scene.bvh.depth + 1, stack, {
+        p.traverse(scene, &mut stack)
+    });
+    p.write(hits);
+}
+
+/// The rays of a packet and their best hits so far, 8 lanes per chunk. Lanes past the last ray
+/// repeat ray 0 (harmless arithmetic) and are masked out of every decision.
+struct Packet<'a> {
+    rays: &'a [Ray],
+    /// Chunks holding at least one ray.
+    chunks: usize,
+    /// Lanes of each chunk that hold a ray.
+    valid: [u32; CHUNKS],
+    /// Origin and inverse direction per axis (for slab tests).
+    origin: [[F8; CHUNKS]; 3],
+    inv: [[F8; CHUNKS]; 3],
+    tmin: [F8; CHUNKS],
+    tmax: [F8; CHUNKS],
+    /// The ray's `tmin`, or +inf for lanes the 8-wide triangle test must reject (their axis
+    /// permutation is not the packet's: the scalar test traces them).
+    tmin_tri: [F8; CHUNKS],
+    /// Lanes traced by the scalar triangle test.
+    scalar: [u32; CHUNKS],
+    /// The packet's axis permutation (its first ray's) and each lane's permuted origin and shear.
+    perm: [usize; 3],
+    okx: [F8; CHUNKS],
+    oky: [F8; CHUNKS],
+    okz: [F8; CHUNKS],
+    sx: [F8; CHUNKS],
+    sy: [F8; CHUNKS],
+    sz: [F8; CHUNKS],
+    shears: [RayShear; PACKET],
+    /// Best hit so far per lane (`id = u32::MAX`: none) and the distance nodes are culled at.
+    t: [F8; CHUNKS],
+    u: [F8; CHUNKS],
+    v: [F8; CHUNKS],
+    id: [[u32; LANES]; CHUNKS],
+    slot: [[u32; LANES]; CHUNKS],
+    cull: [F8; CHUNKS],
+}
+
+/// `a < b ? a : b`, one `minps` (the rays' and boxes' values are never NaN here).
+#[inline(always)]
+fn min(a: f32, b: f32) -> f32 {
+    if a < b {
+        a
+    } else {
+        b
+    }
+}
+
+/// `a > b ? a : b`, one `maxps`.
+#[inline(always)]
+fn max(a: f32, b: f32) -> f32 {
+    if a > b {
+        a
+    } else {
+        b
+    }
+}
+
+impl<'a> Packet<'a> {
+    #[inline(always)]
+    fn new(rays: &'a [Ray]) -> Packet<'a> {
+        debug_assert!(!rays.is_empty() && rays.len() <= PACKET);
+        let n = rays.len();
+        let first = RayShear::new(rays[0].direction);
+        let zero = [[0.0; LANES]; CHUNKS];
+        let mut p = Packet {
+            rays,
+            chunks: n.div_ceil(LANES),
+            valid: [0; CHUNKS],
+            origin: [zero; 3],
+            inv: [zero; 3],
+            tmin: zero,
+            tmax: zero,
+            tmin_tri: zero,
+            scalar: [0; CHUNKS],
+            perm: [first.kx, first.ky, first.kz],
+            okx: zero,
+            oky: zero,
+            okz: zero,
+            sx: zero,
+            sy: zero,
+            sz: zero,
+            shears: [first; PACKET],
+            t: [[f32::INFINITY; LANES]; CHUNKS],
+            u: zero,
+            v: zero,
+            id: [[u32::MAX; LANES]; CHUNKS],
+            slot: [[u32::MAX; LANES]; CHUNKS],
+            cull: zero,
+        };
+        for i in 0..PACKET {
+            let (c, l) = (i / LANES, i % LANES);
+            let r = &rays[if i < n { i } else { 0 }];
+            let s = if i < n {
+                RayShear::new(r.direction)
+            } else {
+                first
+            };
+            p.shears[i] = s;
+            for k in 0..3 {
+                p.origin[k][c][l] = r.origin[k];
+                p.inv[k][c][l] = r.inv_direction[k];
+            }
+            p.tmin[c][l] = r.tmin;
+            p.tmax[c][l] = r.tmax;
+            p.cull[c][l] = r.tmax;
+            let same = [s.kx, s.ky, s.kz] == p.perm;
+            p.tmin_tri[c][l] = if same { r.tmin } else { f32::INFINITY };
+            if i < n {
+                p.valid[c] |= 1 << l;
+                p.scalar[c] |= u32::from(!same) << l;
+            }
+            p.okx[c][l] = r.origin[first.kx];
+            p.oky[c][l] = r.origin[first.ky];
+            p.okz[c][l] = r.origin[first.kz];
+            p.sx[c][l] = s.sx;
+            p.sy[c][l] = s.sy;
+            p.sz[c][l] = s.sz;
+        }
+        p
+    }
+
+    /// Lanes of chunk `c` whose ray enters `node`'s box within `[tmin, cull]`: the slab test,
+    /// with the far distance widened by `ROBUST_FAR` so rounding never culls a touched box.
+    #[inline(always)]
+    fn slab(&self, c: usize, node: &Node) -> u32 {
+        let mut near = self.tmin[c];
+        let mut far = [f32::INFINITY; LANES];
+        for k in 0..3 {
+            let (o, inv) = (&self.origin[k][c], &self.inv[k][c]);
+            for l in 0..LANES {
+                let t0 = (node.min[k] - o[l]) * inv[l];
+                let t1 = (node.max[k] - o[l]) * inv[l];
+                near[l] = max(near[l], min(t0, t1));
+                far[l] = min(far[l], max(t0, t1));
+            }
+        }
+        let mut mask = 0;
+        for l in 0..LANES {
+            let far = min(far[l] * ROBUST_FAR, self.cull[c][l]);
+            mask |= u32::from(near[l] <= far) << l;
+        }
+        mask & self.valid[c]
+    }
+
+    /// The first ray at or after `from` that enters `node`, and the hit lanes of its chunk.
+    #[inline(always)]
+    fn first_active(&self, node: &Node, from: usize) -> Option<(usize, u32)> {
+        let mut c = from / LANES;
+        let mut mask = self.slab(c, node) & (!0u32 << (from % LANES));
+        while mask == 0 {
+            c += 1;
+            if c >= self.chunks {
+                return None;
+            }
+            mask = self.slab(c, node);
+        }
+        Some((c * LANES + mask.trailing_zeros() as usize, mask))
+    }
+
+    /// Ranged traversal of the whole tree.
+    #[inline(always)]
+    fn traverse(&mut self, scene: &Scene, stack: &mut impl FastStack<(u32, u32)>) {
+        let nodes = &scene.bvh.nodes;
+        stack.push((0, 0));
+        while let Some((index, from)) = stack.pop() {
+            let node = &nodes[index as usize];
+            let Some((first, mask)) = self.first_active(node, from as usize) else {
+                continue;
+            };
+            if node.count == 0 {
+                // Near child first, by the first active ray's direction along the split axis.
+                let (c, l) = (first / LANES, first % LANES);
+                let flip = u32::from(self.inv[node.axis as usize][c][l] < 0.0);
+                stack.push((node.first + (1 - flip), first as u32));
+                stack.push((node.first + flip, first as u32));
+                continue;
+            }
+            // Leaf: the chunks with a ray in the box, then every triangle against each of them.
+            let mut masks = [0u32; CHUNKS];
+            let c0 = first / LANES;
+            masks[c0] = mask;
+            for (c, m) in masks.iter_mut().enumerate().take(self.chunks).skip(c0 + 1) {
+                *m = self.slab(c, node);
+            }
+            let refs = node.first as usize..node.first as usize + node.count as usize;
+            for &slot in &scene.bvh.slots[refs] {
+                let tri = &scene.tris[slot as usize];
+                let id = scene.ids[slot as usize];
+                for (c, &m) in masks.iter().enumerate().take(self.chunks).skip(c0) {
+                    if m != 0 {
+                        self.intersect_chunk(c, tri, id, slot);
+                    }
+                }
+            }
+        }
+    }
+
+    /// The watertight test of `tri` against the 8 lanes of chunk `c`, exactly as
+    /// `bvh::intersect` computes it; lanes that need the f64 edge recompute (an edge function
+    /// exactly 0) or have their own axis permutation go through `intersect` itself.
+    #[inline(always)]
+    fn intersect_chunk(&mut self, c: usize, tri: &[Vec3A; 3], id: u32, slot: u32) {
+        let [kx, ky, kz] = self.perm;
+        let (p0, p1, p2) = (tri[0], tri[1], tri[2]);
+        let mut exact = 0u32;
+        for l in 0..LANES {
+            let (ox, oy, oz) = (self.okx[c][l], self.oky[c][l], self.okz[c][l]);
+            let (sx, sy, sz) = (self.sx[c][l], self.sy[c][l], self.sz[c][l]);
+            // Translate to the origin, shear and scale so the ray runs along +z.
+            let (az, bz, cz) = (p0[kz] - oz, p1[kz] - oz, p2[kz] - oz);
+            let ax = (p0[kx] - ox) - sx * az;
+            let ay = (p0[ky] - oy) - sy * az;
+            let bx = (p1[kx] - ox) - sx * bz;
+            let by = (p1[ky] - oy) - sy * bz;
+            let cx = (p2[kx] - ox) - sx * cz;
+            let cy = (p2[ky] - oy) - sy * cz;
+            // U = C x B, V = A x C, W = B x A.
+            let u = cx * by - cy * bx;
+            let v = ax * cy - ay * cx;
+            let w = bx * ay - by * ax;
+            let on_edge = u == 0.0 || v == 0.0 || w == 0.0;
+            exact |= u32::from(on_edge) << l;
+            let outside = (u < 0.0 || v < 0.0 || w < 0.0) && (u > 0.0 || v > 0.0 || w > 0.0);
+            let det = u + v + w;
+            let t_scaled = sz * (u * az + v * bz + w * cz);
+            let sign = det.signum();
+            let (t_abs, det_abs) = (t_scaled * sign, det * sign);
+            let in_range =
+                !(t_abs <= self.tmin_tri[c][l] * det_abs || t_abs > self.tmax[c][l] * det_abs);
+            let inv = 1.0 / det;
+            let t = t_scaled * inv;
+            let take = !on_edge
+                && !outside
+                && det != 0.0
+                && in_range
+                && closer(t, id, self.t[c][l], self.id[c][l]);
+            let magnitude = (sz * inv).abs() * ((u * az).abs() + (v * bz).abs() + (w * cz).abs());
+            let bound = cull_bound(t, magnitude);
+            self.t[c][l] = if take { t } else { self.t[c][l] };
+            self.u[c][l] = if take { v * inv } else { self.u[c][l] };
+            self.v[c][l] = if take { w * inv } else { self.v[c][l] };
+            self.id[c][l] = if take { id } else { self.id[c][l] };
+            self.slot[c][l] = if take { slot } else { self.slot[c][l] };
+            self.cull[c][l] = if take {
+                min(bound, self.cull[c][l])
+            } else {
+                self.cull[c][l]
+            };
+        }
+        let mut rest = (exact | self.scalar[c]) & self.valid[c];
+        while rest != 0 {
+            let l = rest.trailing_zeros() as usize;
+            rest &= rest - 1;
+            let i = c * LANES + l;
+            if let Some(h) = intersect(&self.rays[i], &self.shears[i], tri) {
+                if closer(h.t, id, self.t[c][l], self.id[c][l]) {
+                    self.t[c][l] = h.t;
+                    self.u[c][l] = h.u;
+                    self.v[c][l] = h.v;
+                    self.id[c][l] = id;
+                    self.slot[c][l] = slot;
+                    self.cull[c][l] = min(h.cull, self.cull[c][l]);
+                }
+            }
+        }
+    }
+
+    /// The best hit of each ray.
+    #[inline(always)]
+    fn write(&self, hits: &mut [Option<Hit>]) {
+        for (i, hit) in hits.iter_mut().enumerate() {
+            let (c, l) = (i / LANES, i % LANES);
+            *hit = (self.id[c][l] != u32::MAX).then(|| Hit {
+                t: self.t[c][l],
+                u: self.u[c][l],
+                v: self.v[c][l],
+                triangle: self.id[c][l],
+                slot: self.slot[c][l],
+            });
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::bvh::tests::{brute_force, sphere_tris, Rng};
+    use crate::bvh::{new_ray, BuildQuality, Bvh};
+
+    /// Every compiled copy this CPU runs.
+    fn copies() -> Vec<Simd> {
+        [Simd::Portable, Simd::Avx2]
+            .into_iter()
+            .filter(|s| s.available())
+            .collect()
+    }
+
+    /// A hit bit for bit.
+    fn bits(h: &Option<Hit>) -> Option<[u32; 5]> {
+        h.map(|h| {
+            [
+                h.t.to_bits(),
+                h.u.to_bits(),
+                h.v.to_bits(),
+                h.triangle,
+                h.slot,
+            ]
+        })
+    }
+
+    /// Asserts that packets give exactly `closest_hit`'s answer for every ray, in every copy;
+    /// returns how many rays hit.
+    fn assert_packets_match(bvh: &Bvh, rays: &[Ray]) -> usize {
+        let single: Vec<_> = rays.iter().map(|r| bits(&bvh.closest_hit(r))).collect();
+        for simd in copies() {
+            let mut hits = vec![None; rays.len()];
+            bvh.closest_hits_with(simd, rays, &mut hits);
+            for (i, (h, s)) in hits.iter().zip(&single).enumerate() {
+                assert_eq!(bits(h), *s, "{simd:?} ray {i}: {:?}", rays[i]);
+            }
+        }
+        single.iter().filter(|s| s.is_some()).count()
+    }
+
+    fn point(rng: &mut Rng, half: f32) -> Vec3A {
+        Vec3A::new(rng.f32() - 0.5, rng.f32() - 0.5, rng.f32() - 0.5) * (2.0 * half)
+    }
+
+    /// The rays of a `side` x `side` pinhole tile from `eye` toward `at`, `spread` wide.
+    fn tile(eye: Vec3A, at: Vec3A, side: usize, spread: f32) -> Vec<Ray> {
+        let f = (at - eye).normalize();
+        let (u, v) = f.any_orthonormal_pair();
+        (0..side * side)
+            .map(|i| {
+                let (x, y) = (
+                    (i % side) as f32 / side as f32,
+                    (i / side) as f32 / side as f32,
+                );
+                let d = f + spread * ((x - 0.5) * u + (y - 0.5) * v);
+                new_ray(eye, d.normalize(), 0.0, f32::INFINITY)
+            })
+            .collect()
+    }
+
+    #[test]
+    fn coherent_tiles_match_single_rays() {
+        let tris = sphere_tris(40);
+        let bvh = Bvh::build(&tris, BuildQuality::Fast);
+        let mut rng = Rng(5);
+        let mut hit = 0;
+        for k in 0..150 {
+            let eye = point(&mut rng, 4.0);
+            let eye = if eye.length() < 1.5 { eye * 3.0 } else { eye };
+            let at = point(&mut rng, 0.8);
+            hit += assert_packets_match(&bvh, &tile(eye, at, 8, 0.02 + 0.3 * (k % 5) as f32));
+        }
+        assert!(hit > 3000, "{hit} hits");
+    }
+
+    #[test]
+    fn incoherent_rays_match_single_rays() {
+        let tris = sphere_tris(24);
+        let bvh = Bvh::build(&tris, BuildQuality::Fast);
+        let mut rng = Rng(11);
+        // 64 random origins and directions per packet (mixed axis permutations), plus sizes
+        // that leave partial packets and partial chunks.
+        for n in [64, 1, 7, 8, 9, 63, 65, 130, 200] {
+            let rays: Vec<Ray> = (0..n)
+                .map(|_| {
+                    let o = point(&mut rng, 3.0);
+                    let d = (point(&mut rng, 0.6) - o).normalize();
+                    new_ray(o, d, 0.0, f32::INFINITY)
+                })
+                .collect();
+            assert_packets_match(&bvh, &rays);
+            // And the packet's answer is the brute-force closest hit.
+            let mut hits = vec![None; n];
+            bvh.closest_hits(&rays, &mut hits);
+            for (r, h) in rays.iter().zip(&hits) {
+                assert_eq!(h.map(|h| (h.t, h.triangle)), brute_force(&tris, r));
+            }
+        }
+    }
+
+    #[test]
+    fn rays_from_inside_grazing_and_ranged_match_single_rays() {
+        let tris = sphere_tris(32);
+        let bvh = Bvh::build(&tris, BuildQuality::Fast);
+        let mut rng = Rng(23);
+        // From inside the sphere: every ray hits.
+        let inside = tile(Vec3A::new(0.1, -0.2, 0.3), Vec3A::X, 8, 1.5);
+        assert_eq!(assert_packets_match(&bvh, &inside), 64);
+        // Grazing: tangent to the sphere, offsets around the silhouette.
+        let mut grazing = Vec::new();
+        for i in 0..256 {
+            let r = 1.0 + (i as f32 - 128.0) * 1e-4;
+            let a = rng.f32() * std::f32::consts::TAU;
+            let o = Vec3A::new(r * a.cos(), r * a.sin(), -3.0);
+            grazing.push(new_ray(o, Vec3A::Z, 0.0, f32::INFINITY));
+        }
+        assert!(assert_packets_match(&bvh, &grazing) > 50);
+        // tmin and tmax honoured: random intervals through the sphere.
+        let mut ranged = Vec::new();
+        for _ in 0..256 {
+            let tmin = rng.f32() * 3.0;
+            let tmax = tmin + rng.f32() * 3.0;
+            ranged.push(new_ray(
+                Vec3A::new(0.0, 0.0, -3.0),
+                (point(&mut rng, 0.4) + 3.0 * Vec3A::Z).normalize(),
+                tmin,
+                tmax,
+            ));
+        }
+        let hit = assert_packets_match(&bvh, &ranged);
+        assert!(hit > 20 && hit < 236, "{hit}");
+        for r in &ranged {
+            if let Some(h) = bvh.closest_hit(r) {
+                assert!(h.t > r.tmin && h.t <= r.tmax * (1.0 + 1e-6), "{h:?} {r:?}");
+            }
+        }
+    }
+
+    #[test]
+    fn rays_through_a_fans_shared_vertex_always_hit() {
+        // A fan of 12 triangles around (0.3, -0.2, 0.1), tilted, and rays aimed at the centre.
+        let c = Vec3A::new(0.3, -0.2, 0.1);
+        let ring = |k: usize| {
+            let a = k as f32 * std::f32::consts::TAU / 12.0;
+            c + Vec3A::new(a.cos(), a.sin(), 0.3 * a.cos())
+        };
+        let tris: Vec<_> = (0..12).map(|k| [c, ring(k), ring(k + 1)]).collect();
+        let bvh = Bvh::build(&tris, BuildQuality::Fast);
+        let mut rng = Rng(41);
+        let rays: Vec<Ray> = (0..200)
+            .map(|i| {
+                let side = if i % 2 == 0 { 2.0 } else { -2.0 };
+                let o = c + Vec3A::new(rng.f32() - 0.5, rng.f32() - 0.5, side);
+                new_ray(o, (c - o).normalize(), 0.0, f32::INFINITY)
+            })
+            .collect();
+        assert_eq!(assert_packets_match(&bvh, &rays), rays.len());
+    }
+
+    #[test]
+    fn empty_bvh_hits_nothing() {
+        let bvh = Bvh::build(&[], BuildQuality::Fast);
+        let rays = tile(Vec3A::Z, Vec3A::ZERO, 8, 0.5);
+        let mut hits = vec![None; rays.len()];
+        for simd in copies() {
+            hits.fill(Some(Hit {
+                t: 1.0,
+                u: 0.0,
+                v: 0.0,
+                triangle: 0,
+                slot: 0,
+            }));
+            bvh.closest_hits_with(simd, &rays, &mut hits);
+            assert!(hits.iter().all(Option::is_none));
+        }
+    }
+}
