@@ -205,6 +205,20 @@ pub(crate) struct RayShear {
 impl RayShear {
     #[inline(always)]
     pub(crate) fn new(d: Vec3A) -> Self {
+        let [kx, ky, kz] = Self::axes(d);
+        RayShear {
+            kx,
+            ky,
+            kz,
+            sx: d[kx] / d[kz],
+            sy: d[ky] / d[kz],
+            sz: 1.0 / d[kz],
+        }
+    }
+
+    /// The permutation `[kx, ky, kz]` alone.
+    #[inline(always)]
+    pub(crate) fn axes(d: Vec3A) -> [usize; 3] {
         // kz = dominant axis of the direction; swap kx, ky to keep the winding when d[kz] < 0.
         let a = d.abs();
         let kz = if a.x > a.y {
@@ -223,14 +237,7 @@ impl RayShear {
         if d[kz] < 0.0 {
             std::mem::swap(&mut kx, &mut ky);
         }
-        RayShear {
-            kx,
-            ky,
-            kz,
-            sx: d[kx] / d[kz],
-            sy: d[ky] / d[kz],
-            sz: 1.0 / d[kz],
-        }
+        [kx, ky, kz]
     }
 }
 

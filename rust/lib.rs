@@ -15,6 +15,7 @@ pub mod camera;
 pub mod effects;
 pub mod error;
 pub mod image;
+mod lanes;
 pub mod light;
 pub mod material;
 pub mod mesh;

@@ -31,6 +31,9 @@ use glam::Vec3A;
 use obvhs::{bvh2::Bvh2, faststack::FastStack, ray::Ray};
 
 use crate::bvh::{closer, cull_bound, intersect, Hit, RayShear, ROBUST_FAR};
+#[cfg(target_arch = "x86_64")]
+use crate::lanes::Avx;
+use crate::lanes::{Lanes, Portable};
 
 /// Rays per packet: one 8x8 tile.
 pub const PACKET: usize = 64;
@@ -198,22 +201,24 @@ struct Scene<'a> {
     ids: &'a [u32],
 }
 
+/// The AVX2 copy: `trace` over `Avx` lanes, compiled with AVX2 enabled.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 unsafe fn trace_avx2(scene: &Scene, rays: &[Ray], hits: &mut [Option<Hit>]) {
-    trace(scene, rays, hits);
+    trace::<Avx>(scene, rays, hits);
 }
 
+/// The portable copy.
 fn trace_portable(scene: &Scene, rays: &[Ray], hits: &mut [Option<Hit>]) {
-    trace(scene, rays, hits);
+    trace::<Portable>(scene, rays, hits);
 }
 
 /// One packet, start to finish; inlined into each compiled copy.
 #[inline(always)]
-fn trace(scene: &Scene, rays: &[Ray], hits: &mut [Option<Hit>]) {
-    let mut p = Packet::new(rays);
+fn trace<V: Lanes>(scene: &Scene, rays: &[Ray], hits: &mut [Option<Hit>]) {
+    let mut p = Packet::new::<V>(rays);
     obvhs::fast_stack!((u32, u32), (48, 96), scene.bvh.depth + 1, stack, {
-        p.traverse(scene, &mut stack)
+        p.traverse::<V>(scene, &mut stack)
     });
     p.write(hits);
 }
@@ -244,7 +249,11 @@ struct Packet<'a> {
     sx: [F8; CHUNKS],
     sy: [F8; CHUNKS],
     sz: [F8; CHUNKS],
-    shears: [RayShear; PACKET],
+    /// The pyramid around all rays, when they share an origin (camera rays).
+    frustum: Option<Frustum>,
+    /// Largest `cull` over the lanes, times the largest `|d[kz]|`: no ray reaches a point
+    /// farther than this along the packet's dominant axis before its best hit.
+    reach: f32,
     /// Best hit so far per lane (`id = u32::MAX`: none) and the distance nodes are culled at.
     t: [F8; CHUNKS],
     u: [F8; CHUNKS],
@@ -252,6 +261,32 @@ struct Packet<'a> {
     id: [[u32; LANES]; CHUNKS],
     slot: [[u32; LANES]; CHUNKS],
     cull: [F8; CHUNKS],
+}
+
+/// The bounding pyramid of a packet whose rays share an origin: in the packet's permuted axes,
+/// with `z` measured along the rays (`z = sign (P - o)[kz]`, the sign of their `d[kz]`), every
+/// ray point has `x / z` in `slope_x` and `y / z` in `slope_y` (Reshetov, Soupikov and Hurley's
+/// frustum culling for packets, "Multi-Level Ray Tracing Algorithm", SIGGRAPH 2005). A node is
+/// culled for the whole packet when its box lies outside one side of the pyramid, behind the
+/// origin, or beyond `reach`, by more than a rounding margin.
+#[derive(Clone, Copy, Debug)]
+struct Frustum {
+    origin: [f32; 3],
+    sign: f32,
+    slope_x: [f32; 2],
+    slope_y: [f32; 2],
+    /// Largest `|d[kz]|` over the rays.
+    dz: f32,
+}
+
+/// Relative margin of the frustum test: it culls only boxes outside by more than `2^-18` of the
+/// magnitudes involved, far above the few roundings of the slopes and the relative box.
+const FRUSTUM_MARGIN: f32 = 1.0 / 262_144.0;
+
+/// `a < b` by more than the frustum's rounding margin.
+#[inline(always)]
+fn clearly_below(a: f32, b: f32) -> bool {
+    a - b < -FRUSTUM_MARGIN * (a.abs() + b.abs())
 }
 
 /// `a < b ? a : b`, one `minps` (the rays' and boxes' values are never NaN here).
@@ -275,11 +310,14 @@ fn max(a: f32, b: f32) -> f32 {
 }
 
 impl<'a> Packet<'a> {
+    /// Transposes the rays into lanes; the shears are computed 8 lanes at a time (the same
+    /// divisions as `RayShear::new`).
     #[inline(always)]
-    fn new(rays: &'a [Ray]) -> Packet<'a> {
+    fn new<V: Lanes>(rays: &'a [Ray]) -> Packet<'a> {
         debug_assert!(!rays.is_empty() && rays.len() <= PACKET);
         let n = rays.len();
-        let first = RayShear::new(rays[0].direction);
+        let perm = RayShear::axes(rays[0].direction);
+        let [kx, ky, kz] = perm;
         let zero = [[0.0; LANES]; CHUNKS];
         let mut p = Packet {
             rays,
@@ -291,30 +329,29 @@ impl<'a> Packet<'a> {
             tmax: zero,
             tmin_tri: zero,
             scalar: [0; CHUNKS],
-            perm: [first.kx, first.ky, first.kz],
+            perm,
             okx: zero,
             oky: zero,
             okz: zero,
             sx: zero,
             sy: zero,
             sz: zero,
-            shears: [first; PACKET],
             t: [[f32::INFINITY; LANES]; CHUNKS],
             u: zero,
             v: zero,
             id: [[u32::MAX; LANES]; CHUNKS],
             slot: [[u32::MAX; LANES]; CHUNKS],
             cull: zero,
+            frustum: None,
+            reach: f32::INFINITY,
         };
-        for i in 0..PACKET {
+        // Permuted directions, for the shears.
+        let (mut dx, mut dy, mut dz) = (zero, zero, zero);
+        let o = rays[0].origin;
+        let mut one_origin = true;
+        for i in 0..p.chunks * LANES {
             let (c, l) = (i / LANES, i % LANES);
             let r = &rays[if i < n { i } else { 0 }];
-            let s = if i < n {
-                RayShear::new(r.direction)
-            } else {
-                first
-            };
-            p.shears[i] = s;
             for k in 0..3 {
                 p.origin[k][c][l] = r.origin[k];
                 p.inv[k][c][l] = r.inv_direction[k];
@@ -322,68 +359,115 @@ impl<'a> Packet<'a> {
             p.tmin[c][l] = r.tmin;
             p.tmax[c][l] = r.tmax;
             p.cull[c][l] = r.tmax;
-            let same = [s.kx, s.ky, s.kz] == p.perm;
+            let same = RayShear::axes(r.direction) == perm;
             p.tmin_tri[c][l] = if same { r.tmin } else { f32::INFINITY };
             if i < n {
                 p.valid[c] |= 1 << l;
                 p.scalar[c] |= u32::from(!same) << l;
             }
-            p.okx[c][l] = r.origin[first.kx];
-            p.oky[c][l] = r.origin[first.ky];
-            p.okz[c][l] = r.origin[first.kz];
-            p.sx[c][l] = s.sx;
-            p.sy[c][l] = s.sy;
-            p.sz[c][l] = s.sz;
+            one_origin &= r.origin.to_array().map(f32::to_bits) == o.to_array().map(f32::to_bits)
+                && r.tmin >= 0.0;
+            p.okx[c][l] = r.origin[kx];
+            p.oky[c][l] = r.origin[ky];
+            p.okz[c][l] = r.origin[kz];
+            let d = r.direction;
+            (dx[c][l], dy[c][l], dz[c][l]) = (d[kx], d[ky], d[kz]);
+        }
+        for c in 0..p.chunks {
+            let dz = V::load(&dz[c]);
+            V::load(&dx[c]).div(dz).store(&mut p.sx[c]);
+            V::load(&dy[c]).div(dz).store(&mut p.sy[c]);
+            V::splat(1.0).div(dz).store(&mut p.sz[c]);
+        }
+        // The pyramid: for one origin, one permutation and no ray starting behind it.
+        if one_origin && p.scalar.iter().all(|&m| m == 0) {
+            let sign = rays[0].direction[kz].signum();
+            let mut f = Frustum {
+                origin: o.to_array(),
+                sign,
+                slope_x: [f32::INFINITY, f32::NEG_INFINITY],
+                slope_y: [f32::INFINITY, f32::NEG_INFINITY],
+                dz: 0.0,
+            };
+            for i in 0..n {
+                let (c, l) = (i / LANES, i % LANES);
+                let (sx, sy) = (p.sx[c][l] * sign, p.sy[c][l] * sign);
+                f.slope_x = [f.slope_x[0].min(sx), f.slope_x[1].max(sx)];
+                f.slope_y = [f.slope_y[0].min(sy), f.slope_y[1].max(sy)];
+                f.dz = f.dz.max(dz[c][l].abs());
+            }
+            p.frustum = Some(f);
         }
         p
+    }
+
+    /// True when no ray of the packet can meet `node`'s box before its best hit (`frustum`).
+    #[inline(always)]
+    fn outside(&self, f: &Frustum, node: &Node) -> bool {
+        let [kx, ky, kz] = self.perm;
+        let lo = |k: usize| node.min[k] - f.origin[k];
+        let hi = |k: usize| node.max[k] - f.origin[k];
+        let (z0, z1) = if f.sign > 0.0 {
+            (lo(kz), hi(kz))
+        } else {
+            (-hi(kz), -lo(kz))
+        };
+        if z1 < 0.0 || clearly_below(self.reach, z0) {
+            return true;
+        }
+        // Each side: the box's largest (smallest) value of x - s z against the bounding slope s.
+        let side = |a0: f32, a1: f32, [s0, s1]: [f32; 2]| {
+            let z_low = if s0 >= 0.0 { z0 } else { z1 };
+            let z_high = if s1 >= 0.0 { z1 } else { z0 };
+            clearly_below(a1, s0 * z_low) || clearly_below(s1 * z_high, a0)
+        };
+        side(lo(kx), hi(kx), f.slope_x) || side(lo(ky), hi(ky), f.slope_y)
     }
 
     /// Lanes of chunk `c` whose ray enters `node`'s box within `[tmin, cull]`: the slab test,
     /// with the far distance widened by `ROBUST_FAR` so rounding never culls a touched box.
     #[inline(always)]
-    fn slab(&self, c: usize, node: &Node) -> u32 {
-        let mut near = self.tmin[c];
-        let mut far = [f32::INFINITY; LANES];
+    fn slab<V: Lanes>(&self, c: usize, node: &Node) -> u32 {
+        let mut near = V::load(&self.tmin[c]);
+        let mut far = V::splat(f32::INFINITY);
         for k in 0..3 {
-            let (o, inv) = (&self.origin[k][c], &self.inv[k][c]);
-            for l in 0..LANES {
-                let t0 = (node.min[k] - o[l]) * inv[l];
-                let t1 = (node.max[k] - o[l]) * inv[l];
-                near[l] = max(near[l], min(t0, t1));
-                far[l] = min(far[l], max(t0, t1));
-            }
+            let (o, inv) = (V::load(&self.origin[k][c]), V::load(&self.inv[k][c]));
+            let t0 = V::splat(node.min[k]).sub(o).mul(inv);
+            let t1 = V::splat(node.max[k]).sub(o).mul(inv);
+            near = near.max(t0.min(t1));
+            far = far.min(t0.max(t1));
         }
-        let mut mask = 0;
-        for l in 0..LANES {
-            let far = min(far[l] * ROBUST_FAR, self.cull[c][l]);
-            mask |= u32::from(near[l] <= far) << l;
-        }
-        mask & self.valid[c]
+        let far = far.mul(V::splat(ROBUST_FAR)).min(V::load(&self.cull[c]));
+        near.le(far).bits() & self.valid[c]
     }
 
     /// The first ray at or after `from` that enters `node`, and the hit lanes of its chunk.
+    /// The frustum test runs only when the first chunk misses, before the others are scanned.
     #[inline(always)]
-    fn first_active(&self, node: &Node, from: usize) -> Option<(usize, u32)> {
+    fn first_active<V: Lanes>(&self, node: &Node, from: usize) -> Option<(usize, u32)> {
         let mut c = from / LANES;
-        let mut mask = self.slab(c, node) & (!0u32 << (from % LANES));
+        let mut mask = self.slab::<V>(c, node) & (!0u32 << (from % LANES));
+        if mask == 0 && self.frustum.is_some_and(|f| self.outside(&f, node)) {
+            return None;
+        }
         while mask == 0 {
             c += 1;
             if c >= self.chunks {
                 return None;
             }
-            mask = self.slab(c, node);
+            mask = self.slab::<V>(c, node);
         }
         Some((c * LANES + mask.trailing_zeros() as usize, mask))
     }
 
     /// Ranged traversal of the whole tree.
     #[inline(always)]
-    fn traverse(&mut self, scene: &Scene, stack: &mut impl FastStack<(u32, u32)>) {
+    fn traverse<V: Lanes>(&mut self, scene: &Scene, stack: &mut impl FastStack<(u32, u32)>) {
         let nodes = &scene.bvh.nodes;
         stack.push((0, 0));
         while let Some((index, from)) = stack.pop() {
             let node = &nodes[index as usize];
-            let Some((first, mask)) = self.first_active(node, from as usize) else {
+            let Some((first, mask)) = self.first_active::<V>(node, from as usize) else {
                 continue;
             };
             if node.count == 0 {
@@ -399,7 +483,7 @@ impl<'a> Packet<'a> {
             let c0 = first / LANES;
             masks[c0] = mask;
             for (c, m) in masks.iter_mut().enumerate().take(self.chunks).skip(c0 + 1) {
-                *m = self.slab(c, node);
+                *m = self.slab::<V>(c, node);
             }
             let refs = node.first as usize..node.first as usize + node.count as usize;
             for &slot in &scene.bvh.slots[refs] {
@@ -407,71 +491,108 @@ impl<'a> Packet<'a> {
                 let id = scene.ids[slot as usize];
                 for (c, &m) in masks.iter().enumerate().take(self.chunks).skip(c0) {
                     if m != 0 {
-                        self.intersect_chunk(c, tri, id, slot);
+                        self.intersect_chunk::<V>(c, tri, id, slot);
                     }
                 }
+            }
+            if let Some(f) = &self.frustum {
+                let mut far = 0.0f32;
+                for cull in &self.cull[..self.chunks] {
+                    for &x in cull {
+                        far = max(far, x);
+                    }
+                }
+                self.reach = far * f.dz;
             }
         }
     }
 
     /// The watertight test of `tri` against the 8 lanes of chunk `c`, exactly as
     /// `bvh::intersect` computes it; lanes that need the f64 edge recompute (an edge function
-    /// exactly 0) or have their own axis permutation go through `intersect` itself.
+    /// exactly 0) or have their own axis permutation go through `intersect` itself, and so do
+    /// exact ties in `t` (to compare triangle indices). Lanes that take a hit are rare: they are
+    /// written one by one.
     #[inline(always)]
-    fn intersect_chunk(&mut self, c: usize, tri: &[Vec3A; 3], id: u32, slot: u32) {
+    fn intersect_chunk<V: Lanes>(&mut self, c: usize, tri: &[Vec3A; 3], id: u32, slot: u32) {
         let [kx, ky, kz] = self.perm;
         let (p0, p1, p2) = (tri[0], tri[1], tri[2]);
-        let mut exact = 0u32;
-        for l in 0..LANES {
-            let (ox, oy, oz) = (self.okx[c][l], self.oky[c][l], self.okz[c][l]);
-            let (sx, sy, sz) = (self.sx[c][l], self.sy[c][l], self.sz[c][l]);
-            // Translate to the origin, shear and scale so the ray runs along +z.
-            let (az, bz, cz) = (p0[kz] - oz, p1[kz] - oz, p2[kz] - oz);
-            let ax = (p0[kx] - ox) - sx * az;
-            let ay = (p0[ky] - oy) - sy * az;
-            let bx = (p1[kx] - ox) - sx * bz;
-            let by = (p1[ky] - oy) - sy * bz;
-            let cx = (p2[kx] - ox) - sx * cz;
-            let cy = (p2[ky] - oy) - sy * cz;
-            // U = C x B, V = A x C, W = B x A.
-            let u = cx * by - cy * bx;
-            let v = ax * cy - ay * cx;
-            let w = bx * ay - by * ax;
-            let on_edge = u == 0.0 || v == 0.0 || w == 0.0;
-            exact |= u32::from(on_edge) << l;
-            let outside = (u < 0.0 || v < 0.0 || w < 0.0) && (u > 0.0 || v > 0.0 || w > 0.0);
-            let det = u + v + w;
-            let t_scaled = sz * (u * az + v * bz + w * cz);
-            let sign = det.signum();
-            let (t_abs, det_abs) = (t_scaled * sign, det * sign);
-            let in_range =
-                !(t_abs <= self.tmin_tri[c][l] * det_abs || t_abs > self.tmax[c][l] * det_abs);
-            let inv = 1.0 / det;
-            let t = t_scaled * inv;
-            let take = !on_edge
-                && !outside
-                && det != 0.0
-                && in_range
-                && closer(t, id, self.t[c][l], self.id[c][l]);
-            let magnitude = (sz * inv).abs() * ((u * az).abs() + (v * bz).abs() + (w * cz).abs());
-            let bound = cull_bound(t, magnitude);
-            self.t[c][l] = if take { t } else { self.t[c][l] };
-            self.u[c][l] = if take { v * inv } else { self.u[c][l] };
-            self.v[c][l] = if take { w * inv } else { self.v[c][l] };
-            self.id[c][l] = if take { id } else { self.id[c][l] };
-            self.slot[c][l] = if take { slot } else { self.slot[c][l] };
-            self.cull[c][l] = if take {
-                min(bound, self.cull[c][l])
-            } else {
-                self.cull[c][l]
-            };
+        let s = V::splat;
+        let (ox, oy, oz) = (
+            V::load(&self.okx[c]),
+            V::load(&self.oky[c]),
+            V::load(&self.okz[c]),
+        );
+        let (sx, sy, sz) = (
+            V::load(&self.sx[c]),
+            V::load(&self.sy[c]),
+            V::load(&self.sz[c]),
+        );
+        // Translate to the origin, shear and scale so the ray runs along +z.
+        let (az, bz, cz) = (s(p0[kz]).sub(oz), s(p1[kz]).sub(oz), s(p2[kz]).sub(oz));
+        let ax = s(p0[kx]).sub(ox).sub(sx.mul(az));
+        let ay = s(p0[ky]).sub(oy).sub(sy.mul(az));
+        let bx = s(p1[kx]).sub(ox).sub(sx.mul(bz));
+        let by = s(p1[ky]).sub(oy).sub(sy.mul(bz));
+        let cx = s(p2[kx]).sub(ox).sub(sx.mul(cz));
+        let cy = s(p2[ky]).sub(oy).sub(sy.mul(cz));
+        // U = C x B, V = A x C, W = B x A.
+        let u = cx.mul(by).sub(cy.mul(bx));
+        let v = ax.mul(cy).sub(ay.mul(cx));
+        let w = bx.mul(ay).sub(by.mul(ax));
+        let zero = s(0.0);
+        let on_edge = u.eq(zero).or(v.eq(zero)).or(w.eq(zero));
+        let negative = u.lt(zero).or(v.lt(zero)).or(w.lt(zero));
+        let positive = u.gt(zero).or(v.gt(zero)).or(w.gt(zero));
+        let det = u.add(v).add(w);
+        let t_scaled = sz.mul(u.mul(az).add(v.mul(bz)).add(w.mul(cz)));
+        // signum(det) for det != 0; a NaN det makes t NaN, which `lt`/`eq` reject as in scalar.
+        let sign = V::select(det.lt(zero), s(-1.0), s(1.0));
+        let (t_abs, det_abs) = (t_scaled.mul(sign), det.mul(sign));
+        let out_of_range = t_abs
+            .le(V::load(&self.tmin_tri[c]).mul(det_abs))
+            .or(t_abs.gt(V::load(&self.tmax[c]).mul(det_abs)));
+        let miss = on_edge
+            .or(negative.and(positive))
+            .or(det.eq(zero))
+            .or(out_of_range);
+        let inv = s(1.0).div(det);
+        let t = t_scaled.mul(inv);
+        let best = V::load(&self.t[c]);
+        let valid = self.valid[c];
+        let closer_lanes = t.lt(best).and_not(miss).bits() & valid;
+        let tie_lanes = t.eq(best).and_not(miss).bits() & valid;
+        let exact_lanes = (on_edge.bits() | self.scalar[c]) & valid;
+        if closer_lanes | tie_lanes != 0 {
+            let magnitude = sz
+                .mul(inv)
+                .abs()
+                .mul(u.mul(az).abs().add(v.mul(bz).abs()).add(w.mul(cz).abs()));
+            let mut lanes = [[0.0f32; LANES]; 4];
+            t.store(&mut lanes[0]);
+            v.mul(inv).store(&mut lanes[1]);
+            w.mul(inv).store(&mut lanes[2]);
+            magnitude.store(&mut lanes[3]);
+            let mut take = closer_lanes | tie_lanes;
+            while take != 0 {
+                let l = take.trailing_zeros() as usize;
+                take &= take - 1;
+                if closer(lanes[0][l], id, self.t[c][l], self.id[c][l]) {
+                    self.t[c][l] = lanes[0][l];
+                    self.u[c][l] = lanes[1][l];
+                    self.v[c][l] = lanes[2][l];
+                    self.id[c][l] = id;
+                    self.slot[c][l] = slot;
+                    self.cull[c][l] = min(cull_bound(lanes[0][l], lanes[3][l]), self.cull[c][l]);
+                }
+            }
         }
-        let mut rest = (exact | self.scalar[c]) & self.valid[c];
+        let mut rest = exact_lanes;
         while rest != 0 {
             let l = rest.trailing_zeros() as usize;
             rest &= rest - 1;
             let i = c * LANES + l;
-            if let Some(h) = intersect(&self.rays[i], &self.shears[i], tri) {
+            let ray = &self.rays[i];
+            if let Some(h) = intersect(ray, &RayShear::new(ray.direction), tri) {
                 if closer(h.t, id, self.t[c][l], self.id[c][l]) {
                     self.t[c][l] = h.t;
                     self.u[c][l] = h.u;

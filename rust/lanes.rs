@@ -1,0 +1,305 @@
+//! Eight f32 lanes: the vector type of the packet code (`packet.rs`), in two implementations
+//! with identical IEEE results: `Avx` (one AVX register) and `Portable` (plain Rust loops).
+//!
+//! Every operation is one correctly rounded IEEE operation per lane (no FMA, no approximate
+//! reciprocal), so code written once over `Lanes` computes bit for bit what the scalar code
+//! computes. Comparisons return masks (all bits set or clear per lane); `min(a, b)` is
+//! `a < b ? a : b` and `max(a, b)` is `a > b ? a : b`, the semantics of `minps`/`maxps`.
+//!
+//! `Avx`'s methods are `#[inline(always)]` wrappers of intrinsics; they are only ever called
+//! from code inlined into a `#[target_feature(enable = "avx2")]` function that runs after
+//! `is_x86_feature_detected!("avx2")` (`packet::Simd`), which is what makes them sound.
+
+/// Eight lanes of f32 with the operations the packet traversal needs.
+pub(crate) trait Lanes: Copy {
+    fn splat(x: f32) -> Self;
+    fn load(a: &[f32; 8]) -> Self;
+    fn store(self, a: &mut [f32; 8]);
+    fn add(self, o: Self) -> Self;
+    fn sub(self, o: Self) -> Self;
+    fn mul(self, o: Self) -> Self;
+    fn div(self, o: Self) -> Self;
+    fn min(self, o: Self) -> Self;
+    fn max(self, o: Self) -> Self;
+    fn abs(self) -> Self;
+    fn lt(self, o: Self) -> Self;
+    fn le(self, o: Self) -> Self;
+    fn gt(self, o: Self) -> Self;
+    fn eq(self, o: Self) -> Self;
+    fn and(self, o: Self) -> Self;
+    fn or(self, o: Self) -> Self;
+    /// `self & !o`.
+    fn and_not(self, o: Self) -> Self;
+    /// Per lane `if mask { a } else { b }`.
+    fn select(mask: Self, a: Self, b: Self) -> Self;
+    /// Bit `l` set when lane `l`'s sign bit is (for masks: the lane is true).
+    fn bits(self) -> u32;
+}
+
+/// The portable lanes: loops over an array, which LLVM vectorises for whatever the target has.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Portable([f32; 8]);
+
+impl Portable {
+    #[inline(always)]
+    fn map2(self, o: Self, f: impl Fn(f32, f32) -> f32) -> Self {
+        Portable(std::array::from_fn(|l| f(self.0[l], o.0[l])))
+    }
+
+    #[inline(always)]
+    fn mask(self, o: Self, f: impl Fn(f32, f32) -> bool) -> Self {
+        self.map2(o, |a, b| f32::from_bits(if f(a, b) { u32::MAX } else { 0 }))
+    }
+
+    #[inline(always)]
+    fn bitwise(self, o: Self, f: impl Fn(u32, u32) -> u32) -> Self {
+        self.map2(o, |a, b| f32::from_bits(f(a.to_bits(), b.to_bits())))
+    }
+}
+
+impl Lanes for Portable {
+    #[inline(always)]
+    fn splat(x: f32) -> Self {
+        Portable([x; 8])
+    }
+    #[inline(always)]
+    fn load(a: &[f32; 8]) -> Self {
+        Portable(*a)
+    }
+    #[inline(always)]
+    fn store(self, a: &mut [f32; 8]) {
+        *a = self.0;
+    }
+    #[inline(always)]
+    fn add(self, o: Self) -> Self {
+        self.map2(o, |a, b| a + b)
+    }
+    #[inline(always)]
+    fn sub(self, o: Self) -> Self {
+        self.map2(o, |a, b| a - b)
+    }
+    #[inline(always)]
+    fn mul(self, o: Self) -> Self {
+        self.map2(o, |a, b| a * b)
+    }
+    #[inline(always)]
+    fn div(self, o: Self) -> Self {
+        self.map2(o, |a, b| a / b)
+    }
+    #[inline(always)]
+    fn min(self, o: Self) -> Self {
+        self.map2(o, |a, b| if a < b { a } else { b })
+    }
+    #[inline(always)]
+    fn max(self, o: Self) -> Self {
+        self.map2(o, |a, b| if a > b { a } else { b })
+    }
+    #[inline(always)]
+    fn abs(self) -> Self {
+        self.map2(self, |a, _| a.abs())
+    }
+    #[inline(always)]
+    fn lt(self, o: Self) -> Self {
+        self.mask(o, |a, b| a < b)
+    }
+    #[inline(always)]
+    fn le(self, o: Self) -> Self {
+        self.mask(o, |a, b| a <= b)
+    }
+    #[inline(always)]
+    fn gt(self, o: Self) -> Self {
+        self.mask(o, |a, b| a > b)
+    }
+    #[inline(always)]
+    fn eq(self, o: Self) -> Self {
+        self.mask(o, |a, b| a == b)
+    }
+    #[inline(always)]
+    fn and(self, o: Self) -> Self {
+        self.bitwise(o, |a, b| a & b)
+    }
+    #[inline(always)]
+    fn or(self, o: Self) -> Self {
+        self.bitwise(o, |a, b| a | b)
+    }
+    #[inline(always)]
+    fn and_not(self, o: Self) -> Self {
+        self.bitwise(o, |a, b| a & !b)
+    }
+    #[inline(always)]
+    fn select(mask: Self, a: Self, b: Self) -> Self {
+        Portable(std::array::from_fn(|l| {
+            if mask.0[l].to_bits() >> 31 != 0 {
+                a.0[l]
+            } else {
+                b.0[l]
+            }
+        }))
+    }
+    #[inline(always)]
+    fn bits(self) -> u32 {
+        let mut m = 0;
+        for l in 0..8 {
+            m |= (self.0[l].to_bits() >> 31) << l;
+        }
+        m
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+pub(crate) use avx::Avx;
+
+#[cfg(target_arch = "x86_64")]
+mod avx {
+    use super::Lanes;
+    use std::arch::x86_64::*;
+
+    /// One AVX register of 8 f32.
+    #[derive(Clone, Copy, Debug)]
+    pub(crate) struct Avx(__m256);
+
+    // SAFETY (every method): the intrinsics need AVX; `Avx` values are only made in code that
+    // runs inside `packet::trace_avx2`, which is called only after `is_x86_feature_detected!
+    // ("avx2")` returned true. Loads and stores go through references to `[f32; 8]`
+    // (unaligned forms, 32 bytes in bounds).
+    impl Lanes for Avx {
+        #[inline(always)]
+        fn splat(x: f32) -> Self {
+            Avx(unsafe { _mm256_set1_ps(x) })
+        }
+        #[inline(always)]
+        fn load(a: &[f32; 8]) -> Self {
+            Avx(unsafe { _mm256_loadu_ps(a.as_ptr()) })
+        }
+        #[inline(always)]
+        fn store(self, a: &mut [f32; 8]) {
+            unsafe { _mm256_storeu_ps(a.as_mut_ptr(), self.0) }
+        }
+        #[inline(always)]
+        fn add(self, o: Self) -> Self {
+            Avx(unsafe { _mm256_add_ps(self.0, o.0) })
+        }
+        #[inline(always)]
+        fn sub(self, o: Self) -> Self {
+            Avx(unsafe { _mm256_sub_ps(self.0, o.0) })
+        }
+        #[inline(always)]
+        fn mul(self, o: Self) -> Self {
+            Avx(unsafe { _mm256_mul_ps(self.0, o.0) })
+        }
+        #[inline(always)]
+        fn div(self, o: Self) -> Self {
+            Avx(unsafe { _mm256_div_ps(self.0, o.0) })
+        }
+        #[inline(always)]
+        fn min(self, o: Self) -> Self {
+            // minps returns the second operand unless the first is smaller: a < b ? a : b.
+            Avx(unsafe { _mm256_min_ps(self.0, o.0) })
+        }
+        #[inline(always)]
+        fn max(self, o: Self) -> Self {
+            Avx(unsafe { _mm256_max_ps(self.0, o.0) })
+        }
+        #[inline(always)]
+        fn abs(self) -> Self {
+            Avx(unsafe { _mm256_andnot_ps(_mm256_set1_ps(-0.0), self.0) })
+        }
+        #[inline(always)]
+        fn lt(self, o: Self) -> Self {
+            Avx(unsafe { _mm256_cmp_ps::<_CMP_LT_OQ>(self.0, o.0) })
+        }
+        #[inline(always)]
+        fn le(self, o: Self) -> Self {
+            Avx(unsafe { _mm256_cmp_ps::<_CMP_LE_OQ>(self.0, o.0) })
+        }
+        #[inline(always)]
+        fn gt(self, o: Self) -> Self {
+            Avx(unsafe { _mm256_cmp_ps::<_CMP_GT_OQ>(self.0, o.0) })
+        }
+        #[inline(always)]
+        fn eq(self, o: Self) -> Self {
+            Avx(unsafe { _mm256_cmp_ps::<_CMP_EQ_OQ>(self.0, o.0) })
+        }
+        #[inline(always)]
+        fn and(self, o: Self) -> Self {
+            Avx(unsafe { _mm256_and_ps(self.0, o.0) })
+        }
+        #[inline(always)]
+        fn or(self, o: Self) -> Self {
+            Avx(unsafe { _mm256_or_ps(self.0, o.0) })
+        }
+        #[inline(always)]
+        fn and_not(self, o: Self) -> Self {
+            // andnot_ps(a, b) = !a & b.
+            Avx(unsafe { _mm256_andnot_ps(o.0, self.0) })
+        }
+        #[inline(always)]
+        fn select(mask: Self, a: Self, b: Self) -> Self {
+            Avx(unsafe { _mm256_blendv_ps(b.0, a.0, mask.0) })
+        }
+        #[inline(always)]
+        fn bits(self) -> u32 {
+            unsafe { _mm256_movemask_ps(self.0) as u32 }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn portable_and_avx_agree_bit_for_bit() {
+        let a = [1.5, -0.0, 0.0, f32::INFINITY, -3.25, 1e-40, f32::NAN, 7.0];
+        let b = [
+            1.5,
+            0.0,
+            -2.0,
+            1.0,
+            f32::NEG_INFINITY,
+            -1e-40,
+            2.0,
+            f32::NAN,
+        ];
+        let run = |a: &[f32; 8], b: &[f32; 8]| -> Vec<u32> {
+            fn all<V: Lanes>(a: &[f32; 8], b: &[f32; 8]) -> Vec<u32> {
+                let (x, y) = (V::load(a), V::load(b));
+                let outs = [
+                    x.add(y),
+                    x.sub(y),
+                    x.mul(y),
+                    x.div(y),
+                    x.min(y),
+                    x.max(y),
+                    x.abs(),
+                    x.lt(y),
+                    x.le(y),
+                    x.gt(y),
+                    x.eq(y),
+                    x.lt(y).and(x.le(y)),
+                    x.lt(y).or(x.eq(y)),
+                    x.le(y).and_not(x.lt(y)),
+                    V::select(x.lt(y), x, y),
+                ];
+                let mut r = Vec::new();
+                for o in outs {
+                    let mut s = [0.0; 8];
+                    o.store(&mut s);
+                    r.extend(s.map(f32::to_bits));
+                    r.push(o.bits());
+                }
+                r
+            }
+            let portable = all::<Portable>(a, b);
+            #[cfg(target_arch = "x86_64")]
+            if std::arch::is_x86_feature_detected!("avx2") {
+                assert_eq!(all::<Avx>(a, b), portable);
+            }
+            portable
+        };
+        let r = run(&a, &b);
+        // min/max follow `a < b ? a : b`: with a NaN the second operand.
+        assert_eq!(r[4 * 9 + 6], 2.0f32.to_bits());
+        assert!(f32::from_bits(r[4 * 9 + 7]).is_nan());
+    }
+}
