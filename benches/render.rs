@@ -1,6 +1,10 @@
 //! Criterion benches of the core phases on the peers' benchmark scene
 //! (`../shared/peers/scene_bench.json`: the Stanford bunny, 1920x1080, three lights):
-//! BVH build, primary-ray trace alone, and the full render (trace + shade + film).
+//! BVH build, primary-ray trace alone, and the full render (trace + shade + film). The trace
+//! rows: `trace` (rows of single rays), `trace_tiles_single` (8x8 tiles, one `closest_hit` per
+//! ray) against `trace_tiles_packet_{Avx2,Portable}` (one `closest_hits` packet per tile, in
+//! each compiled copy), `trace_moller_trumbore` (obvhs's own test, the baseline of the
+//! watertight one's cost).
 //!
 //! Run: `cargo bench --bench render` (set `PHONGTRACE_PEERS_DIR` if the shared folder lives
 //! elsewhere). Each bench checks the image before timing it.

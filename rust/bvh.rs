@@ -10,6 +10,13 @@
 //! the 2D edge functions U, V, W are recomputed in f64 when one is exactly 0, so a ray through a
 //! shared edge or vertex hits at least one of the triangles around it. Barycentrics come out of
 //! the same computation (`U, V, W / det`).
+//!
+//! The closest hit is deterministic: on an exact tie in `t` (a ray through an edge or vertex
+//! shared by several triangles) the smaller input index wins (`closer`), and nodes are culled at
+//! a conservative bound past the best hit (`cull_bound`, and a widened slab test) so that a tie
+//! is always found. The answer therefore depends neither on traversal order nor on the tree:
+//! every `BuildQuality` preset, and the packet traversal of `closest_hits` (`packet.rs`, over a
+//! binary tree from the same build), give the same hit bit for bit.
 
 use std::time::{Duration, Instant};
 
@@ -570,7 +577,9 @@ fn build_trees(prims: &[Triangle], params: BvhBuildParams) -> (CwBvh, Bvh2) {
     bvh2.uses_spatial_splits = params.pre_split;
     ReinsertionOptimizer::default().run(&mut bvh2, params.reinsertion_batch_ratio, None);
     let cwbvh = bvh2_to_cwbvh(&bvh2, params.max_prims_per_leaf.clamp(1, 3), true, false);
-    leaf_collapser::collapse(&mut bvh2, PACKET_LEAF_MAX, 1.0);
+    // Leaves for packets: SAH collapse with a traversal cost of 2 (packet trace of the bunny
+    // at 1080p, 1 thread: 1.0, 2.0, 4.0 within 2% of each other).
+    leaf_collapser::collapse(&mut bvh2, PACKET_LEAF_MAX, 2.0);
     (cwbvh, bvh2)
 }
 

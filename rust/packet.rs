@@ -41,7 +41,8 @@ pub const PACKET: usize = 64;
 const LANES: usize = 8;
 const CHUNKS: usize = PACKET / LANES;
 /// Most triangles per leaf of the packet tree. Packets amortise a node over many rays, so
-/// larger leaves than the CWBVH's 3 pay less for traversal.
+/// leaves can be larger than the CWBVH's 3 (packet trace of the bunny at 1080p, 1 thread, AVX2:
+/// 2 per leaf 84 ms, 4 per leaf 77 ms, 8 per leaf 82 ms).
 pub(crate) const PACKET_LEAF_MAX: u32 = 4;
 
 type F8 = [f32; LANES];
@@ -482,14 +483,14 @@ impl<'a> Packet<'a> {
             let mut masks = [0u32; CHUNKS];
             let c0 = first / LANES;
             masks[c0] = mask;
-            for (c, m) in masks.iter_mut().enumerate().take(self.chunks).skip(c0 + 1) {
+            for (m, c) in masks[c0 + 1..self.chunks].iter_mut().zip(c0 + 1..) {
                 *m = self.slab::<V>(c, node);
             }
             let refs = node.first as usize..node.first as usize + node.count as usize;
             for &slot in &scene.bvh.slots[refs] {
                 let tri = &scene.tris[slot as usize];
                 let id = scene.ids[slot as usize];
-                for (c, &m) in masks.iter().enumerate().take(self.chunks).skip(c0) {
+                for (&m, c) in masks[c0..self.chunks].iter().zip(c0..) {
                     if m != 0 {
                         self.intersect_chunk::<V>(c, tri, id, slot);
                     }
