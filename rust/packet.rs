@@ -360,7 +360,10 @@ impl<'a> Packet<'a> {
             p.tmin[c][l] = r.tmin;
             p.tmax[c][l] = r.tmax;
             p.cull[c][l] = r.tmax;
-            let same = RayShear::axes(r.direction) == perm;
+            // Compared axis by axis: `==` on the arrays spills them and reloads them wider, a
+            // store-forwarding stall that cost 13% of the trace.
+            let axes = RayShear::axes(r.direction);
+            let same = axes[0] == kx && axes[2] == kz;
             p.tmin_tri[c][l] = if same { r.tmin } else { f32::INFINITY };
             if i < n {
                 p.valid[c] |= 1 << l;
