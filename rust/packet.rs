@@ -11,10 +11,16 @@
 //! from the PLOC tree the CWBVH is built from) test each triangle against every 8-ray chunk
 //! that hits the leaf's box.
 //!
+//! A node missed by the first chunk is then tested against the packet's bounding pyramid
+//! (`Frustum`, when the rays share an origin, as camera rays do) before the other chunks are
+//! scanned, so a node no ray enters costs one scalar test.
+//!
 //! Rays are stored as structure of arrays, 8 lanes per chunk; the slab and triangle tests are
-//! plain loops over `[f32; 8]` that LLVM vectorises: compiled once with AVX2 enabled (one ymm
-//! register per chunk) and once for baseline x86-64 (two SSE2 registers), chosen at run time
-//! (`Simd::detect`), never with `target-cpu=native`.
+//! written once over `lanes::Lanes` and compiled twice: with AVX2 enabled over `Avx` (one ymm
+//! register per chunk; LLVM's auto-vectorisation of plain loops gave mostly 4-wide code there)
+//! and over `Portable` (array loops) for any CPU, chosen at run time (`Simd::detect`), never
+//! with `target-cpu=native`. Bunny at 1080p, 8x8 tiles, 1 thread: one `closest_hit` per ray
+//! 231 ms, packets 64 ms (AVX2) and 88 ms (portable).
 //!
 //! The result is exactly the single-ray `Bvh::closest_hit`: the same watertight test (Woop,
 //! Benthin and Wald 2013) with the same operations in the same order (Rust never contracts a
