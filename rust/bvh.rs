@@ -22,7 +22,7 @@ use std::time::{Duration, Instant};
 
 use glam::{DVec3, UVec2, Vec3A, Vec4};
 use obvhs::{
-    bvh2::{leaf_collapser, reinsertion::ReinsertionOptimizer, Bvh2},
+    bvh2::{reinsertion::ReinsertionOptimizer, Bvh2},
     cwbvh::{bvh2_to_cwbvh::bvh2_to_cwbvh, node::extract_byte64, node::CwBvhNode, CwBvh},
     ploc::PlocBuilder,
     ray::Ray,
@@ -30,7 +30,7 @@ use obvhs::{
     BvhBuildParams,
 };
 
-use crate::packet::{PacketBvh, Simd, PACKET_LEAF_MAX};
+use crate::packet::{PacketBvh, Simd};
 
 /// How much work the builder spends on tree quality (obvhs presets).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
@@ -548,7 +548,7 @@ impl Bvh {
 
 /// obvhs's `build_cwbvh_from_tris` without its debug-build validation (which dominates test time
 /// on real meshes); tests call `CwBvh::validate` themselves on small inputs. Also returns the
-/// binary BVH it converted, with leaves collapsed by SAH (for `PacketBvh`).
+/// binary BVH it converted (for `PacketBvh`).
 fn build_trees(prims: &[Triangle], params: BvhBuildParams) -> (CwBvh, Bvh2) {
     use obvhs::splits::split_aabbs_preset;
     let mut bvh2 = if params.pre_split {
@@ -577,9 +577,6 @@ fn build_trees(prims: &[Triangle], params: BvhBuildParams) -> (CwBvh, Bvh2) {
     bvh2.uses_spatial_splits = params.pre_split;
     ReinsertionOptimizer::default().run(&mut bvh2, params.reinsertion_batch_ratio, None);
     let cwbvh = bvh2_to_cwbvh(&bvh2, params.max_prims_per_leaf.clamp(1, 3), true, false);
-    // Leaves for packets: SAH collapse with a traversal cost of 2 (packet trace of the bunny
-    // at 1080p, 1 thread: 1.0, 2.0, 4.0 within 2% of each other).
-    leaf_collapser::collapse(&mut bvh2, PACKET_LEAF_MAX, 2.0);
     (cwbvh, bvh2)
 }
 

@@ -7,9 +7,9 @@
 //! from the parent's first, whose slab test hits the box), and culls the node when there is
 //! none, so a node costs one 8-ray slab test in the common case where the parent's first ray
 //! still hits. Children are visited near-first by the sign of that ray's direction on the axis
-//! that separates their centroids. Leaves (up to `PACKET_LEAF_MAX` triangles, collapsed by SAH
-//! from the PLOC tree the CWBVH is built from) test each triangle against every 8-ray chunk
-//! that hits the leaf's box.
+//! that separates their centroids. Leaves (the subtrees of up to `PACKET_LEAF_MAX` triangles
+//! of the PLOC tree the CWBVH is built from) test each triangle against every 8-ray chunk that
+//! hits the leaf's box.
 //!
 //! A node missed by the first chunk is then tested against the packet's bounding pyramid
 //! (`Frustum`, when the rays share an origin, as camera rays do) before the other chunks are
@@ -46,10 +46,13 @@ pub const PACKET: usize = 64;
 /// Lanes per chunk: one AVX2 register of f32.
 const LANES: usize = 8;
 const CHUNKS: usize = PACKET / LANES;
-/// Most triangles per leaf of the packet tree. Packets amortise a node over many rays, so
-/// leaves can be larger than the CWBVH's 3 (packet trace of the bunny at 1080p, 1 thread, AVX2:
-/// 2 per leaf 84 ms, 4 per leaf 77 ms, 8 per leaf 82 ms).
-pub(crate) const PACKET_LEAF_MAX: u32 = 4;
+/// Most triangles per leaf of the packet tree: every subtree of the PLOC tree with at most this
+/// many becomes one leaf. Packets amortise a node over many rays, so leaves can be larger than
+/// the CWBVH's 3 (packet trace of the bunny at 1080p, 1 thread, AVX2, with obvhs's SAH leaf
+/// collapse: 2 per leaf 84 ms, 4 per leaf 77 ms, 8 per leaf 82 ms). The collapse by size alone
+/// traces as fast and builds in a fraction of the time (4M-triangle knot: 590 ms for the SAH
+/// collapse, against one pass over the nodes here).
+const PACKET_LEAF_MAX: u32 = 4;
 
 type F8 = [f32; LANES];
 
@@ -117,28 +120,53 @@ impl PacketBvh {
     /// `slot_of_prim` maps its primitive indices to leaf slots. Depth-first order, so a subtree
     /// is contiguous in memory.
     pub(crate) fn new(bvh2: &Bvh2, slot_of_prim: &[u32]) -> PacketBvh {
+        // Triangles under each node (post-order, explicit stack).
+        let b = &bvh2.nodes;
+        let mut under = vec![0u32; b.len()];
+        let mut todo = vec![(0usize, false)];
+        while let Some((i, children_done)) = todo.pop() {
+            let (l, r) = (b[i].first_index as usize, b[i].first_index as usize + 1);
+            if b[i].is_leaf() {
+                under[i] = b[i].prim_count;
+            } else if children_done {
+                under[i] = under[l].saturating_add(under[r]);
+            } else {
+                todo.extend([(i, true), (l, false), (r, false)]);
+            }
+        }
         let mut nodes = vec![Node::default()];
         let mut slots = Vec::with_capacity(bvh2.primitive_indices.len());
         let mut depth = 0;
         let mut todo = vec![(0usize, 0usize, 1usize)];
+        let mut subtree = Vec::new();
         while let Some((from, to, level)) = todo.pop() {
             depth = depth.max(level);
-            let n = &bvh2.nodes[from];
+            let n = &b[from];
             let (min, max) = (n.aabb.min.to_array(), n.aabb.max.to_array());
-            if n.is_leaf() {
-                let prims = n.first_index as usize..(n.first_index + n.prim_count) as usize;
+            if n.is_leaf() || under[from] <= PACKET_LEAF_MAX {
+                // One leaf with every triangle of the subtree.
+                let first = slots.len() as u32;
+                subtree.push(from);
+                while let Some(i) = subtree.pop() {
+                    let m = &b[i];
+                    if m.is_leaf() {
+                        let prims = m.first_index as usize..(m.first_index + m.prim_count) as usize;
+                        slots.extend(
+                            bvh2.primitive_indices[prims]
+                                .iter()
+                                .map(|&p| slot_of_prim[p as usize]),
+                        );
+                    } else {
+                        subtree.extend([m.first_index as usize, m.first_index as usize + 1]);
+                    }
+                }
                 nodes[to] = Node {
                     min,
-                    first: slots.len() as u32,
+                    first,
                     max,
-                    count: n.prim_count as u16,
+                    count: (slots.len() as u32 - first) as u16,
                     axis: 0,
                 };
-                slots.extend(
-                    bvh2.primitive_indices[prims]
-                        .iter()
-                        .map(|&p| slot_of_prim[p as usize]),
-                );
             } else {
                 let (l, r) = (n.first_index as usize, n.first_index as usize + 1);
                 let d = bvh2.nodes[r].aabb.center() - bvh2.nodes[l].aabb.center();
