@@ -20,7 +20,8 @@ use obvhs::{
 };
 use rayon::prelude::*;
 
-use crate::bvh::build_cwbvh;
+use crate::bvh::build_trees;
+use crate::packet::PacketBvh;
 
 /// Most triangles built as one part. 2^16: a part's builder holds about 25 MB. Peak RSS of a
 /// 1080p render of the 4M knot from Python (arrays, mesh, BVH, frame) was 1591 MiB in one
@@ -34,8 +35,13 @@ pub const CHUNK: usize = 1 << 16;
 /// about 5% longer in two parts).
 pub const SPLIT_ABOVE: usize = 1 << 18;
 
-/// The CWBVH over `tris[kept[i]]`, `i` in `0..kept.len()`; its `primitive_indices` index `kept`.
-pub fn build(tris: &[[Vec3A; 3]], kept: &[u32], params: BvhBuildParams) -> CwBvh {
+/// The CWBVH over `tris[kept[i]]`, `i` in `0..kept.len()` (its `primitive_indices` index
+/// `kept`), and the binary packet tree over the same triangles (its leaves name CWBVH slots).
+pub(crate) fn build(
+    tris: &[[Vec3A; 3]],
+    kept: &[u32],
+    params: BvhBuildParams,
+) -> (CwBvh, PacketBvh) {
     let chunk = if kept.len() <= SPLIT_ABOVE {
         kept.len()
     } else {
@@ -50,7 +56,7 @@ fn build_in_parts(
     kept: &[u32],
     params: BvhBuildParams,
     chunk: usize,
-) -> CwBvh {
+) -> (CwBvh, PacketBvh) {
     let gather = |ids: &[u32]| -> Vec<Triangle> {
         ids.iter()
             .map(|&i| {
@@ -59,9 +65,20 @@ fn build_in_parts(
             })
             .collect()
     };
+    // Both trees of one build; the packet tree's leaves name slots of the CWBVH's leaf order
+    // (the first slot, when spatial splits repeat a triangle).
+    let trees = |prims: &[Triangle]| {
+        let (cwbvh, bvh2) = build_trees(prims, params);
+        let mut slot_of_prim = vec![u32::MAX; prims.len()];
+        for (slot, &p) in cwbvh.primitive_indices.iter().enumerate().rev() {
+            slot_of_prim[p as usize] = slot as u32;
+        }
+        let packet = PacketBvh::new(&bvh2, &slot_of_prim);
+        (cwbvh, packet)
+    };
     if kept.len() <= chunk {
         let all: Vec<u32> = (0..kept.len() as u32).collect();
-        return build_cwbvh(&gather(&all), params);
+        return trees(&gather(&all));
     }
     // Median splits along the longest centroid axis, into 2^levels parts of at most `chunk`,
     // on (centroid, index) records: the selection then reads memory in order.
@@ -80,10 +97,10 @@ fn build_in_parts(
     split(&mut records, levels, part);
     let order: Vec<u32> = records.iter().map(|r| r.1).collect();
     drop(records);
-    let parts: Vec<CwBvh> = order
+    let parts: Vec<(CwBvh, PacketBvh)> = order
         .par_chunks(part)
         .map(|ids| {
-            let mut bvh = build_cwbvh(&gather(ids), params);
+            let (mut bvh, packet) = trees(&gather(ids));
             for p in &mut bvh.primitive_indices {
                 *p = ids[*p as usize];
             }
@@ -91,11 +108,23 @@ fn build_in_parts(
             // allocator hands out memory the part's builder just touched, so unused capacity
             // is resident: without this the parts of the 4M knot held 280 MB more.
             bvh.nodes.shrink_to_fit();
-            bvh
+            (bvh, packet)
         })
         .collect();
     drop(order);
-    join(parts)
+    // Part c's slots start after the slots of the parts before it, in both trees.
+    let (cwbvhs, packets): (Vec<CwBvh>, Vec<PacketBvh>) = parts.into_iter().unzip();
+    let mut offset = 0;
+    let packets = packets
+        .into_iter()
+        .zip(&cwbvhs)
+        .map(|(p, c)| {
+            let first = offset;
+            offset += c.primitive_indices.len() as u32;
+            (p, first)
+        })
+        .collect();
+    (join(cwbvhs), PacketBvh::join(packets))
 }
 
 /// Hands memory the build freed back to the operating system (called once a build is done).
@@ -293,6 +322,7 @@ mod tests {
 
     use crate::bvh::new_ray;
     use crate::bvh::tests::Rng;
+    use crate::packet::Simd;
 
     #[test]
     fn trees_built_in_parts_find_the_same_hits() {
@@ -324,7 +354,7 @@ mod tests {
             })
             .collect();
         let params = BvhBuildParams::fast_build();
-        let whole = build_in_parts(&tris, &kept, params, kept.len());
+        let whole = build_in_parts(&tris, &kept, params, kept.len()).0;
         let mut rng = Rng(99);
         let rays: Vec<_> = (0..3000)
             .map(|_| {
@@ -353,7 +383,30 @@ mod tests {
         let want = trace(&whole);
         assert!(want.iter().filter(|h| h.0 != u32::MAX).count() > 1000);
         for chunk in [kept.len() / 4 + 1, kept.len() / 60] {
-            let parts = build_in_parts(&tris, &kept, params, chunk);
+            let (parts, packet) = build_in_parts(&tris, &kept, params, chunk);
+            // The joined packet tree finds what the whole one finds, ray by ray.
+            let leaf = |c: &CwBvh| -> (Vec<[Vec3A; 3]>, Vec<u32>) {
+                let ids: Vec<u32> = c
+                    .primitive_indices
+                    .iter()
+                    .map(|&p| kept[p as usize])
+                    .collect();
+                (ids.iter().map(|&i| tris[i as usize]).collect(), ids)
+            };
+            let packet_hits = |p: &PacketBvh, c: &CwBvh| {
+                let (leaf_tris, ids) = leaf(c);
+                let mut hits = vec![None; rays.len()];
+                p.closest_hits(Simd::Portable, &leaf_tris, &ids, &rays, &mut hits);
+                hits.iter()
+                    .map(|h| h.map(|h| (h.triangle, h.t.to_bits())))
+                    .collect::<Vec<_>>()
+            };
+            let whole_packet = build_in_parts(&tris, &kept, params, kept.len());
+            assert_eq!(
+                packet_hits(&packet, &parts),
+                packet_hits(&whole_packet.1, &whole_packet.0),
+                "chunk {chunk}"
+            );
             let report = parts.validate(&prims, false);
             assert_eq!(
                 report.discovered_primitives.len(),

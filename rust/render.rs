@@ -713,9 +713,9 @@ fn run_pass<K: Kernel>(
     if !tile.visible {
         buf.hits[..n].fill(None);
     } else if let Some(bvh) = geometry.flat_bvh() {
-        for (ray, hit) in buf.rays[..n].iter().zip(buf.hits.iter_mut()) {
-            *hit = bvh.closest_hit(ray);
-        }
+        // One packet: the rays are coherent (`Bvh::closest_hits`, the same hits as
+        // `closest_hit` ray by ray).
+        bvh.closest_hits(&buf.rays[..n], &mut buf.hits[..n]);
     } else {
         // Shared meshes: every ray through the BVH over instances.
         for (ray, hit) in buf.rays[..n].iter().zip(buf.hits.iter_mut()) {

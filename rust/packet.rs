@@ -1,0 +1,916 @@
+//! Packets of coherent rays (the camera rays of one 8x8 tile) traced together through a
+//! binary BVH: `Bvh::closest_hits`.
+//!
+//! Traversal is Wald, Boulos and Shirley's ranged packet traversal ("Ray Tracing Deformable
+//! Scenes Using Dynamic Bounding Volume Hierarchies", ACM TOG 26(1), 2007): a packet of up to 64
+//! rays walks the tree once; at each node it looks for the *first active ray* (the first ray,
+//! from the parent's first, whose slab test hits the box), and culls the node when there is
+//! none, so a node costs one 8-ray slab test in the common case where the parent's first ray
+//! still hits. Children are visited near-first by the sign of that ray's direction on the axis
+//! that separates their centroids. Leaves (the subtrees of up to `PACKET_LEAF_MAX` triangles
+//! of the PLOC tree the CWBVH is built from) test each triangle against every 8-ray chunk that
+//! hits the leaf's box.
+//!
+//! A node missed by the first chunk is then tested against the packet's bounding pyramid
+//! (`Frustum`, when the rays share an origin, as camera rays do) before the other chunks are
+//! scanned, so a node no ray enters costs one scalar test.
+//!
+//! Rays are stored as structure of arrays, 8 lanes per chunk; the slab and triangle tests are
+//! written once over `lanes::Lanes` and compiled twice: with AVX2 enabled over `Avx` (one ymm
+//! register per chunk; LLVM's auto-vectorisation of plain loops gave mostly 4-wide code there)
+//! and over `Portable` (array loops) for any CPU, chosen at run time (`Simd::detect`), never
+//! with `target-cpu=native`. Bunny at 1080p, 8x8 tiles, 1 thread: one `closest_hit` per ray
+//! 231 ms, packets 64 ms (AVX2) and 88 ms (portable).
+//!
+//! The result is exactly the single-ray `Bvh::closest_hit`: the same watertight test (Woop,
+//! Benthin and Wald 2013) with the same operations in the same order (Rust never contracts a
+//! product and a sum into an FMA, with or without AVX2), the same tie-break (`closer`), and
+//! every lane that needs the f64 edge recompute, or whose axis permutation differs from the
+//! packet's first ray, traced by the scalar `intersect` itself. Culling is conservative (the
+//! robust slab test of Ize 2013 against `cull_bound`), so the closest hit is found whatever the
+//! order; extra triangle tests of rays that would not have visited a leaf only add candidates
+//! that the tie-break orders the same way.
+
+use std::sync::OnceLock;
+
+use glam::Vec3A;
+use obvhs::{bvh2::Bvh2, faststack::FastStack, ray::Ray};
+
+use crate::bvh::{closer, cull_bound, intersect, Hit, RayShear, ROBUST_FAR};
+#[cfg(target_arch = "x86_64")]
+use crate::lanes::Avx;
+use crate::lanes::{Lanes, Portable};
+
+/// Rays per packet: one 8x8 tile.
+pub const PACKET: usize = 64;
+/// Lanes per chunk: one AVX2 register of f32.
+const LANES: usize = 8;
+const CHUNKS: usize = PACKET / LANES;
+/// Most triangles per leaf of the packet tree: every subtree of the PLOC tree with at most this
+/// many becomes one leaf. Packets amortise a node over many rays, so leaves can be larger than
+/// the CWBVH's 3 (packet trace of the bunny at 1080p, 1 thread, AVX2, with obvhs's SAH leaf
+/// collapse: 2 per leaf 84 ms, 4 per leaf 77 ms, 8 per leaf 82 ms). The collapse by size alone
+/// traces as fast and builds in a fraction of the time (4M-triangle knot: 590 ms for the SAH
+/// collapse, against one pass over the nodes here).
+const PACKET_LEAF_MAX: u32 = 4;
+
+type F8 = [f32; LANES];
+
+/// Which compiled copy of the packet code runs.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Simd {
+    /// Baseline x86-64 (SSE2) or the target's default: runs everywhere.
+    Portable,
+    /// AVX2 (8 lanes per instruction); used only where the CPU has it.
+    Avx2,
+}
+
+impl Simd {
+    /// The fastest copy this CPU runs, decided once; `PHONGTRACE_SIMD=portable` forces the
+    /// portable one.
+    pub fn detect() -> Simd {
+        static CHOICE: OnceLock<Simd> = OnceLock::new();
+        *CHOICE.get_or_init(|| {
+            let forced = std::env::var("PHONGTRACE_SIMD").is_ok_and(|v| v == "portable");
+            if !forced && Simd::Avx2.available() {
+                Simd::Avx2
+            } else {
+                Simd::Portable
+            }
+        })
+    }
+
+    /// True when this CPU can run this copy.
+    pub fn available(self) -> bool {
+        match self {
+            Simd::Portable => true,
+            #[cfg(target_arch = "x86_64")]
+            Simd::Avx2 => std::arch::is_x86_feature_detected!("avx2"),
+            #[cfg(not(target_arch = "x86_64"))]
+            Simd::Avx2 => false,
+        }
+    }
+}
+
+/// A node of the packet tree: 32 bytes, children side by side.
+#[derive(Clone, Copy, Debug, Default)]
+struct Node {
+    min: [f32; 3],
+    /// Inner node: index of the child with the lower centroid on `axis` (the other follows it).
+    /// Leaf: index of its first entry in `PacketBvh::slots`.
+    first: u32,
+    max: [f32; 3],
+    /// Triangles in the leaf; 0 for an inner node.
+    count: u16,
+    /// Inner node: the axis along which the children's centroids differ most.
+    axis: u16,
+}
+
+/// The binary BVH for packets; leaves name triangles by their slot in `Bvh`'s leaf order.
+#[derive(Default)]
+pub(crate) struct PacketBvh {
+    nodes: Vec<Node>,
+    slots: Vec<u32>,
+    /// Depth of the tree (root = 1): bounds the traversal stack.
+    depth: usize,
+}
+
+impl PacketBvh {
+    /// Converts obvhs's binary tree (node 0 the root, children at `first_index` and the next);
+    /// `slot_of_prim` maps its primitive indices to leaf slots. Depth-first order, so a subtree
+    /// is contiguous in memory.
+    pub(crate) fn new(bvh2: &Bvh2, slot_of_prim: &[u32]) -> PacketBvh {
+        // Triangles under each node (post-order, explicit stack).
+        let b = &bvh2.nodes;
+        let mut under = vec![0u32; b.len()];
+        let mut todo = vec![(0usize, false)];
+        while let Some((i, children_done)) = todo.pop() {
+            let (l, r) = (b[i].first_index as usize, b[i].first_index as usize + 1);
+            if b[i].is_leaf() {
+                under[i] = b[i].prim_count;
+            } else if children_done {
+                under[i] = under[l].saturating_add(under[r]);
+            } else {
+                todo.extend([(i, true), (l, false), (r, false)]);
+            }
+        }
+        let mut nodes = vec![Node::default()];
+        let mut slots = Vec::with_capacity(bvh2.primitive_indices.len());
+        let mut depth = 0;
+        let mut todo = vec![(0usize, 0usize, 1usize)];
+        let mut subtree = Vec::new();
+        while let Some((from, to, level)) = todo.pop() {
+            depth = depth.max(level);
+            let n = &b[from];
+            let (min, max) = (n.aabb.min.to_array(), n.aabb.max.to_array());
+            if n.is_leaf() || under[from] <= PACKET_LEAF_MAX {
+                // One leaf with every triangle of the subtree.
+                let first = slots.len() as u32;
+                subtree.push(from);
+                while let Some(i) = subtree.pop() {
+                    let m = &b[i];
+                    if m.is_leaf() {
+                        let prims = m.first_index as usize..(m.first_index + m.prim_count) as usize;
+                        slots.extend(
+                            bvh2.primitive_indices[prims]
+                                .iter()
+                                .map(|&p| slot_of_prim[p as usize]),
+                        );
+                    } else {
+                        subtree.extend([m.first_index as usize, m.first_index as usize + 1]);
+                    }
+                }
+                nodes[to] = Node {
+                    min,
+                    first,
+                    max,
+                    count: (slots.len() as u32 - first) as u16,
+                    axis: 0,
+                };
+            } else {
+                let (l, r) = (n.first_index as usize, n.first_index as usize + 1);
+                let d = bvh2.nodes[r].aabb.center() - bvh2.nodes[l].aabb.center();
+                let axis = d.abs().max_position();
+                let (low, high) = if d[axis] >= 0.0 { (l, r) } else { (r, l) };
+                let base = nodes.len();
+                nodes.extend([Node::default(); 2]);
+                nodes[to] = Node {
+                    min,
+                    first: base as u32,
+                    max,
+                    count: 0,
+                    axis: axis as u16,
+                };
+                todo.push((high, base + 1, level + 1));
+                todo.push((low, base, level + 1));
+            }
+        }
+        PacketBvh {
+            nodes,
+            slots,
+            depth,
+        }
+    }
+
+    /// One tree over `parts` (each with the first slot of its triangles in the joined leaf
+    /// order), in the given order: binary nodes over halves of the list, so parts that the
+    /// caller's median splits made neighbours stay siblings. Children are ordered as `new`
+    /// orders them, by the centres of their boxes.
+    pub(crate) fn join(parts: Vec<(PacketBvh, u32)>) -> PacketBvh {
+        let mut joined = PacketBvh {
+            nodes: vec![Node::default()],
+            slots: Vec::with_capacity(parts.iter().map(|(p, _)| p.slots.len()).sum()),
+            depth: 0,
+        };
+        let parts: Vec<(PacketBvh, u32)> = parts
+            .into_iter()
+            .filter(|(p, _)| !p.nodes.is_empty())
+            .collect();
+        if parts.is_empty() {
+            return PacketBvh::default();
+        }
+        joined.place(&parts, 0, 1);
+        joined
+    }
+
+    /// Lays out the tree over `parts` with its root at node `to`, `level` deep.
+    fn place(&mut self, parts: &[(PacketBvh, u32)], to: usize, level: usize) {
+        if let [(part, first_slot)] = parts {
+            // The part's root lands at `to`, its node k >= 1 at `base + k - 1`.
+            let base = self.nodes.len();
+            let slots = self.slots.len() as u32;
+            let relocate = |mut n: Node| {
+                n.first = if n.count == 0 {
+                    (base + n.first as usize - 1) as u32
+                } else {
+                    slots + n.first
+                };
+                n
+            };
+            self.nodes[to] = relocate(part.nodes[0]);
+            self.nodes
+                .extend(part.nodes[1..].iter().map(|&n| relocate(n)));
+            self.slots
+                .extend(part.slots.iter().map(|&s| s + first_slot));
+            self.depth = self.depth.max(level - 1 + part.depth);
+            return;
+        }
+        let bounds = |ps: &[(PacketBvh, u32)]| {
+            ps.iter().fold(
+                (Vec3A::INFINITY, Vec3A::NEG_INFINITY),
+                |(lo, hi), (p, _)| {
+                    (
+                        lo.min(Vec3A::from(p.nodes[0].min)),
+                        hi.max(Vec3A::from(p.nodes[0].max)),
+                    )
+                },
+            )
+        };
+        let (left, right) = parts.split_at(parts.len() / 2);
+        let ((llo, lhi), (rlo, rhi)) = (bounds(left), bounds(right));
+        let d = (rlo + rhi) - (llo + lhi);
+        let axis = d.abs().max_position();
+        let (low, high) = if d[axis] >= 0.0 {
+            (left, right)
+        } else {
+            (right, left)
+        };
+        let base = self.nodes.len();
+        self.nodes.extend([Node::default(); 2]);
+        self.nodes[to] = Node {
+            min: llo.min(rlo).to_array(),
+            first: base as u32,
+            max: lhi.max(rhi).to_array(),
+            count: 0,
+            axis: axis as u16,
+        };
+        self.depth = self.depth.max(level);
+        self.place(low, base, level + 1);
+        self.place(high, base + 1, level + 1);
+    }
+
+    /// Closest hits of `rays` (any number; traced 64 at a time) into `hits`.
+    pub(crate) fn closest_hits(
+        &self,
+        simd: Simd,
+        tris: &[[Vec3A; 3]],
+        ids: &[u32],
+        rays: &[Ray],
+        hits: &mut [Option<Hit>],
+    ) {
+        assert_eq!(rays.len(), hits.len(), "one hit per ray");
+        if self.nodes.is_empty() {
+            hits.fill(None);
+            return;
+        }
+        let simd = if simd.available() {
+            simd
+        } else {
+            Simd::Portable
+        };
+        let scene = Scene {
+            bvh: self,
+            tris,
+            ids,
+        };
+        for (rays, hits) in rays.chunks(PACKET).zip(hits.chunks_mut(PACKET)) {
+            match simd {
+                #[cfg(target_arch = "x86_64")]
+                // SAFETY: `available` checked that this CPU has AVX2.
+                Simd::Avx2 => unsafe { trace_avx2(&scene, rays, hits) },
+                _ => trace_portable(&scene, rays, hits),
+            }
+        }
+    }
+}
+
+/// What a packet traverses: the tree and the triangles it names.
+struct Scene<'a> {
+    bvh: &'a PacketBvh,
+    /// Triangles by leaf slot.
+    tris: &'a [[Vec3A; 3]],
+    /// Input index by leaf slot.
+    ids: &'a [u32],
+}
+
+/// The AVX2 copy: `trace` over `Avx` lanes, compiled with AVX2 enabled.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn trace_avx2(scene: &Scene, rays: &[Ray], hits: &mut [Option<Hit>]) {
+    trace::<Avx>(scene, rays, hits);
+}
+
+/// The portable copy.
+fn trace_portable(scene: &Scene, rays: &[Ray], hits: &mut [Option<Hit>]) {
+    trace::<Portable>(scene, rays, hits);
+}
+
+/// One packet, start to finish; inlined into each compiled copy.
+#[inline(always)]
+fn trace<V: Lanes>(scene: &Scene, rays: &[Ray], hits: &mut [Option<Hit>]) {
+    let mut p = Packet::new::<V>(rays);
+    obvhs::fast_stack!((u32, u32), (48, 96), scene.bvh.depth + 1, stack, {
+        p.traverse::<V>(scene, &mut stack)
+    });
+    p.write(hits);
+}
+
+/// The rays of a packet and their best hits so far, 8 lanes per chunk. Lanes past the last ray
+/// repeat ray 0 (harmless arithmetic) and are masked out of every decision.
+struct Packet<'a> {
+    rays: &'a [Ray],
+    /// Chunks holding at least one ray.
+    chunks: usize,
+    /// Lanes of each chunk that hold a ray.
+    valid: [u32; CHUNKS],
+    /// Origin and inverse direction per axis (for slab tests).
+    origin: [[F8; CHUNKS]; 3],
+    inv: [[F8; CHUNKS]; 3],
+    tmin: [F8; CHUNKS],
+    tmax: [F8; CHUNKS],
+    /// The ray's `tmin`, or +inf for lanes the 8-wide triangle test must reject (their axis
+    /// permutation is not the packet's: the scalar test traces them).
+    tmin_tri: [F8; CHUNKS],
+    /// Lanes traced by the scalar triangle test.
+    scalar: [u32; CHUNKS],
+    /// The packet's axis permutation (its first ray's) and each lane's permuted origin and shear.
+    perm: [usize; 3],
+    okx: [F8; CHUNKS],
+    oky: [F8; CHUNKS],
+    okz: [F8; CHUNKS],
+    sx: [F8; CHUNKS],
+    sy: [F8; CHUNKS],
+    sz: [F8; CHUNKS],
+    /// The pyramid around all rays, when they share an origin (camera rays).
+    frustum: Option<Frustum>,
+    /// Largest `cull` over the lanes, times the largest `|d[kz]|`: no ray reaches a point
+    /// farther than this along the packet's dominant axis before its best hit.
+    reach: f32,
+    /// Best hit so far per lane (`id = u32::MAX`: none) and the distance nodes are culled at.
+    t: [F8; CHUNKS],
+    u: [F8; CHUNKS],
+    v: [F8; CHUNKS],
+    id: [[u32; LANES]; CHUNKS],
+    slot: [[u32; LANES]; CHUNKS],
+    cull: [F8; CHUNKS],
+}
+
+/// The bounding pyramid of a packet whose rays share an origin: in the packet's permuted axes,
+/// with `z` measured along the rays (`z = sign (P - o)[kz]`, the sign of their `d[kz]`), every
+/// ray point has `x / z` in `slope_x` and `y / z` in `slope_y` (Reshetov, Soupikov and Hurley's
+/// frustum culling for packets, "Multi-Level Ray Tracing Algorithm", SIGGRAPH 2005). A node is
+/// culled for the whole packet when its box lies outside one side of the pyramid, behind the
+/// origin, or beyond `reach`, by more than a rounding margin.
+#[derive(Clone, Copy, Debug)]
+struct Frustum {
+    origin: [f32; 3],
+    sign: f32,
+    slope_x: [f32; 2],
+    slope_y: [f32; 2],
+    /// Largest `|d[kz]|` over the rays.
+    dz: f32,
+}
+
+/// Relative margin of the frustum test: it culls only boxes outside by more than `2^-18` of the
+/// magnitudes involved, far above the few roundings of the slopes and the relative box.
+const FRUSTUM_MARGIN: f32 = 1.0 / 262_144.0;
+
+/// `a < b` by more than the frustum's rounding margin.
+#[inline(always)]
+fn clearly_below(a: f32, b: f32) -> bool {
+    a - b < -FRUSTUM_MARGIN * (a.abs() + b.abs())
+}
+
+/// `a < b ? a : b`, one `minps` (the rays' and boxes' values are never NaN here).
+#[inline(always)]
+fn min(a: f32, b: f32) -> f32 {
+    if a < b {
+        a
+    } else {
+        b
+    }
+}
+
+/// `a > b ? a : b`, one `maxps`.
+#[inline(always)]
+fn max(a: f32, b: f32) -> f32 {
+    if a > b {
+        a
+    } else {
+        b
+    }
+}
+
+impl<'a> Packet<'a> {
+    /// Transposes the rays into lanes; the shears are computed 8 lanes at a time (the same
+    /// divisions as `RayShear::new`).
+    #[inline(always)]
+    fn new<V: Lanes>(rays: &'a [Ray]) -> Packet<'a> {
+        debug_assert!(!rays.is_empty() && rays.len() <= PACKET);
+        let n = rays.len();
+        let perm = RayShear::axes(rays[0].direction);
+        let [kx, ky, kz] = perm;
+        let zero = [[0.0; LANES]; CHUNKS];
+        let mut p = Packet {
+            rays,
+            chunks: n.div_ceil(LANES),
+            valid: [0; CHUNKS],
+            origin: [zero; 3],
+            inv: [zero; 3],
+            tmin: zero,
+            tmax: zero,
+            tmin_tri: zero,
+            scalar: [0; CHUNKS],
+            perm,
+            okx: zero,
+            oky: zero,
+            okz: zero,
+            sx: zero,
+            sy: zero,
+            sz: zero,
+            t: [[f32::INFINITY; LANES]; CHUNKS],
+            u: zero,
+            v: zero,
+            id: [[u32::MAX; LANES]; CHUNKS],
+            slot: [[u32::MAX; LANES]; CHUNKS],
+            cull: zero,
+            frustum: None,
+            reach: f32::INFINITY,
+        };
+        // Permuted directions, for the shears.
+        let (mut dx, mut dy, mut dz) = (zero, zero, zero);
+        let o = rays[0].origin;
+        let mut one_origin = true;
+        for i in 0..p.chunks * LANES {
+            let (c, l) = (i / LANES, i % LANES);
+            let r = &rays[if i < n { i } else { 0 }];
+            for k in 0..3 {
+                p.origin[k][c][l] = r.origin[k];
+                p.inv[k][c][l] = r.inv_direction[k];
+            }
+            p.tmin[c][l] = r.tmin;
+            p.tmax[c][l] = r.tmax;
+            p.cull[c][l] = r.tmax;
+            // Compared axis by axis: `==` on the arrays spills them and reloads them wider, a
+            // store-forwarding stall that cost 13% of the trace.
+            let axes = RayShear::axes(r.direction);
+            let same = axes[0] == kx && axes[2] == kz;
+            p.tmin_tri[c][l] = if same { r.tmin } else { f32::INFINITY };
+            if i < n {
+                p.valid[c] |= 1 << l;
+                p.scalar[c] |= u32::from(!same) << l;
+            }
+            one_origin &= r.origin.to_array().map(f32::to_bits) == o.to_array().map(f32::to_bits)
+                && r.tmin >= 0.0;
+            p.okx[c][l] = r.origin[kx];
+            p.oky[c][l] = r.origin[ky];
+            p.okz[c][l] = r.origin[kz];
+            let d = r.direction;
+            (dx[c][l], dy[c][l], dz[c][l]) = (d[kx], d[ky], d[kz]);
+        }
+        for c in 0..p.chunks {
+            let dz = V::load(&dz[c]);
+            V::load(&dx[c]).div(dz).store(&mut p.sx[c]);
+            V::load(&dy[c]).div(dz).store(&mut p.sy[c]);
+            V::splat(1.0).div(dz).store(&mut p.sz[c]);
+        }
+        // The pyramid: for one origin, one permutation and no ray starting behind it.
+        if one_origin && p.scalar.iter().all(|&m| m == 0) {
+            let sign = rays[0].direction[kz].signum();
+            let mut f = Frustum {
+                origin: o.to_array(),
+                sign,
+                slope_x: [f32::INFINITY, f32::NEG_INFINITY],
+                slope_y: [f32::INFINITY, f32::NEG_INFINITY],
+                dz: 0.0,
+            };
+            for i in 0..n {
+                let (c, l) = (i / LANES, i % LANES);
+                let (sx, sy) = (p.sx[c][l] * sign, p.sy[c][l] * sign);
+                f.slope_x = [f.slope_x[0].min(sx), f.slope_x[1].max(sx)];
+                f.slope_y = [f.slope_y[0].min(sy), f.slope_y[1].max(sy)];
+                f.dz = f.dz.max(dz[c][l].abs());
+            }
+            p.frustum = Some(f);
+        }
+        p
+    }
+
+    /// True when no ray of the packet can meet `node`'s box before its best hit (`frustum`).
+    #[inline(always)]
+    fn outside(&self, f: &Frustum, node: &Node) -> bool {
+        let [kx, ky, kz] = self.perm;
+        let lo = |k: usize| node.min[k] - f.origin[k];
+        let hi = |k: usize| node.max[k] - f.origin[k];
+        let (z0, z1) = if f.sign > 0.0 {
+            (lo(kz), hi(kz))
+        } else {
+            (-hi(kz), -lo(kz))
+        };
+        if z1 < 0.0 || clearly_below(self.reach, z0) {
+            return true;
+        }
+        // Each side: the box's largest (smallest) value of x - s z against the bounding slope s.
+        let side = |a0: f32, a1: f32, [s0, s1]: [f32; 2]| {
+            let z_low = if s0 >= 0.0 { z0 } else { z1 };
+            let z_high = if s1 >= 0.0 { z1 } else { z0 };
+            clearly_below(a1, s0 * z_low) || clearly_below(s1 * z_high, a0)
+        };
+        side(lo(kx), hi(kx), f.slope_x) || side(lo(ky), hi(ky), f.slope_y)
+    }
+
+    /// Lanes of chunk `c` whose ray enters `node`'s box within `[tmin, cull]`: the slab test,
+    /// with the far distance widened by `ROBUST_FAR` so rounding never culls a touched box.
+    #[inline(always)]
+    fn slab<V: Lanes>(&self, c: usize, node: &Node) -> u32 {
+        let mut near = V::load(&self.tmin[c]);
+        let mut far = V::splat(f32::INFINITY);
+        for k in 0..3 {
+            let (o, inv) = (V::load(&self.origin[k][c]), V::load(&self.inv[k][c]));
+            let t0 = V::splat(node.min[k]).sub(o).mul(inv);
+            let t1 = V::splat(node.max[k]).sub(o).mul(inv);
+            near = near.max(t0.min(t1));
+            far = far.min(t0.max(t1));
+        }
+        let far = far.mul(V::splat(ROBUST_FAR)).min(V::load(&self.cull[c]));
+        near.le(far).bits() & self.valid[c]
+    }
+
+    /// The first ray at or after `from` that enters `node`, and the hit lanes of its chunk.
+    /// The frustum test runs only when the first chunk misses, before the others are scanned.
+    #[inline(always)]
+    fn first_active<V: Lanes>(&self, node: &Node, from: usize) -> Option<(usize, u32)> {
+        let mut c = from / LANES;
+        let mut mask = self.slab::<V>(c, node) & (!0u32 << (from % LANES));
+        if mask == 0 && self.frustum.is_some_and(|f| self.outside(&f, node)) {
+            return None;
+        }
+        while mask == 0 {
+            c += 1;
+            if c >= self.chunks {
+                return None;
+            }
+            mask = self.slab::<V>(c, node);
+        }
+        Some((c * LANES + mask.trailing_zeros() as usize, mask))
+    }
+
+    /// Ranged traversal of the whole tree.
+    #[inline(always)]
+    fn traverse<V: Lanes>(&mut self, scene: &Scene, stack: &mut impl FastStack<(u32, u32)>) {
+        let nodes = &scene.bvh.nodes;
+        stack.push((0, 0));
+        while let Some((index, from)) = stack.pop() {
+            let node = &nodes[index as usize];
+            let Some((first, mask)) = self.first_active::<V>(node, from as usize) else {
+                continue;
+            };
+            if node.count == 0 {
+                // Near child first, by the first active ray's direction along the split axis.
+                let (c, l) = (first / LANES, first % LANES);
+                let flip = u32::from(self.inv[node.axis as usize][c][l] < 0.0);
+                stack.push((node.first + (1 - flip), first as u32));
+                stack.push((node.first + flip, first as u32));
+                continue;
+            }
+            // Leaf: the chunks with a ray in the box, then every triangle against each of them.
+            let mut masks = [0u32; CHUNKS];
+            let c0 = first / LANES;
+            masks[c0] = mask;
+            for (m, c) in masks[c0 + 1..self.chunks].iter_mut().zip(c0 + 1..) {
+                *m = self.slab::<V>(c, node);
+            }
+            let refs = node.first as usize..node.first as usize + node.count as usize;
+            for &slot in &scene.bvh.slots[refs] {
+                let tri = &scene.tris[slot as usize];
+                let id = scene.ids[slot as usize];
+                for (&m, c) in masks[c0..self.chunks].iter().zip(c0..) {
+                    if m != 0 {
+                        self.intersect_chunk::<V>(c, tri, id, slot);
+                    }
+                }
+            }
+            if let Some(f) = &self.frustum {
+                let mut far = 0.0f32;
+                for cull in &self.cull[..self.chunks] {
+                    for &x in cull {
+                        far = max(far, x);
+                    }
+                }
+                self.reach = far * f.dz;
+            }
+        }
+    }
+
+    /// The watertight test of `tri` against the 8 lanes of chunk `c`, exactly as
+    /// `bvh::intersect` computes it; lanes that need the f64 edge recompute (an edge function
+    /// exactly 0) or have their own axis permutation go through `intersect` itself, and so do
+    /// exact ties in `t` (to compare triangle indices). Lanes that take a hit are rare: they are
+    /// written one by one.
+    #[inline(always)]
+    fn intersect_chunk<V: Lanes>(&mut self, c: usize, tri: &[Vec3A; 3], id: u32, slot: u32) {
+        let [kx, ky, kz] = self.perm;
+        let (p0, p1, p2) = (tri[0], tri[1], tri[2]);
+        let s = V::splat;
+        let (ox, oy, oz) = (
+            V::load(&self.okx[c]),
+            V::load(&self.oky[c]),
+            V::load(&self.okz[c]),
+        );
+        let (sx, sy, sz) = (
+            V::load(&self.sx[c]),
+            V::load(&self.sy[c]),
+            V::load(&self.sz[c]),
+        );
+        // Translate to the origin, shear and scale so the ray runs along +z.
+        let (az, bz, cz) = (s(p0[kz]).sub(oz), s(p1[kz]).sub(oz), s(p2[kz]).sub(oz));
+        let ax = s(p0[kx]).sub(ox).sub(sx.mul(az));
+        let ay = s(p0[ky]).sub(oy).sub(sy.mul(az));
+        let bx = s(p1[kx]).sub(ox).sub(sx.mul(bz));
+        let by = s(p1[ky]).sub(oy).sub(sy.mul(bz));
+        let cx = s(p2[kx]).sub(ox).sub(sx.mul(cz));
+        let cy = s(p2[ky]).sub(oy).sub(sy.mul(cz));
+        // U = C x B, V = A x C, W = B x A.
+        let u = cx.mul(by).sub(cy.mul(bx));
+        let v = ax.mul(cy).sub(ay.mul(cx));
+        let w = bx.mul(ay).sub(by.mul(ax));
+        let zero = s(0.0);
+        let on_edge = u.eq(zero).or(v.eq(zero)).or(w.eq(zero));
+        let negative = u.lt(zero).or(v.lt(zero)).or(w.lt(zero));
+        let positive = u.gt(zero).or(v.gt(zero)).or(w.gt(zero));
+        let det = u.add(v).add(w);
+        let t_scaled = sz.mul(u.mul(az).add(v.mul(bz)).add(w.mul(cz)));
+        // signum(det) for det != 0; a NaN det makes t NaN, which `lt`/`eq` reject as in scalar.
+        let sign = V::select(det.lt(zero), s(-1.0), s(1.0));
+        let (t_abs, det_abs) = (t_scaled.mul(sign), det.mul(sign));
+        let out_of_range = t_abs
+            .le(V::load(&self.tmin_tri[c]).mul(det_abs))
+            .or(t_abs.gt(V::load(&self.tmax[c]).mul(det_abs)));
+        let miss = on_edge
+            .or(negative.and(positive))
+            .or(det.eq(zero))
+            .or(out_of_range);
+        let inv = s(1.0).div(det);
+        let t = t_scaled.mul(inv);
+        let best = V::load(&self.t[c]);
+        let valid = self.valid[c];
+        let closer_lanes = t.lt(best).and_not(miss).bits() & valid;
+        let tie_lanes = t.eq(best).and_not(miss).bits() & valid;
+        let exact_lanes = (on_edge.bits() | self.scalar[c]) & valid;
+        if closer_lanes | tie_lanes != 0 {
+            let magnitude = sz
+                .mul(inv)
+                .abs()
+                .mul(u.mul(az).abs().add(v.mul(bz).abs()).add(w.mul(cz).abs()));
+            let mut lanes = [[0.0f32; LANES]; 4];
+            t.store(&mut lanes[0]);
+            v.mul(inv).store(&mut lanes[1]);
+            w.mul(inv).store(&mut lanes[2]);
+            magnitude.store(&mut lanes[3]);
+            let mut take = closer_lanes | tie_lanes;
+            while take != 0 {
+                let l = take.trailing_zeros() as usize;
+                take &= take - 1;
+                if closer(lanes[0][l], id, self.t[c][l], self.id[c][l]) {
+                    self.t[c][l] = lanes[0][l];
+                    self.u[c][l] = lanes[1][l];
+                    self.v[c][l] = lanes[2][l];
+                    self.id[c][l] = id;
+                    self.slot[c][l] = slot;
+                    self.cull[c][l] = min(cull_bound(lanes[0][l], lanes[3][l]), self.cull[c][l]);
+                }
+            }
+        }
+        let mut rest = exact_lanes;
+        while rest != 0 {
+            let l = rest.trailing_zeros() as usize;
+            rest &= rest - 1;
+            let i = c * LANES + l;
+            let ray = &self.rays[i];
+            if let Some(h) = intersect(ray, &RayShear::new(ray.direction), tri) {
+                if closer(h.t, id, self.t[c][l], self.id[c][l]) {
+                    self.t[c][l] = h.t;
+                    self.u[c][l] = h.u;
+                    self.v[c][l] = h.v;
+                    self.id[c][l] = id;
+                    self.slot[c][l] = slot;
+                    self.cull[c][l] = min(h.cull, self.cull[c][l]);
+                }
+            }
+        }
+    }
+
+    /// The best hit of each ray.
+    #[inline(always)]
+    fn write(&self, hits: &mut [Option<Hit>]) {
+        for (i, hit) in hits.iter_mut().enumerate() {
+            let (c, l) = (i / LANES, i % LANES);
+            *hit = (self.id[c][l] != u32::MAX).then(|| Hit {
+                t: self.t[c][l],
+                u: self.u[c][l],
+                v: self.v[c][l],
+                triangle: self.id[c][l],
+                slot: self.slot[c][l],
+            });
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::bvh::tests::{brute_force, sphere_tris, Rng};
+    use crate::bvh::{new_ray, BuildQuality, Bvh};
+
+    /// Every compiled copy this CPU runs.
+    fn copies() -> Vec<Simd> {
+        [Simd::Portable, Simd::Avx2]
+            .into_iter()
+            .filter(|s| s.available())
+            .collect()
+    }
+
+    /// A hit bit for bit.
+    fn bits(h: &Option<Hit>) -> Option<[u32; 5]> {
+        h.map(|h| {
+            [
+                h.t.to_bits(),
+                h.u.to_bits(),
+                h.v.to_bits(),
+                h.triangle,
+                h.slot,
+            ]
+        })
+    }
+
+    /// Asserts that packets give exactly `closest_hit`'s answer for every ray, in every copy;
+    /// returns how many rays hit.
+    fn assert_packets_match(bvh: &Bvh, rays: &[Ray]) -> usize {
+        let single: Vec<_> = rays.iter().map(|r| bits(&bvh.closest_hit(r))).collect();
+        for simd in copies() {
+            let mut hits = vec![None; rays.len()];
+            bvh.closest_hits_with(simd, rays, &mut hits);
+            for (i, (h, s)) in hits.iter().zip(&single).enumerate() {
+                assert_eq!(bits(h), *s, "{simd:?} ray {i}: {:?}", rays[i]);
+            }
+        }
+        single.iter().filter(|s| s.is_some()).count()
+    }
+
+    fn point(rng: &mut Rng, half: f32) -> Vec3A {
+        Vec3A::new(rng.f32() - 0.5, rng.f32() - 0.5, rng.f32() - 0.5) * (2.0 * half)
+    }
+
+    /// The rays of a `side` x `side` pinhole tile from `eye` toward `at`, `spread` wide.
+    fn tile(eye: Vec3A, at: Vec3A, side: usize, spread: f32) -> Vec<Ray> {
+        let f = (at - eye).normalize();
+        let (u, v) = f.any_orthonormal_pair();
+        (0..side * side)
+            .map(|i| {
+                let (x, y) = (
+                    (i % side) as f32 / side as f32,
+                    (i / side) as f32 / side as f32,
+                );
+                let d = f + spread * ((x - 0.5) * u + (y - 0.5) * v);
+                new_ray(eye, d.normalize(), 0.0, f32::INFINITY)
+            })
+            .collect()
+    }
+
+    #[test]
+    fn coherent_tiles_match_single_rays() {
+        let tris = sphere_tris(40);
+        let bvh = Bvh::build(&tris, BuildQuality::Fast);
+        let mut rng = Rng(5);
+        let mut hit = 0;
+        for k in 0..150 {
+            let eye = point(&mut rng, 4.0);
+            let eye = if eye.length() < 1.5 { eye * 3.0 } else { eye };
+            let at = point(&mut rng, 0.8);
+            hit += assert_packets_match(&bvh, &tile(eye, at, 8, 0.02 + 0.3 * (k % 5) as f32));
+        }
+        assert!(hit > 3000, "{hit} hits");
+    }
+
+    #[test]
+    fn incoherent_rays_match_single_rays() {
+        let tris = sphere_tris(24);
+        let bvh = Bvh::build(&tris, BuildQuality::Fast);
+        let mut rng = Rng(11);
+        // 64 random origins and directions per packet (mixed axis permutations), plus sizes
+        // that leave partial packets and partial chunks.
+        for n in [64, 1, 7, 8, 9, 63, 65, 130, 200] {
+            let rays: Vec<Ray> = (0..n)
+                .map(|_| {
+                    let o = point(&mut rng, 3.0);
+                    let d = (point(&mut rng, 0.6) - o).normalize();
+                    new_ray(o, d, 0.0, f32::INFINITY)
+                })
+                .collect();
+            assert_packets_match(&bvh, &rays);
+            // And the packet's answer is the brute-force closest hit.
+            let mut hits = vec![None; n];
+            bvh.closest_hits(&rays, &mut hits);
+            for (r, h) in rays.iter().zip(&hits) {
+                assert_eq!(h.map(|h| (h.t, h.triangle)), brute_force(&tris, r));
+            }
+        }
+    }
+
+    #[test]
+    fn rays_from_inside_grazing_and_ranged_match_single_rays() {
+        let tris = sphere_tris(32);
+        let bvh = Bvh::build(&tris, BuildQuality::Fast);
+        let mut rng = Rng(23);
+        // From inside the sphere: every ray hits.
+        let inside = tile(Vec3A::new(0.1, -0.2, 0.3), Vec3A::X, 8, 1.5);
+        assert_eq!(assert_packets_match(&bvh, &inside), 64);
+        // Grazing: tangent to the sphere, offsets around the silhouette.
+        let mut grazing = Vec::new();
+        for i in 0..256 {
+            let r = 1.0 + (i as f32 - 128.0) * 1e-4;
+            let a = rng.f32() * std::f32::consts::TAU;
+            let o = Vec3A::new(r * a.cos(), r * a.sin(), -3.0);
+            grazing.push(new_ray(o, Vec3A::Z, 0.0, f32::INFINITY));
+        }
+        assert!(assert_packets_match(&bvh, &grazing) > 50);
+        // tmin and tmax honoured: random intervals through the sphere.
+        let mut ranged = Vec::new();
+        for _ in 0..256 {
+            let tmin = rng.f32() * 3.0;
+            let tmax = tmin + rng.f32() * 3.0;
+            ranged.push(new_ray(
+                Vec3A::new(0.0, 0.0, -3.0),
+                (point(&mut rng, 0.4) + 3.0 * Vec3A::Z).normalize(),
+                tmin,
+                tmax,
+            ));
+        }
+        let hit = assert_packets_match(&bvh, &ranged);
+        assert!(hit > 20 && hit < 236, "{hit}");
+        for r in &ranged {
+            if let Some(h) = bvh.closest_hit(r) {
+                assert!(h.t > r.tmin && h.t <= r.tmax * (1.0 + 1e-6), "{h:?} {r:?}");
+            }
+        }
+    }
+
+    #[test]
+    fn rays_through_a_fans_shared_vertex_always_hit() {
+        // A fan of 12 triangles around (0.3, -0.2, 0.1), tilted, and rays aimed at the centre.
+        let c = Vec3A::new(0.3, -0.2, 0.1);
+        let ring = |k: usize| {
+            let a = k as f32 * std::f32::consts::TAU / 12.0;
+            c + Vec3A::new(a.cos(), a.sin(), 0.3 * a.cos())
+        };
+        let tris: Vec<_> = (0..12).map(|k| [c, ring(k), ring(k + 1)]).collect();
+        let bvh = Bvh::build(&tris, BuildQuality::Fast);
+        let mut rng = Rng(41);
+        let rays: Vec<Ray> = (0..200)
+            .map(|i| {
+                let side = if i % 2 == 0 { 2.0 } else { -2.0 };
+                let o = c + Vec3A::new(rng.f32() - 0.5, rng.f32() - 0.5, side);
+                new_ray(o, (c - o).normalize(), 0.0, f32::INFINITY)
+            })
+            .collect();
+        assert_eq!(assert_packets_match(&bvh, &rays), rays.len());
+    }
+
+    #[test]
+    fn empty_bvh_hits_nothing() {
+        let bvh = Bvh::build(&[], BuildQuality::Fast);
+        let rays = tile(Vec3A::Z, Vec3A::ZERO, 8, 0.5);
+        let mut hits = vec![None; rays.len()];
+        for simd in copies() {
+            hits.fill(Some(Hit {
+                t: 1.0,
+                u: 0.0,
+                v: 0.0,
+                triangle: 0,
+                slot: 0,
+            }));
+            bvh.closest_hits_with(simd, &rays, &mut hits);
+            assert!(hits.iter().all(Option::is_none));
+        }
+    }
+}
