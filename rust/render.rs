@@ -524,7 +524,7 @@ fn render_band<K: Kernel>(
         let (ya, yb) = (band.row0 as f32, (band.row0 + band.rows) as f32);
         let tile = Tile {
             x0,
-            width: tw,
+            at: Tile::layout(tw, band.rows),
             visible: geometry.may_hit_frustum(
                 camera.eye,
                 [
@@ -536,10 +536,15 @@ fn render_band<K: Kernel>(
                 forward,
             ),
         };
+        if !tile.visible && matches!(phase, Phase::All) {
+            // Every ray of the tile misses: each pixel is the mean of `spp` backgrounds.
+            background_tile(plan, band, &tile, count, width, any_color, &mut stats);
+            continue;
+        }
         // The pixels this phase samples, and their sums so far.
         let mut n = 0;
         for i in 0..count {
-            let p = tile.offset(band, i, width);
+            let p = tile.offset(i, width);
             let (sum, take) = match &phase {
                 Phase::All | Phase::Base { .. } => (PixelSum::default(), true),
                 Phase::Refine { sums, refine, .. } => (sums[p], refine[p]),
@@ -606,7 +611,7 @@ fn render_band<K: Kernel>(
         if let Phase::Base { sums, terms } = &mut phase {
             // Keep the sums for the refining pass; the film is written after it.
             for i in 0..count {
-                let p = tile.offset(band, i, width);
+                let p = tile.offset(i, width);
                 sums[p] = buf.sums[i];
                 terms[p * slots..(p + 1) * slots]
                     .copy_from_slice(&buf.terms[i * slots..(i + 1) * slots]);
@@ -635,7 +640,7 @@ fn render_band<K: Kernel>(
         }
         // Film: the box-filtered mean of each pixel's samples, for the colour and the terms.
         for i in 0..count {
-            let p = tile.offset(band, i, width);
+            let p = tile.offset(i, width);
             let sum = &buf.sums[i];
             if outputs.color {
                 band.color[3 * p..3 * p + 3].copy_from_slice(&sum.mean().to_array());
@@ -655,25 +660,82 @@ fn render_band<K: Kernel>(
     stats
 }
 
+/// Film of a tile that sees only background (no phase of adaptive sampling): what the passes
+/// would write, without making rays. The colour is the same sum of `spp` backgrounds over
+/// `spp` as there, bit for bit; the aux outputs keep their miss values.
+fn background_tile(
+    plan: &Plan,
+    band: &mut Band,
+    tile: &Tile,
+    count: usize,
+    width: usize,
+    any_color: bool,
+    stats: &mut Stats,
+) {
+    let outputs = &plan.outputs;
+    let spp = if any_color { plan.spp } else { 0 };
+    let sum = PixelSum {
+        sum: (0..spp).fold(Vec3A::ZERO, |s, _| s + plan.background),
+        taken: spp,
+        ..PixelSum::default()
+    };
+    let mean = sum.mean();
+    for i in 0..count {
+        let p = tile.offset(i, width);
+        if outputs.color {
+            band.color[3 * p..3 * p + 3].copy_from_slice(&mean.to_array());
+        }
+        if outputs.sample_count {
+            band.sample_count[p] = spp as i32;
+        }
+        // The background counts as emitted: every other term is 0 here.
+        for ((_, slot), out) in outputs.terms.iter().zip(band.terms.iter_mut()) {
+            let t = if *slot == TERM_EMISSIVE {
+                mean
+            } else {
+                Vec3A::ZERO
+            };
+            out[3 * p..3 * p + 3].copy_from_slice(&t.to_array());
+        }
+    }
+    let centre = outputs.any_auxiliary() && (plan.spp > 1 || !any_color);
+    stats.camera_rays += (count * (spp as usize + usize::from(centre))) as u64;
+    stats.samples += (count * spp as usize) as u64;
+}
+
 /// Where a tile lies in its band, and whether its pyramid can see any geometry.
 struct Tile {
     x0: usize,
-    width: usize,
+    /// Row within the band and column within the tile of each pixel (row-major), so the hot
+    /// loops look positions up instead of dividing by the tile's width.
+    at: [(u8, u8); TILE_PIXELS],
     visible: bool,
 }
 
 impl Tile {
-    /// Image row and column of the tile's pixel `i` (row-major within the tile).
+    /// The positions of a `width x rows` tile's pixels, row-major.
+    fn layout(width: usize, rows: usize) -> [(u8, u8); TILE_PIXELS] {
+        let mut at = [(0, 0); TILE_PIXELS];
+        for r in 0..rows {
+            for c in 0..width {
+                at[r * width + c] = (r as u8, c as u8);
+            }
+        }
+        at
+    }
+
+    /// Image row and column of the tile's pixel `i`.
     #[inline(always)]
     fn pixel(&self, band: &Band, i: usize) -> (usize, usize) {
-        (band.row0 + i / self.width, self.x0 + i % self.width)
+        let (r, c) = self.at[i];
+        (band.row0 + r as usize, self.x0 + c as usize)
     }
 
     /// Index of the tile's pixel `i` within its band's buffers.
     #[inline(always)]
-    fn offset(&self, band: &Band, i: usize, width: usize) -> usize {
-        let (row, col) = self.pixel(band, i);
-        (row - band.row0) * width + col
+    fn offset(&self, i: usize, width: usize) -> usize {
+        let (r, c) = self.at[i];
+        r as usize * width + self.x0 + c as usize
     }
 }
 
@@ -696,19 +758,21 @@ fn run_pass<K: Kernel>(
     let width = camera.width as usize;
     let slots = buf.sample_terms.len();
     let n = jobs.len();
-    // Generate: one camera ray per job.
-    for (ray, job) in buf.rays[..n].iter_mut().zip(jobs) {
-        let (row, col) = tile.pixel(band, job.pixel as usize);
-        let (dx, dy) = if job.sample == CENTRE {
-            (0.5, 0.5)
-        } else {
-            let p = sample::pattern(plan.seed, (row * width + col) as u64);
-            sample::sampled_offset(plan.sampler, job.sample, plan.spp, p)
-        };
-        *ray = camera.ray(col as f32 + dx, row as f32 + dy);
+    // Generate one camera ray per job and trace them, unless the tile's pyramid misses the
+    // scene's bounds: then every ray misses (about 70% of the bunny benchmark's tiles) and none
+    // is made.
+    if tile.visible {
+        for (ray, job) in buf.rays[..n].iter_mut().zip(jobs) {
+            let (row, col) = tile.pixel(band, job.pixel as usize);
+            let (dx, dy) = if job.sample == CENTRE {
+                (0.5, 0.5)
+            } else {
+                let p = sample::pattern(plan.seed, (row * width + col) as u64);
+                sample::sampled_offset(plan.sampler, job.sample, plan.spp, p)
+            };
+            *ray = camera.ray(col as f32 + dx, row as f32 + dy);
+        }
     }
-    // Trace, unless the tile's pyramid misses the scene's bounds: then every ray misses (about
-    // 70% of the bunny benchmark's tiles).
     let t0 = Instant::now();
     if !tile.visible {
         buf.hits[..n].fill(None);
@@ -742,7 +806,7 @@ fn run_pass<K: Kernel>(
                 surface(k, geometry, &buf.rays[j], hit)
             };
             if aux {
-                let p = tile.offset(band, i, width);
+                let p = tile.offset(i, width);
                 let o = &plan.outputs;
                 if o.depth {
                     band.depth[p] = hit.t * plan.depth_scale;
