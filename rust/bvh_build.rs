@@ -124,7 +124,14 @@ fn build_in_parts(
             (p, first)
         })
         .collect();
-    (join(cwbvhs), PacketBvh::join(packets))
+    // The parts' builders are freed by now, and the packet join frees each part as it copies
+    // it: handing those pages back before each join allocates its whole tree keeps the two
+    // joins from stacking (4M knot, peak RSS of a render from Python: 907 MiB without the
+    // trims, 858 with the first only, see README for both).
+    release_free_memory();
+    let packet = PacketBvh::join(packets);
+    release_free_memory();
+    (join(cwbvhs), packet)
 }
 
 /// Hands memory the build freed back to the operating system (called once a build is done).
@@ -210,7 +217,10 @@ fn join(parts: Vec<CwBvh>) -> CwBvh {
         next += items.len();
     }
     let at = |l: usize, i: usize| first[l] + 8 * (i / 8) + rank[l][i];
-    let mut nodes = vec![CwBvhNode::default(); next];
+    // All the nodes at once: growing by doubling would copy, and keep, the tree several times.
+    let total = next + parts.iter().map(|p| p.nodes.len() - 1).sum::<usize>();
+    let mut nodes = Vec::with_capacity(total);
+    nodes.resize(next, CwBvhNode::default());
     for l in 1..levels.len() {
         for (j, &node) in merged[l].iter().enumerate() {
             nodes[at(l, j)] = CwBvhNode {

@@ -51,8 +51,10 @@ const CHUNKS: usize = PACKET / LANES;
 /// the CWBVH's 3 (packet trace of the bunny at 1080p, 1 thread, AVX2, with obvhs's SAH leaf
 /// collapse: 2 per leaf 84 ms, 4 per leaf 77 ms, 8 per leaf 82 ms). The collapse by size alone
 /// traces as fast and builds in a fraction of the time (4M-triangle knot: 590 ms for the SAH
-/// collapse, against one pass over the nodes here).
-const PACKET_LEAF_MAX: u32 = 4;
+/// collapse, against one pass over the nodes here). 8 rather than 4 halves the tree: the 4M
+/// knot's peak RSS rendering from Python fell from 817 to 708 MiB and its trace from 0.096 to
+/// 0.089 s, and the bunny frame stayed at 0.048 s (2 threads, whole frames, same session).
+const PACKET_LEAF_MAX: u32 = 8;
 
 type F8 = [f32; LANES];
 
@@ -195,27 +197,49 @@ impl PacketBvh {
     /// One tree over `parts` (each with the first slot of its triangles in the joined leaf
     /// order), in the given order: binary nodes over halves of the list, so parts that the
     /// caller's median splits made neighbours stay siblings. Children are ordered as `new`
-    /// orders them, by the centres of their boxes.
+    /// orders them, by the centres of their boxes. Each part is freed once copied, so the
+    /// parts and the joined tree are not all held at once.
     pub(crate) fn join(parts: Vec<(PacketBvh, u32)>) -> PacketBvh {
-        let mut joined = PacketBvh {
-            nodes: vec![Node::default()],
-            slots: Vec::with_capacity(parts.iter().map(|(p, _)| p.slots.len()).sum()),
-            depth: 0,
-        };
-        let parts: Vec<(PacketBvh, u32)> = parts
+        let mut parts: Vec<Option<(PacketBvh, u32)>> = parts
             .into_iter()
             .filter(|(p, _)| !p.nodes.is_empty())
+            .map(Some)
             .collect();
         if parts.is_empty() {
             return PacketBvh::default();
         }
-        joined.place(&parts, 0, 1);
+        let sizes = |f: fn(&PacketBvh) -> usize| -> usize {
+            parts.iter().flatten().map(|(p, _)| f(p)).sum()
+        };
+        let mut joined = PacketBvh {
+            nodes: Vec::with_capacity(sizes(|p| p.nodes.len()) + 2 * parts.len()),
+            slots: Vec::with_capacity(sizes(|p| p.slots.len())),
+            depth: 0,
+        };
+        joined.nodes.push(Node::default());
+        let boxes: Vec<(Vec3A, Vec3A)> = parts
+            .iter()
+            .flatten()
+            .map(|(p, _)| (Vec3A::from(p.nodes[0].min), Vec3A::from(p.nodes[0].max)))
+            .collect();
+        joined.place(&mut parts, &boxes, 0, 0, 1);
         joined
     }
 
-    /// Lays out the tree over `parts` with its root at node `to`, `level` deep.
-    fn place(&mut self, parts: &[(PacketBvh, u32)], to: usize, level: usize) {
-        if let [(part, first_slot)] = parts {
+    /// Lays out the tree over `parts[first..first + boxes.len()]` (whose root boxes are
+    /// `boxes`) with its root at node `to`, `level` deep.
+    fn place(
+        &mut self,
+        parts: &mut [Option<(PacketBvh, u32)>],
+        boxes: &[(Vec3A, Vec3A)],
+        first: usize,
+        to: usize,
+        level: usize,
+    ) {
+        if boxes.len() == 1 {
+            let Some((part, first_slot)) = parts[first].take() else {
+                return;
+            };
             // The part's root lands at `to`, its node k >= 1 at `base + k - 1`.
             let base = self.nodes.len();
             let slots = self.slots.len() as u32;
@@ -235,26 +259,17 @@ impl PacketBvh {
             self.depth = self.depth.max(level - 1 + part.depth);
             return;
         }
-        let bounds = |ps: &[(PacketBvh, u32)]| {
-            ps.iter().fold(
+        let bounds = |bs: &[(Vec3A, Vec3A)]| {
+            bs.iter().fold(
                 (Vec3A::INFINITY, Vec3A::NEG_INFINITY),
-                |(lo, hi), (p, _)| {
-                    (
-                        lo.min(Vec3A::from(p.nodes[0].min)),
-                        hi.max(Vec3A::from(p.nodes[0].max)),
-                    )
-                },
+                |(lo, hi), &(a, b)| (lo.min(a), hi.max(b)),
             )
         };
-        let (left, right) = parts.split_at(parts.len() / 2);
+        let half = boxes.len() / 2;
+        let (left, right) = boxes.split_at(half);
         let ((llo, lhi), (rlo, rhi)) = (bounds(left), bounds(right));
         let d = (rlo + rhi) - (llo + lhi);
         let axis = d.abs().max_position();
-        let (low, high) = if d[axis] >= 0.0 {
-            (left, right)
-        } else {
-            (right, left)
-        };
         let base = self.nodes.len();
         self.nodes.extend([Node::default(); 2]);
         self.nodes[to] = Node {
@@ -265,8 +280,9 @@ impl PacketBvh {
             axis: axis as u16,
         };
         self.depth = self.depth.max(level);
-        self.place(low, base, level + 1);
-        self.place(high, base + 1, level + 1);
+        let (low, high) = if d[axis] >= 0.0 { (0, 1) } else { (1, 0) };
+        self.place(parts, left, first, base + low, level + 1);
+        self.place(parts, right, first + half, base + high, level + 1);
     }
 
     /// Closest hits of `rays` (any number; traced 64 at a time) into `hits`.
