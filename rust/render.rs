@@ -888,84 +888,58 @@ pub fn render_with<K: Kernel>(
     let mut bands = frame.bands(TILE);
     let cancelled = || progress.cancel.load(Ordering::Relaxed);
     let any_color = plan.outputs.color || k.terms() || plan.outputs.sample_count;
+    let run = |bands: &mut [Band], phases: Vec<Phase>, share: fn(usize) -> usize| -> Vec<Stats> {
+        bands
+            .par_iter_mut()
+            .zip(phases)
+            .map(|(band, phase)| {
+                if cancelled() {
+                    return Stats::default();
+                }
+                let s = render_band(k, geometry, camera, plan, band, phase, &progress.cancel);
+                progress
+                    .rows_done
+                    .fetch_add(share(band.rows), Ordering::Relaxed);
+                s
+            })
+            .collect()
+    };
     let parts: Vec<Stats> = match plan.tolerance {
         Some(tolerance) if any_color && plan.base < plan.spp => {
             // Adaptive: the base samples everywhere, then the rest where the image needs them.
-            // The sums live frame-wide between the passes (the decision looks across tiles).
+            // The sums live frame-wide between the passes (the decision looks across tiles);
+            // each pass reports half of a band's rows as progress.
             let slots = if k.terms() { plan.term_count } else { 0 };
             let mut sums = vec![PixelSum::default(); width * height];
             let mut terms = vec![Vec3A::ZERO; width * height * slots];
-            let rows = TILE * width;
-            let mut parts: Vec<Stats> = bands
-                .par_iter_mut()
-                .zip(sums.par_chunks_mut(rows))
-                .zip(split(&mut terms, rows * slots, height.div_ceil(TILE)))
-                .map(|((band, sums), terms)| {
-                    if cancelled() {
-                        return Stats::default();
-                    }
-                    let s = render_band(
-                        k,
-                        geometry,
-                        camera,
-                        plan,
-                        band,
-                        Phase::Base { sums, terms },
-                        &progress.cancel,
-                    );
-                    progress
-                        .rows_done
-                        .fetch_add(band.rows / 2, Ordering::Relaxed);
-                    s
-                })
+            let (rows, n) = (TILE * width, bands.len());
+            let base = sums
+                .chunks_mut(rows)
+                .zip(split(&mut terms, rows * slots, n))
+                .map(|(sums, terms)| Phase::Base { sums, terms })
                 .collect();
+            let mut parts = run(&mut bands, base, |rows| rows / 2);
             if cancelled() {
                 return Err(Error::Cancelled);
             }
             let refine = refine_mask(&sums, width, tolerance);
-            let second: Vec<Stats> = bands
-                .par_iter_mut()
-                .zip(sums.par_chunks_mut(rows))
-                .zip(split(&mut terms, rows * slots, height.div_ceil(TILE)))
-                .zip(refine.par_chunks(rows))
-                .map(|(((band, sums), terms), refine)| {
-                    if cancelled() {
-                        return Stats::default();
-                    }
-                    let phase = Phase::Refine {
-                        sums,
-                        terms,
-                        refine,
-                    };
-                    let s = render_band(k, geometry, camera, plan, band, phase, &progress.cancel);
-                    progress
-                        .rows_done
-                        .fetch_add(band.rows - band.rows / 2, Ordering::Relaxed);
-                    s
+            let rest = sums
+                .chunks_mut(rows)
+                .zip(split(&mut terms, rows * slots, n))
+                .zip(refine.chunks(rows))
+                .map(|((sums, terms), refine)| Phase::Refine {
+                    sums,
+                    terms,
+                    refine,
                 })
                 .collect();
-            parts.extend(second);
+            parts.extend(run(&mut bands, rest, |rows| rows - rows / 2));
             parts
         }
-        _ => bands
-            .par_iter_mut()
-            .map(|band| {
-                if cancelled() {
-                    return Stats::default();
-                }
-                let s = render_band(
-                    k,
-                    geometry,
-                    camera,
-                    plan,
-                    band,
-                    Phase::All,
-                    &progress.cancel,
-                );
-                progress.rows_done.fetch_add(band.rows, Ordering::Relaxed);
-                s
-            })
-            .collect(),
+        _ => {
+            let all = bands.iter().map(|_| Phase::All).collect();
+            run(&mut bands, all, |rows| rows)
+        }
     };
     drop(bands);
     if progress.cancel.load(Ordering::Relaxed) {
