@@ -164,6 +164,9 @@ pub struct Options {
     pub max_depth: u32,
     /// Colour of rays that hit nothing.
     pub background: [f64; 3],
+    /// Trace camera rays in packets over the binary tree (true) or one at a time over the
+    /// CWBVH (false): the same hits, different time.
+    pub packets: bool,
 }
 
 impl Default for Options {
@@ -179,6 +182,7 @@ impl Default for Options {
             tolerance: None,
             max_depth: 1,
             background: [0.0; 3],
+            packets: true,
         }
     }
 }
@@ -215,6 +219,8 @@ pub struct Plan {
     pub order: Vec<u32>,
     /// Samples every pixel takes; the rest of `order` only where adaptive sampling refines.
     pub base: u32,
+    /// Camera rays in packets (see `Options::packets`).
+    pub packets: bool,
     /// Mirror bounces followed from a camera ray.
     pub max_depth: u32,
     /// `Ia`: the sum of all ambient intensities.
@@ -258,6 +264,7 @@ impl Plan {
             tolerance,
             max_depth,
             background,
+            packets,
         } = options;
         if spp == 0 || spp > MAX_SPP {
             return Err(Error::value(
@@ -331,6 +338,7 @@ impl Plan {
             tolerance: tolerance.map(|t| t as f32),
             order,
             base,
+            packets,
             max_depth,
             ambient,
             ambients,

@@ -65,6 +65,7 @@ struct RenderArgs {
     threads: usize,
     bvh: String,
     precision: String,
+    layout: String,
 }
 
 fn vec3(v: Rgb) -> Vec3A {
@@ -249,7 +250,19 @@ impl PyScene {
             threads,
             bvh,
             precision,
+            layout,
         } = args;
+        let packets = match layout.as_str() {
+            "bvh2" => true,
+            "cwbvh" => false,
+            other => {
+                return Err(Error::value(
+                    "layout",
+                    format!("must be \"bvh2\" or \"cwbvh\", got {other:?}"),
+                )
+                .into())
+            }
+        };
         if precision != "f32" && precision != "f64" {
             return Err(Error::value(
                 "precision",
@@ -320,6 +333,7 @@ impl PyScene {
             tolerance,
             max_depth,
             background,
+            packets,
         };
         let mut plan = Plan::new(options, &lights, materials, smooth)?;
         plan.depth_scale = (1.0 / geometry.scale()) as f32;

@@ -97,7 +97,7 @@ def test_far_scene_is_the_same_image_far_from_the_origin():
 def tiny_settings() -> list:
     return [pt.Setting("spp 1"), {"label": "spp 4", "spp": 4}, pt.Setting("spp 64", 64),
             pt.Setting("far f32 spp 1", far=True), pt.Setting("bvh fastest", bvh="fastest"),
-            pt.Setting("bvh very_slow", bvh="very_slow")]
+            pt.Setting("bvh very_slow", bvh="very_slow"), pt.Setting("cwbvh", layout="cwbvh")]
 
 
 def test_report_rows_are_sane_and_files_exist(tmp_path):
@@ -111,6 +111,7 @@ def test_report_rows_are_sane_and_files_exist(tmp_path):
     assert rows["spp 64"]["rmse"] < rows["spp 4"]["rmse"] < rows["spp 1"]["rmse"]
     assert all(rows[k]["samples"] == rows[k]["spp"] * 32 * 24 for k in ("spp 1", "spp 4", "spp 64"))
     assert rows["bvh fastest"]["identical"] is True and rows["bvh very_slow"]["identical"] is True
+    assert rows["cwbvh"]["identical"] is True and rows["cwbvh"]["kind"] == "bvh"
     assert rows["bvh fastest"]["rmse"] == rows["spp 1"]["rmse"]  # the preset changes time only
     assert rows["spp 1"]["identical"] is None
     for r in report.rows:
@@ -124,7 +125,8 @@ def test_report_rows_are_sane_and_files_exist(tmp_path):
     assert [p["label"] for p in parsed] == list(rows)
     assert float(parsed[2]["rmse"]) == pytest.approx(rows["spp 64"]["rmse"])
     assert report.paths["markdown"].read_text() == report.markdown
-    assert "| spp 64 | 49152 |" in report.markdown and "| very_slow | 1 |" in report.markdown
+    assert "| spp 64 | 49152 |" in report.markdown and "| bvh very_slow | 1 |" in report.markdown
+    assert "| cwbvh | 1 |" in report.markdown
     assert Image.open(report.paths["plot"]).size[0] > 100
     errs = [p for k, p in report.paths.items() if k.startswith("error:")]
     assert len(errs) == 3 and all(Image.open(p).size == (32, 24) for p in errs)

@@ -71,3 +71,15 @@ def test_presets_never_change_a_pixel_on_a_real_mesh(spp):
     for preset, f in zip(PRESETS[1:], frames[1:]):
         for name in OUTPUTS:
             assert np.array_equal(f[name], frames[0][name]), (preset, name)
+
+
+@pytest.mark.parametrize("spp", [1, 4])
+def test_camera_ray_layouts_give_the_same_image(spp):
+    # Packets over the binary tree and single rays over the CWBVH: same hits, so same pixels.
+    camera = pt.Camera(eye=(0.0, 0.0, 3.0), target=(0.0, 0.0, 0.0), up=(0, 1, 0), fov=45, width=33, height=25)
+    packets = pt.render(grid_scene(), camera, spp=spp, outputs=OUTPUTS)
+    single = pt.render(grid_scene(), camera, spp=spp, outputs=OUTPUTS, layout="cwbvh")
+    for name in OUTPUTS:
+        assert np.array_equal(single[name], packets[name]), name
+    with pytest.raises(ValueError, match="layout must be one of"):
+        pt.render(grid_scene(), camera, layout="bvh4")

@@ -15,7 +15,7 @@ from .defaults import add_default_rig, default_scene, frame_camera
 from .light import AmbientLight, DirectionalLight, PointLight, SpotLight
 from .material import PRESETS, Material, brdf
 from .mesh import Mesh, load_obj
-from .render import OUTPUTS, PRECISIONS, SAMPLERS, TERMS, Frame, explain, render
+from .render import LAYOUTS, OUTPUTS, PRECISIONS, SAMPLERS, TERMS, Frame, explain, render
 from .scene import BVH_PRESETS, Scene
 from .scenefile import SceneFile, load_scene, save_scene
 
@@ -27,6 +27,7 @@ except PackageNotFoundError:  # running from a source tree without an install
 __all__ = [
     "BVH_PRESETS",
     "ACCURACY_SETTINGS",
+    "LAYOUTS",
     "OUTPUTS",
     "PRECISIONS",
     "SAMPLERS",

@@ -39,6 +39,7 @@ class _RenderArgs(TypedDict):
     threads: int
     bvh: str
     precision: str
+    layout: str
 #: One OBJ object: ``(name, vertices, faces, normals or None, material tuple or None)``.
 _Loaded = tuple[
     str,

@@ -51,6 +51,7 @@ class Setting:
     precision: str = "f32"
     bvh: str | None = None
     far: bool = False
+    layout: str = "bvh2"
 
     def knobs(self) -> dict[str, object]:
         """The render keyword arguments this row sets beyond ``spp`` (only those off their default)."""
@@ -61,12 +62,14 @@ class Setting:
             knobs["tolerance"] = self.tolerance
         if self.precision != "f32":
             knobs["precision"] = self.precision
+        if self.layout != "bvh2":
+            knobs["layout"] = self.layout
         return knobs
 
     @property
     def kind(self) -> str:
         """Which part of the report the row belongs to: ``"bvh"``, ``"precision"`` or ``"sampling"``."""
-        if self.bvh is not None:
+        if self.bvh is not None or self.layout != "bvh2":
             return "bvh"
         if self.precision != "f32" or self.far:
             return "precision"
@@ -83,12 +86,13 @@ ACCURACY_SETTINGS: tuple[Setting, ...] = (
     Setting("far f32 spp 1", 1, far=True),
     Setting("far f64 spp 1", 1, precision="f64", far=True),
     *(Setting(f"bvh {p}", 1, bvh=p) for p in BVH_PRESETS),
+    Setting("cwbvh, single rays", 1, layout="cwbvh"),
 )
 
 
 def supported_knobs() -> frozenset[str]:
     """The accuracy keyword arguments this build's :func:`render` takes (of sampler, tolerance, precision)."""
-    return frozenset(inspect.signature(render).parameters) & {"sampler", "tolerance", "precision"}
+    return frozenset(inspect.signature(render).parameters) & {"sampler", "tolerance", "precision", "layout"}
 
 
 @dataclass
@@ -279,13 +283,15 @@ def accuracy_report(
         images[s.label], times[s.label], samples[s.label] = frame.color, [seconds], frame.stats["samples"]
         if frame.sample_count is not None:
             counts[s.label] = frame.sample_count
-        options = (s.spp, s.far, tuple(sorted(s.knobs().items())))
-        if s.bvh in (None, r.preset):
+        # BVH rows (a preset, or the other camera-ray layout) must reproduce the image of the
+        # scene's own preset and the default layout with the same other options.
+        options = (s.spp, s.far, tuple(sorted((k, v) for k, v in s.knobs().items() if k != "layout")))
+        if s.bvh in (None, r.preset) and s.layout == "bvh2":
             own_preset.setdefault(options, frame.color)
         check = ""
-        if s.bvh is not None:
+        if s.kind == "bvh":
             if options not in own_preset:
-                own_preset[options] = r.render(dataclasses.replace(s, bvh=None))[0].color
+                own_preset[options] = r.render(dataclasses.replace(s, bvh=None, layout="bvh2"))[0].color
             identical[s.label] = bool(np.array_equal(frame.color, own_preset[options]))
             check = f"  image {'identical' if identical[s.label] else 'DIFFERS'} to {r.preset}'s"
         rmse = errors(frame.color, reference_image, threshold)["rmse"]
@@ -301,7 +307,8 @@ def accuracy_report(
         build_s = r.build_s(s.far, s.bvh or r.preset)
         rows.append({
             "label": s.label, "kind": s.kind, "spp": s.spp, "sampler": s.sampler, "tolerance": s.tolerance,
-            "precision": s.precision, "bvh": s.bvh or r.preset, "far": s.far, "samples": samples[s.label],
+            "precision": s.precision, "bvh": s.bvh or r.preset, "layout": s.layout, "far": s.far,
+            "samples": samples[s.label],
             "time_s": seconds, "build_s": build_s, "total_1_s": build_s + seconds,
             "total_100_s": build_s + 100 * seconds, **errors(images[s.label], reference_image, threshold),
             "identical": identical.get(s.label),

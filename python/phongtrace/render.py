@@ -18,6 +18,9 @@ OUTPUTS = tuple(_core.OUTPUTS)
 MAX_THREADS = 1024
 #: The outputs a Frame holds as attributes (the terms are in ``Frame.terms``).
 _FIXED = ("color", "depth", "normal", "instance_id", "primitive_id", "sample_count")
+#: How ``render(layout=...)`` traces camera rays: packets over a binary BVH, or single rays over
+#: the compressed 8-wide BVH (the same hits either way).
+LAYOUTS = ("bvh2", "cwbvh")
 #: Arithmetic ``render(precision=...)`` accepts: the fast float32 path, or the float64 reference.
 PRECISIONS = ("f32", "f64")
 #: Sample placements ``render(sampler=...)`` accepts.
@@ -135,6 +138,7 @@ def render(
     sampler: str = "stratified",
     tolerance: float | None = None,
     precision: str = "f32",
+    layout: str = "bvh2",
     max_depth: int = 1,
     threads: int | None = None,
     progress: Callable[[int, int], object] | None = None,
@@ -156,6 +160,10 @@ def render(
     double precision (a separate, slower path), returning float64 ``color``, ``depth`` and
     ``normal``; per-term outputs and ``tolerance`` are not available there, and
     ``stats["trace_s"]`` is the whole render's time.
+
+    ``layout`` picks how camera rays are traced, never what they hit: ``"bvh2"`` (default) in
+    8x8 packets over a binary BVH, ``"cwbvh"`` one at a time over the compressed 8-wide BVH that
+    shadow and reflection rays always use (about 3.7x slower on the bunny at 1080p).
     Only the ``outputs`` named are computed (see :data:`OUTPUTS`). ``threads`` sets the worker
     count (``None`` = one per core); the image is the same for any count. ``progress`` is called
     as ``progress(rows_done, rows_total)`` about 20 times a second. The GIL is released while
@@ -166,7 +174,8 @@ def render(
     computed only when requested; ``frame.stats["effects"]`` lists what was simulated and
     :func:`explain` says why.
     """
-    args = _native_args(scene, camera, spp, outputs, seed, max_depth, threads, sampler, tolerance, precision)
+    args = _native_args(scene, camera, spp, outputs, seed, max_depth, threads, sampler, tolerance, precision,
+                        layout)
     return Frame(scene._native.render(args, progress=_progress(progress)))
 
 
@@ -178,7 +187,7 @@ def _progress(progress: object) -> object:
 
 def _native_args(scene: object, camera: object, spp: object, outputs: object, seed: object, max_depth: object,
                  threads: object, sampler: object = "stratified", tolerance: object = None,
-                 precision: object = "f32") -> dict:
+                 precision: object = "f32", layout: object = "bvh2") -> dict:
     """Validates render arguments and returns the native call's keyword arguments."""
     if not isinstance(scene, Scene):
         raise TypeError(f"scene must be a phongtrace.Scene, got {type(scene).__name__}")
@@ -210,6 +219,8 @@ def _native_args(scene: object, camera: object, spp: object, outputs: object, se
     nthreads = 0 if threads is None else integer("threads", threads, minimum=1, maximum=MAX_THREADS)
     if not isinstance(sampler, str) or sampler not in SAMPLERS:
         raise ValueError(f"sampler must be one of {SAMPLERS}, got {sampler!r}")
+    if not isinstance(layout, str) or layout not in LAYOUTS:
+        raise ValueError(f"layout must be one of {LAYOUTS}, got {layout!r}")
     if not isinstance(precision, str) or precision not in PRECISIONS:
         raise ValueError(f"precision must be one of {PRECISIONS}, got {precision!r}")
     if tolerance is not None:
@@ -229,6 +240,7 @@ def _native_args(scene: object, camera: object, spp: object, outputs: object, se
         "sampler": sampler,
         "tolerance": tolerance,
         "precision": precision,
+        "layout": layout,
         "max_depth": depth,
         "threads": nthreads,
         "bvh": scene.bvh,

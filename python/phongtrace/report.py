@@ -17,7 +17,7 @@ if TYPE_CHECKING:
 
 #: The CSV columns, in order (also the keys of each row dict).
 COLUMNS = (
-    "label", "kind", "spp", "sampler", "tolerance", "precision", "bvh", "far", "samples", "time_s", "build_s",
+    "label", "kind", "spp", "sampler", "tolerance", "precision", "bvh", "layout", "far", "samples", "time_s", "build_s",
     "total_1_s", "total_100_s", "rmse", "max_abs", "psnr_db", "over_threshold", "identical",
 )
 
@@ -198,17 +198,18 @@ def markdown(report: AccuracyReport, scene: Scene, width: int, height: int, thre
     bvh = [r for r in report.rows if r["kind"] == "bvh"]
     if bvh:
         cheapest = min(bvh, key=lambda r: r["build_s"])
-        lines += ["", "BVH presets (the image must not change; a slower build pays off once its faster frames have "
-                  f"saved its extra build time over {cheapest['bvh']}, the quickest build):", "",
-                  "| preset | spp | build s | frame s | 1 frame s | 100 frames s | pays off after | image identical |",
+        lines += ["", "BVH presets and camera-ray layouts (the image must not change; a slower build pays off "
+                  f"once its faster frames have saved its extra build time over {cheapest['label']}, the quickest "
+                  "build):", "",
+                  "| setting | spp | build s | frame s | 1 frame s | 100 frames s | pays off after | image identical |",
                   "|---|---|---|---|---|---|---|---|"]
         for r in bvh:
-            lines.append(f"| {r['bvh']} | {r['spp']} | {_fmt(r['build_s'])} | {_fmt(r['time_s'])} | "
+            lines.append(f"| {r['label']} | {r['spp']} | {_fmt(r['build_s'])} | {_fmt(r['time_s'])} | "
                          f"{_fmt(r['total_1_s'])} | {_fmt(r['total_100_s'])} | {_break_even(r, cheapest)} | "
                          f"{_fmt(r['identical'])} |")
         best1 = min(bvh, key=lambda r: r["total_1_s"])
         best100 = min(bvh, key=lambda r: r["total_100_s"])
-        lines += ["", f"Quickest in all for 1 frame: {best1['bvh']}; for 100 frames: {best100['bvh']}."]
+        lines += ["", f"Quickest in all for 1 frame: {best1['label']}; for 100 frames: {best100['label']}."]
     if report.precision_pairs:
         lines += ["", "Arithmetic at equal samples (the same scene; `far` is translated by "
                   f"{_fmt(report.far_offset)} on every axis):", "",
