@@ -26,7 +26,10 @@ use rayon::prelude::*;
 use obvhs::{
     aabb::Aabb,
     bvh2::{reinsertion::ReinsertionOptimizer, Bvh2},
-    cwbvh::{bvh2_to_cwbvh::bvh2_to_cwbvh, node::extract_byte64, node::CwBvhNode, CwBvh},
+    cwbvh::{
+        bvh2_to_cwbvh::bvh2_to_cwbvh, node::extract_byte64, node::CwBvhNode, CwBvh, Traversal,
+    },
+    faststack::FastStack,
     ploc::PlocBuilder,
     ray::Ray,
     triangle::Triangle,
@@ -552,12 +555,22 @@ impl Bvh {
             {
                 if intersect(ray, &shear, &self.leaf_tris[state.primitive_id as usize]).is_some() {
                     hit = true;
-                    break;
+                    end_traversal(&mut state);
                 }
             }
         );
         hit
     }
+}
+
+/// Ends an `obvhs::traverse!` from inside its primitive block: no primitives, node groups or
+/// stack entries left, so the macro's loop exits at its next check. (A `break` there only
+/// leaves the loop over the current leaf's primitives and traversal goes on.)
+#[inline(always)]
+pub(crate) fn end_traversal(state: &mut Traversal) {
+    state.stack.clear();
+    state.current_group = UVec2::ZERO;
+    state.primitive_group = UVec2::ZERO;
 }
 
 /// True when `ids` holds each of `0..n` exactly once.

@@ -23,7 +23,7 @@ use obvhs::{
 };
 use rayon::prelude::*;
 
-use crate::bvh::{intersect_node, new_ray, BuildQuality, Bvh, Hit};
+use crate::bvh::{end_traversal, intersect_node, new_ray, BuildQuality, Bvh, Hit};
 use crate::mesh::Mesh;
 
 /// A shared mesh's BVH, over its triangles in normalised object space.
@@ -243,9 +243,6 @@ impl Instanced {
         if self.tlas.nodes.is_empty() {
             return false;
         }
-        // On a hit the interval is emptied, so every remaining node test fails and traversal
-        // ends (a `break` here would only leave the current leaf's primitive loop).
-        let mut traverse_ray = *ray;
         let mut hit = false;
         let mut state = self.tlas.new_traversal(ray.direction);
         let mut node;
@@ -253,17 +250,16 @@ impl Instanced {
             self.tlas,
             node,
             state,
-            intersect_node(node, &traverse_ray, state.oct_inv4),
+            intersect_node(node, ray, state.oct_inv4),
             {
                 let p = &self.placements
                     [self.tlas.primitive_indices[state.primitive_id as usize] as usize];
-                if !hit
-                    && self.blases[p.blas as usize]
-                        .bvh
-                        .occluded(&Self::local_ray(p, ray))
+                if self.blases[p.blas as usize]
+                    .bvh
+                    .occluded(&Self::local_ray(p, ray))
                 {
                     hit = true;
-                    traverse_ray.tmax = f32::NEG_INFINITY;
+                    end_traversal(&mut state);
                 }
             }
         );

@@ -860,6 +860,8 @@ fn run_pass<K: Kernel>(
 fn refine_mask(sums: &[PixelSum], width: usize, tolerance: f32) -> Vec<bool> {
     let height = sums.len() / width.max(1);
     let differs = |a: Vec3A, b: Vec3A| (a - b).abs().max_element() > tolerance;
+    // Each mean once: every pixel compares itself with up to 8 neighbours.
+    let means: Vec<Vec3A> = sums.par_iter().map(PixelSum::mean).collect();
     (0..sums.len())
         .into_par_iter()
         .map(|p| {
@@ -868,12 +870,11 @@ fn refine_mask(sums: &[PixelSum], width: usize, tolerance: f32) -> Vec<bool> {
                 return true;
             }
             let (row, col) = (p / width, p % width);
-            let mean = s.mean();
             let rows = row.saturating_sub(1)..(row + 2).min(height);
             rows.into_iter().any(|r| {
                 let cols = col.saturating_sub(1)..(col + 2).min(width);
                 cols.into_iter()
-                    .any(|c| differs(mean, sums[r * width + c].mean()))
+                    .any(|c| differs(means[p], means[r * width + c]))
             })
         })
         .collect()
