@@ -34,6 +34,14 @@ pub(crate) trait Lanes: Copy {
     fn select(mask: Self, a: Self, b: Self) -> Self;
     /// Bit `l` set when lane `l`'s sign bit is (for masks: the lane is true).
     fn bits(self) -> u32;
+    /// Correctly rounded square root.
+    fn sqrt(self) -> Self;
+    /// Nearest integer, ties to even.
+    fn round(self) -> Self;
+    /// For positive normal `x = m 2^e` with `m` in [1, 2): `(e, m)`, `e` as a float.
+    fn split_exponent(self) -> (Self, Self);
+    /// `2^n` for integer-valued `n` in [-126, 127] (bit-built, exact).
+    fn pow2i(self) -> Self;
 }
 
 /// The portable lanes: loops over an array, which LLVM vectorises for whatever the target has.
@@ -144,6 +152,28 @@ impl Lanes for Portable {
         }
         m
     }
+    #[inline(always)]
+    fn sqrt(self) -> Self {
+        self.map2(self, |a, _| a.sqrt())
+    }
+    #[inline(always)]
+    fn round(self) -> Self {
+        self.map2(self, |a, _| a.round_ties_even())
+    }
+    #[inline(always)]
+    fn split_exponent(self) -> (Self, Self) {
+        let e = self.map2(self, |a, _| {
+            ((a.to_bits() >> 23) & 0xff) as i32 as f32 - 127.0
+        });
+        let m = self.map2(self, |a, _| {
+            f32::from_bits((a.to_bits() & 0x007f_ffff) | 0x3f80_0000)
+        });
+        (e, m)
+    }
+    #[inline(always)]
+    fn pow2i(self) -> Self {
+        self.map2(self, |n, _| f32::from_bits(((n as i32 + 127) as u32) << 23))
+    }
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -241,6 +271,37 @@ mod avx {
         fn bits(self) -> u32 {
             unsafe { _mm256_movemask_ps(self.0) as u32 }
         }
+        #[inline(always)]
+        fn sqrt(self) -> Self {
+            Avx(unsafe { _mm256_sqrt_ps(self.0) })
+        }
+        #[inline(always)]
+        fn round(self) -> Self {
+            Avx(unsafe {
+                _mm256_round_ps::<{ _MM_FROUND_TO_NEAREST_INT | _MM_FROUND_NO_EXC }>(self.0)
+            })
+        }
+        #[inline(always)]
+        fn split_exponent(self) -> (Self, Self) {
+            unsafe {
+                let bits = _mm256_castps_si256(self.0);
+                let biased =
+                    _mm256_and_si256(_mm256_srli_epi32::<23>(bits), _mm256_set1_epi32(0xff));
+                let e = _mm256_sub_ps(_mm256_cvtepi32_ps(biased), _mm256_set1_ps(127.0));
+                let m = _mm256_or_si256(
+                    _mm256_and_si256(bits, _mm256_set1_epi32(0x007f_ffff)),
+                    _mm256_set1_epi32(0x3f80_0000),
+                );
+                (Avx(e), Avx(_mm256_castsi256_ps(m)))
+            }
+        }
+        #[inline(always)]
+        fn pow2i(self) -> Self {
+            unsafe {
+                let n = _mm256_add_epi32(_mm256_cvtps_epi32(self.0), _mm256_set1_epi32(127));
+                Avx(_mm256_castsi256_ps(_mm256_slli_epi32::<23>(n)))
+            }
+        }
     }
 }
 
@@ -283,6 +344,11 @@ mod tests {
                     x.lt(y).or(x.eq(y)),
                     x.le(y).and_not(x.lt(y)),
                     V::select(x.lt(y), x, y),
+                    x.abs().sqrt(),
+                    x.round(),
+                    x.abs().split_exponent().0,
+                    x.abs().split_exponent().1,
+                    V::load(&[-126.0, -1.0, 0.0, 1.0, 127.0, 3.0, -20.0, 5.0]).pow2i(),
                 ];
                 let mut r = Vec::new();
                 for o in outs {

@@ -27,6 +27,7 @@ pub mod precise;
 pub mod render;
 pub mod sample;
 pub mod scene;
+mod shade;
 
 #[cfg(feature = "python")]
 mod python;

@@ -30,8 +30,10 @@ use crate::error::{Error, Result};
 use crate::image::{split, Band, Frame};
 use crate::light::{saturate, Incident, Light};
 use crate::material::{lobe_power, specular_cosine, Material};
+use crate::packet::Simd;
 use crate::sample;
 use crate::scene::Geometry;
+use crate::shade::{self, Batch};
 
 /// Side of a square tile in pixels; also the height of a band.
 pub const TILE: usize = 8;
@@ -246,6 +248,8 @@ struct Ctx<'a, K: Kernel> {
     k: K,
     geometry: &'a Geometry,
     plan: &'a Plan,
+    /// The compiled copy of the eight-lane shading (`shade.rs`).
+    simd: Simd,
 }
 
 impl<K: Kernel> Ctx<'_, K> {
@@ -443,6 +447,15 @@ impl Default for PixelSum {
 }
 
 impl PixelSum {
+    /// Adds one colour sample.
+    #[inline(always)]
+    fn add(&mut self, color: Vec3A) {
+        self.sum += color;
+        self.lo = self.lo.min(color);
+        self.hi = self.hi.max(color);
+        self.taken += 1;
+    }
+
     /// The mean of the samples taken.
     fn mean(&self) -> Vec3A {
         self.sum / self.taken.max(1) as f32
@@ -488,7 +501,12 @@ fn render_band<K: Kernel>(
     mut phase: Phase,
     cancel: &AtomicBool,
 ) -> Stats {
-    let ctx = Ctx { k, geometry, plan };
+    let ctx = Ctx {
+        k,
+        geometry,
+        plan,
+        simd: Simd::detect(),
+    };
     let width = camera.width as usize;
     let mut stats = Stats::default();
     let mut counts = Secondary::default();
@@ -794,7 +812,13 @@ fn run_pass<K: Kernel>(
     let t1 = Instant::now();
     stats.trace += t1 - t0;
     stats.camera_rays += n as u64;
-    // Shade and accumulate.
+    if !k.terms() && !k.reflections() {
+        shade_lanes(ctx, band, tile, width, jobs, aux, buf, counts);
+        stats.shade += t1.elapsed();
+        stats.samples += jobs.iter().filter(|j| j.sample != CENTRE).count() as u64;
+        return;
+    }
+    // Shade and accumulate, one hit at a time (per-term outputs and reflections).
     for (j, job) in jobs.iter().enumerate() {
         let i = job.pixel as usize;
         let shade = job.sample != CENTRE;
@@ -811,20 +835,7 @@ fn run_pass<K: Kernel>(
                 surface(k, geometry, &buf.rays[j], hit)
             };
             if aux {
-                let p = tile.offset(i, width);
-                let o = &plan.outputs;
-                if o.depth {
-                    band.depth[p] = hit.t * plan.depth_scale;
-                }
-                if o.normal {
-                    band.normal[3 * p..3 * p + 3].copy_from_slice(&surf.normal.to_array());
-                }
-                if o.instance_id {
-                    band.instance_id[p] = surf.instance as i32;
-                }
-                if o.primitive_id {
-                    band.primitive_id[p] = surf.face as i32;
-                }
+                write_auxiliary(plan, band, tile.offset(i, width), hit, &surf);
             }
         } else if k.terms() {
             // The background is light from infinity: it counts as emitted, so the terms sum
@@ -835,11 +846,7 @@ fn run_pass<K: Kernel>(
         if !shade {
             continue;
         }
-        let sum = &mut buf.sums[i];
-        sum.sum += color;
-        sum.lo = sum.lo.min(color);
-        sum.hi = sum.hi.max(color);
-        sum.taken += 1;
+        buf.sums[i].add(color);
         if k.terms() {
             for (acc, t) in buf.terms[i * slots..(i + 1) * slots]
                 .iter_mut()
@@ -851,6 +858,98 @@ fn run_pass<K: Kernel>(
     }
     stats.shade += t1.elapsed();
     stats.samples += jobs.iter().filter(|j| j.sample != CENTRE).count() as u64;
+}
+
+/// The auxiliary outputs of one hit at band offset `p`.
+#[inline(always)]
+fn write_auxiliary(plan: &Plan, band: &mut Band, p: usize, hit: &Hit, surf: &Surface) {
+    let o = &plan.outputs;
+    if o.depth {
+        band.depth[p] = hit.t * plan.depth_scale;
+    }
+    if o.normal {
+        band.normal[3 * p..3 * p + 3].copy_from_slice(&surf.normal.to_array());
+    }
+    if o.instance_id {
+        band.instance_id[p] = surf.instance as i32;
+    }
+    if o.primitive_id {
+        band.primitive_id[p] = surf.face as i32;
+    }
+}
+
+/// `run_pass`'s shading for kernels without per-term outputs or reflections: the hits'
+/// shading points eight at a time through `shade::shade` (the same light sum as `Ctx::shade`
+/// over lanes), then each job's colour into its pixel's sum, in job order.
+#[allow(clippy::too_many_arguments)]
+fn shade_lanes<K: Kernel>(
+    ctx: &Ctx<K>,
+    band: &mut Band,
+    tile: &Tile,
+    width: usize,
+    jobs: &[Job],
+    aux: bool,
+    buf: &mut TileBuffers,
+    counts: &mut Secondary,
+) {
+    let (k, geometry, plan) = (ctx.k, ctx.geometry, ctx.plan);
+    let mut colors = [plan.background; TILE_PIXELS];
+    let mut batch = Batch::default();
+    // The job and the shading point of each lane.
+    let mut slot = [0usize; shade::WIDTH];
+    let mut surfs = [None::<Surface>; shade::WIDTH];
+    let mut flush = |batch: &mut Batch,
+                     slot: &[usize; shade::WIDTH],
+                     surfs: &[Option<Surface>; shade::WIDTH],
+                     colors: &mut [Vec3A; TILE_PIXELS]| {
+        let mut occluded = |lane: usize, to_light: Vec3A, distance: f32| {
+            let s = surfs[lane].as_ref().expect("a surface per lane in use");
+            let inc = Incident {
+                to_light,
+                intensity: Vec3A::ZERO,
+                distance,
+            };
+            ctx.occluded(s, &inc, counts)
+        };
+        let out = shade::shade(ctx.simd, k, plan, batch, &mut occluded);
+        for (l, &j) in slot[..batch.len].iter().enumerate() {
+            colors[j] = saturate(Vec3A::new(out[0][l], out[1][l], out[2][l]));
+        }
+        batch.clear();
+    };
+    for (j, job) in jobs.iter().enumerate() {
+        let Some(hit) = &buf.hits[j] else {
+            continue;
+        };
+        let surf = surface(k, geometry, &buf.rays[j], hit);
+        if aux {
+            write_auxiliary(
+                plan,
+                band,
+                tile.offset(job.pixel as usize, width),
+                hit,
+                &surf,
+            );
+        }
+        if job.sample == CENTRE {
+            continue;
+        }
+        let m = &plan.materials[surf.instance];
+        slot[batch.len] = j;
+        surfs[batch.len] = Some(surf);
+        batch.push(surf.point, surf.normal, surf.to_eye, m, plan.ambient);
+        if batch.len == shade::WIDTH {
+            flush(&mut batch, &slot, &surfs, &mut colors);
+        }
+    }
+    if batch.len > 0 {
+        flush(&mut batch, &slot, &surfs, &mut colors);
+    }
+    for (j, job) in jobs.iter().enumerate() {
+        if job.sample != CENTRE {
+            buf.sums[job.pixel as usize].add(colors[j]);
+        }
+    }
 }
 
 /// Adaptive sampling's decision, per pixel of a `width`-wide image: refine where the base

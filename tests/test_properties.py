@@ -135,7 +135,9 @@ def bound(scene: pt.Scene, camera: pt.Camera, depth: np.ndarray, instance: np.nd
                 denom = a + bb * r + c * r * r
                 with np.errstate(over="ignore", divide="ignore"):
                     inverse = 1 / np.where(denom > 0, denom, 1)
-                fatten = np.where(denom > 0, inverse, 1.0) if (a, bb, c) != (0, 0, 0) else np.ones(depth.shape)
+                # Where the nearest r allowed is 0 the renderer's r may still be tiny but positive,
+                # so fatten is unbounded there (it saturates at the largest float32).
+                fatten = np.where(denom > 0, inverse, np.inf) if (a, bb, c) != (0, 0, 0) else np.ones(depth.shape)
             intensity = np.array(li.intensity)
             with np.errstate(over="ignore", invalid="ignore"):
                 scaled = np.where(intensity == 0, 0.0, fatten[..., None] * intensity)  # 0 * inf is 0 here
