@@ -4,6 +4,7 @@
 //! without a copy. An output that was not requested has an empty buffer and costs nothing.
 
 use crate::effects::Outputs;
+use rayon::prelude::*;
 
 /// The rendered arrays; unrequested ones are empty.
 #[derive(Clone, Debug, Default)]
@@ -58,6 +59,14 @@ pub fn split<T>(buf: &mut [T], per: usize, n: usize) -> Vec<&mut [T]> {
     buf.chunks_mut(per).collect()
 }
 
+/// `len` copies of `value`, written by the current rayon pool's threads: a 1080p colour buffer
+/// is 25 MB, and filling it on one thread took about 5% of a bunny frame at 2 threads.
+fn filled<T: Copy + Send + Sync>(value: T, len: usize) -> Vec<T> {
+    let mut v = Vec::with_capacity(len);
+    v.par_extend(rayon::iter::repeat_n(value, len));
+    v
+}
+
 impl Frame {
     /// Allocates the requested buffers, filled with their miss values.
     pub fn new(width: usize, height: usize, outputs: &Outputs) -> Self {
@@ -66,16 +75,16 @@ impl Frame {
         Frame {
             width,
             height,
-            color: vec![0.0; take(outputs.color, 3 * n)],
-            depth: vec![f32::INFINITY; take(outputs.depth, n)],
-            normal: vec![0.0; take(outputs.normal, 3 * n)],
-            instance_id: vec![-1; take(outputs.instance_id, n)],
-            primitive_id: vec![-1; take(outputs.primitive_id, n)],
-            sample_count: vec![0; take(outputs.sample_count, n)],
+            color: filled(0.0, take(outputs.color, 3 * n)),
+            depth: filled(f32::INFINITY, take(outputs.depth, n)),
+            normal: filled(0.0, take(outputs.normal, 3 * n)),
+            instance_id: filled(-1, take(outputs.instance_id, n)),
+            primitive_id: filled(-1, take(outputs.primitive_id, n)),
+            sample_count: filled(0, take(outputs.sample_count, n)),
             terms: outputs
                 .terms
                 .iter()
-                .map(|(name, _)| (name.clone(), vec![0.0; 3 * n]))
+                .map(|(name, _)| (name.clone(), filled(0.0, 3 * n)))
                 .collect(),
         }
     }

@@ -782,7 +782,7 @@ fn run_pass<K: Kernel>(
     if tile.visible {
         for (ray, job) in buf.rays[..n].iter_mut().zip(jobs) {
             let (row, col) = tile.pixel(band, job.pixel as usize);
-            let (dx, dy) = if job.sample == CENTRE {
+            let (dx, dy) = if job.sample == CENTRE || plan.spp == 1 {
                 (0.5, 0.5)
             } else {
                 let p = sample::pattern(plan.seed, (row * width + col) as u64);
