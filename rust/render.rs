@@ -261,7 +261,10 @@ impl<K: Kernel> Ctx<'_, K> {
         if n_dot_l <= 0.0 {
             return;
         }
-        if self.k.shadows() && l.cast_shadows && self.occluded(s, &inc, sink.counts) {
+        if self.k.shadows()
+            && l.cast_shadows
+            && self.occluded(s.point, s.geometric, &inc, sink.counts)
+        {
             return;
         }
         let diffuse = inc.intensity * (m.diffuse * n_dot_l);
@@ -284,16 +287,22 @@ impl<K: Kernel> Ctx<'_, K> {
 
     /// True when something lies between the shading point and the light (any hit, early exit).
     #[inline(always)]
-    fn occluded(&self, s: &Surface, inc: &Incident, counts: &mut Secondary) -> bool {
+    fn occluded(
+        &self,
+        point: Vec3A,
+        geometric: Vec3A,
+        inc: &Incident,
+        counts: &mut Secondary,
+    ) -> bool {
         counts.shadow += 1;
         // Leave the surface on the light's side of the geometric normal (Ray Tracing Gems ch. 6);
         // stop just short of the light itself.
-        let side = if s.geometric.dot(inc.to_light) >= 0.0 {
-            s.geometric
+        let side = if geometric.dot(inc.to_light) >= 0.0 {
+            geometric
         } else {
-            -s.geometric
+            -geometric
         };
-        let origin = offset_origin(s.point, side);
+        let origin = offset_origin(point, side);
         let tmax = if inc.distance.is_finite() {
             inc.distance * (1.0 - 1e-5)
         } else {
@@ -895,55 +904,81 @@ fn shade_lanes<K: Kernel>(
     let (k, geometry, plan) = (ctx.k, ctx.geometry, ctx.plan);
     let mut colors = [plan.background; TILE_PIXELS];
     let mut batch = Batch::default();
-    // The job and the shading point of each lane.
+    // The job of each lane.
     let mut slot = [0usize; shade::WIDTH];
-    let mut surfs = [None::<Surface>; shade::WIDTH];
-    let mut flush = |batch: &mut Batch,
-                     slot: &[usize; shade::WIDTH],
-                     surfs: &[Option<Surface>; shade::WIDTH],
-                     colors: &mut [Vec3A; TILE_PIXELS]| {
-        let mut occluded = |lane: usize, to_light: Vec3A, distance: f32| {
-            let s = surfs[lane].as_ref().expect("a surface per lane in use");
-            let inc = Incident {
-                to_light,
-                intensity: Vec3A::ZERO,
-                distance,
+    let mut flush =
+        |batch: &mut Batch, slot: &[usize; shade::WIDTH], colors: &mut [Vec3A; TILE_PIXELS]| {
+            let mut occluded = |point, geometric, to_light, distance| {
+                let inc = Incident {
+                    to_light,
+                    intensity: Vec3A::ZERO,
+                    distance,
+                };
+                ctx.occluded(point, geometric, &inc, counts)
             };
-            ctx.occluded(s, &inc, counts)
+            let out = shade::shade(ctx.simd, k, plan, batch, &mut occluded);
+            for (l, &j) in slot[..batch.len].iter().enumerate() {
+                colors[j] = saturate(Vec3A::new(out[0][l], out[1][l], out[2][l]));
+            }
+            batch.clear();
         };
-        let out = shade::shade(ctx.simd, k, plan, batch, &mut occluded);
-        for (l, &j) in slot[..batch.len].iter().enumerate() {
-            colors[j] = saturate(Vec3A::new(out[0][l], out[1][l], out[2][l]));
-        }
-        batch.clear();
-    };
+    // Hits on a flat BVH are resolved into shading points in lanes, unless the auxiliary
+    // outputs need each one's surface here.
+    let flat = geometry.flat_bvh().filter(|_| !aux);
     for (j, job) in jobs.iter().enumerate() {
         let Some(hit) = &buf.hits[j] else {
             continue;
         };
-        let surf = surface(k, geometry, &buf.rays[j], hit);
-        if aux {
-            write_auxiliary(
-                plan,
-                band,
-                tile.offset(job.pixel as usize, width),
-                hit,
-                &surf,
+        let ray = &buf.rays[j];
+        if let Some(bvh) = flat {
+            if job.sample == CENTRE {
+                continue;
+            }
+            let (instance, face) = geometry.locate(hit.triangle);
+            let normals = if k.smooth() {
+                geometry.vertex_normals(instance, face)
+            } else {
+                None
+            };
+            let m = &plan.materials[instance];
+            batch.push_hit(
+                bvh.vertices(hit),
+                (hit.u, hit.v),
+                ray.direction,
+                normals,
+                m,
+                plan.ambient,
+            );
+        } else {
+            let surf = surface(k, geometry, ray, hit);
+            if aux {
+                write_auxiliary(
+                    plan,
+                    band,
+                    tile.offset(job.pixel as usize, width),
+                    hit,
+                    &surf,
+                );
+            }
+            if job.sample == CENTRE {
+                continue;
+            }
+            let m = &plan.materials[surf.instance];
+            batch.push(
+                surf.point,
+                [surf.normal, surf.geometric],
+                surf.to_eye,
+                m,
+                plan.ambient,
             );
         }
-        if job.sample == CENTRE {
-            continue;
-        }
-        let m = &plan.materials[surf.instance];
-        slot[batch.len] = j;
-        surfs[batch.len] = Some(surf);
-        batch.push(surf.point, surf.normal, surf.to_eye, m, plan.ambient);
+        slot[batch.len - 1] = j;
         if batch.len == shade::WIDTH {
-            flush(&mut batch, &slot, &surfs, &mut colors);
+            flush(&mut batch, &slot, &mut colors);
         }
     }
     if batch.len > 0 {
-        flush(&mut batch, &slot, &surfs, &mut colors);
+        flush(&mut batch, &slot, &mut colors);
     }
     for (j, job) in jobs.iter().enumerate() {
         if job.sample != CENTRE {

@@ -430,17 +430,7 @@ impl Geometry {
     /// The interpolated unit shading normal at a hit, if the instance has usable vertex normals.
     #[inline(always)]
     pub fn shading_normal(&self, instance: usize, face: usize, hit: &Hit) -> Option<Vec3A> {
-        let mesh = &self.instances[instance].mesh;
-        let f = mesh.faces[face];
-        let [n0, n1, n2] = match (&self.normals[instance], &self.storage[instance]) {
-            (Some(ns), _) => f.map(|i| ns[i as usize]),
-            // A shared mesh's normals are placed per hit, as flattening places them.
-            (None, Storage::Shared { normal_from_object }) => {
-                let ns = mesh.normals.as_ref()?;
-                f.map(|i| unit_or_zero(*normal_from_object * ns[i as usize].as_dvec3()))
-            }
-            (None, Storage::Flat) => return None,
-        };
+        let [n0, n1, n2] = self.vertex_normals(instance, face)?;
         let w0 = 1.0 - hit.u - hit.v;
         let n = w0 * n0 + hit.u * n1 + hit.v * n2;
         let len2 = n.length_squared();
@@ -449,6 +439,23 @@ impl Geometry {
             Some(n / len2.sqrt())
         } else {
             None
+        }
+    }
+
+    /// The render-space vertex normals of a face (unit, or zero where unusable), if the
+    /// instance has vertex normals; `shading_normal` interpolates them.
+    #[inline(always)]
+    pub fn vertex_normals(&self, instance: usize, face: usize) -> Option<[Vec3A; 3]> {
+        let mesh = &self.instances[instance].mesh;
+        let f = mesh.faces[face];
+        match (&self.normals[instance], &self.storage[instance]) {
+            (Some(ns), _) => Some(f.map(|i| ns[i as usize])),
+            // A shared mesh's normals are placed per hit, as flattening places them.
+            (None, Storage::Shared { normal_from_object }) => {
+                let ns = mesh.normals.as_ref()?;
+                Some(f.map(|i| unit_or_zero(*normal_from_object * ns[i as usize].as_dvec3())))
+            }
+            (None, Storage::Flat) => None,
         }
     }
 }

@@ -42,7 +42,18 @@ pub(crate) struct Batch {
     pub(crate) len: usize,
     point: [F8; 3],
     normal: [F8; 3],
+    geometric: [F8; 3],
     to_eye: [F8; 3],
+    /// Lanes pushed as hits (`push_hit`): their shading points are resolved in lanes.
+    raw: u32,
+    /// Of those: the triangle's vertices, the barycentrics, the ray direction, and the vertex
+    /// normals where `smooth` has the lane's bit.
+    tri: [[F8; 3]; 3],
+    u: F8,
+    v: F8,
+    dir: [F8; 3],
+    vertex_normals: [[F8; 3]; 3],
+    smooth: u32,
     /// `ke + ka Ia`, per channel.
     base: [F8; 3],
     diffuse: [F8; 3],
@@ -55,30 +66,69 @@ pub(crate) struct Batch {
 }
 
 impl Batch {
-    /// Adds a shading point (unit normal facing the viewer, unit `V`) in the next lane.
+    /// Adds a resolved shading point in the next lane: unit shading and geometric normals
+    /// facing the viewer, unit `V`.
     #[inline(always)]
     pub(crate) fn push(
         &mut self,
         point: Vec3A,
-        normal: Vec3A,
+        [normal, geometric]: [Vec3A; 2],
         to_eye: Vec3A,
         m: &Material,
         ambient: Vec3A,
     ) {
         let l = self.len;
+        put(&mut self.point, l, point);
+        put(&mut self.normal, l, normal);
+        put(&mut self.geometric, l, geometric);
+        put(&mut self.to_eye, l, to_eye);
+        self.raw &= !(1 << l);
+        self.material(m, ambient);
+    }
+
+    /// Adds a hit in the next lane, to be resolved into a shading point in lanes (what
+    /// `render::surface` does for one hit, operation for operation): the triangle's vertices,
+    /// the hit's barycentrics `(u, v)`, the unit ray direction, and the vertex normals if the
+    /// kernel interpolates them and the mesh has them.
+    #[inline(always)]
+    pub(crate) fn push_hit(
+        &mut self,
+        tri: &[Vec3A; 3],
+        (u, v): (f32, f32),
+        dir: Vec3A,
+        normals: Option<[Vec3A; 3]>,
+        m: &Material,
+        ambient: Vec3A,
+    ) {
+        let l = self.len;
+        for (dst, p) in self.tri.iter_mut().zip(tri) {
+            put(dst, l, *p);
+        }
+        self.u[l] = u;
+        self.v[l] = v;
+        put(&mut self.dir, l, dir);
+        let bit = 1 << l;
+        self.raw |= bit;
+        match normals {
+            Some(ns) => {
+                for (dst, n) in self.vertex_normals.iter_mut().zip(ns) {
+                    put(dst, l, n);
+                }
+                self.smooth |= bit;
+            }
+            None => self.smooth &= !bit,
+        }
+        self.material(m, ambient);
+    }
+
+    /// The lane's material, and one more lane in use.
+    #[inline(always)]
+    fn material(&mut self, m: &Material, ambient: Vec3A) {
+        let l = self.len;
         debug_assert!(l < WIDTH, "a batch holds eight lanes");
-        let base = m.emissive + m.ambient * ambient;
-        let put = |dst: &mut [F8; 3], v: Vec3A| {
-            dst[0][l] = v.x;
-            dst[1][l] = v.y;
-            dst[2][l] = v.z;
-        };
-        put(&mut self.point, point);
-        put(&mut self.normal, normal);
-        put(&mut self.to_eye, to_eye);
-        put(&mut self.base, base);
-        put(&mut self.diffuse, m.diffuse);
-        put(&mut self.specular, m.specular);
+        put(&mut self.base, l, m.emissive + m.ambient * ambient);
+        put(&mut self.diffuse, l, m.diffuse);
+        put(&mut self.specular, l, m.specular);
         self.shininess[l] = m.shininess;
         let bit = 1 << l;
         self.phong = (self.phong & !bit)
@@ -98,16 +148,28 @@ impl Batch {
     }
 }
 
+/// Lane `l` of `dst` set to `v`.
+#[inline(always)]
+fn put(dst: &mut [F8; 3], l: usize, v: Vec3A) {
+    dst[0][l] = v.x;
+    dst[1][l] = v.y;
+    dst[2][l] = v.z;
+}
+
+/// What an occlusion test gets: the shading point, its geometric normal (facing the viewer),
+/// the unit direction toward the light and the light's distance.
+pub(crate) type Occluded<'a> = dyn FnMut(Vec3A, Vec3A, Vec3A, f32) -> bool + 'a;
+
 /// The local colour of each lane of `b`, per channel (lanes past `b.len` hold garbage).
-/// `occluded(lane, to_light, distance)` traces one occlusion ray; it is called only for lit
-/// lanes of shadow-casting lights when the kernel has shadows.
+/// `occluded` traces one occlusion ray; it is called only for lit lanes of shadow-casting
+/// lights when the kernel has shadows.
 #[inline]
 pub(crate) fn shade<K: Kernel>(
     simd: Simd,
     k: K,
     plan: &Plan,
     b: &Batch,
-    occluded: &mut dyn FnMut(usize, Vec3A, f32) -> bool,
+    occluded: &mut Occluded,
 ) -> [F8; 3] {
     match simd {
         #[cfg(target_arch = "x86_64")]
@@ -121,12 +183,7 @@ pub(crate) fn shade<K: Kernel>(
 /// The AVX2 copy of `shade_lanes`.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-unsafe fn shade_avx2<K: Kernel>(
-    k: K,
-    plan: &Plan,
-    b: &Batch,
-    occluded: &mut dyn FnMut(usize, Vec3A, f32) -> bool,
-) -> [F8; 3] {
+unsafe fn shade_avx2<K: Kernel>(k: K, plan: &Plan, b: &Batch, occluded: &mut Occluded) -> [F8; 3] {
     shade_lanes::<Avx, K>(k, plan, b, occluded)
 }
 
@@ -189,6 +246,14 @@ impl<V: Lanes> V3<V> {
     fn min(self, s: V) -> Self {
         V3([self.0[0].min(s), self.0[1].min(s), self.0[2].min(s)])
     }
+    #[inline(always)]
+    fn store(self) -> [F8; 3] {
+        let mut a = [[0.0; WIDTH]; 3];
+        for (o, c) in a.iter_mut().zip(self.0) {
+            c.store(o);
+        }
+        a
+    }
 }
 
 /// A mask with lane `l` set where bit `l` of `bits` is.
@@ -213,10 +278,10 @@ fn shade_lanes<V: Lanes, K: Kernel>(
     k: K,
     plan: &Plan,
     b: &Batch,
-    occluded: &mut dyn FnMut(usize, Vec3A, f32) -> bool,
+    occluded: &mut Occluded,
 ) -> [F8; 3] {
     let live = mask_of::<V>((1u32 << b.len) - 1);
-    let point = V3::<V>::load(&b.point);
+    let s = Shading::resolve(k, b);
     let mut color = V3::<V>::load(&b.base);
     let typed = plan
         .directional
@@ -230,15 +295,11 @@ fn shade_lanes<V: Lanes, K: Kernel>(
         &mut { mixed }
     };
     for l in lights {
-        if let Some(reach) = reach(&l.light, point, live) {
-            color = lit::<V, K>(k, b, l, reach, color, occluded);
+        if let Some(reach) = reach(&l.light, s.point, live) {
+            color = lit::<V, K>(k, b, &s, l, reach, color, occluded);
         }
     }
-    let mut out = [[0.0; WIDTH]; 3];
-    for (o, c) in out.iter_mut().zip(color.0) {
-        c.store(o);
-    }
-    out
+    color.store()
 }
 
 /// `Light::incident` for eight points at once (`None` for ambient lights).
@@ -296,6 +357,95 @@ fn reach<V: Lanes>(light: &Light, point: V3<V>, live: V) -> Option<Reach<V>> {
     }
 }
 
+/// The shading points of a batch in lanes.
+struct Shading<V> {
+    point: V3<V>,
+    normal: V3<V>,
+    geometric: V3<V>,
+    to_eye: V3<V>,
+}
+
+impl<V: Lanes> Shading<V> {
+    /// The pushed points, with the `push_hit` lanes resolved as `render::surface` resolves a
+    /// hit: `P = (1 - u - v) v0 + u v1 + v v2`, `V = -d`, `N_g = normalize((v1 - v0) x (v2 - v0))`
+    /// turned toward the viewer, and (smooth lanes) the interpolated normal turned into `N_g`'s
+    /// hemisphere, used where it faces the viewer (else `N_g`).
+    #[inline(always)]
+    fn resolve<K: Kernel>(k: K, b: &Batch) -> Self {
+        let given = Shading {
+            point: V3::load(&b.point),
+            normal: V3::load(&b.normal),
+            geometric: V3::load(&b.geometric),
+            to_eye: V3::load(&b.to_eye),
+        };
+        if b.raw == 0 {
+            return given;
+        }
+        let zero = V::splat(0.0);
+        let minus = V::splat(-1.0);
+        let (v0, v1, v2) = (
+            V3::<V>::load(&b.tri[0]),
+            V3::<V>::load(&b.tri[1]),
+            V3::<V>::load(&b.tri[2]),
+        );
+        let (u, v) = (V::load(&b.u), V::load(&b.v));
+        let w0 = V::splat(1.0).sub(u).sub(v);
+        let point = v0.scale(w0).add(v1.scale(u)).add(v2.scale(v));
+        let to_eye = V3::<V>::load(&b.dir).scale(minus);
+        let geometric = unit(cross(v1.sub(v0), v2.sub(v0)));
+        let away = geometric.dot(to_eye).lt(zero);
+        let geometric = select3(away, geometric.scale(minus), geometric);
+        let mut normal = geometric;
+        if k.smooth() && b.raw & b.smooth != 0 {
+            let n = V3::<V>::load(&b.vertex_normals[0])
+                .scale(w0)
+                .add(V3::<V>::load(&b.vertex_normals[1]).scale(u))
+                .add(V3::<V>::load(&b.vertex_normals[2]).scale(v));
+            let len2 = n.dot(n);
+            let usable = mask_of::<V>(b.smooth).and(len2.gt(V::splat(1e-12)));
+            let n = n.div(len2.sqrt());
+            let n = select3(n.dot(geometric).lt(zero), n.scale(minus), n);
+            let facing = usable.and(n.dot(to_eye).gt(zero));
+            normal = select3(facing, n, geometric);
+        }
+        let raw = mask_of::<V>(b.raw);
+        Shading {
+            point: select3(raw, point, given.point),
+            normal: select3(raw, normal, given.normal),
+            geometric: select3(raw, geometric, given.geometric),
+            to_eye: select3(raw, to_eye, given.to_eye),
+        }
+    }
+}
+
+/// `a x b` in glam's order: `(a.y b.z - a.z b.y, a.z b.x - a.x b.z, a.x b.y - a.y b.x)`.
+#[inline(always)]
+fn cross<V: Lanes>(a: V3<V>, b: V3<V>) -> V3<V> {
+    let [ax, ay, az] = a.0;
+    let [bx, by, bz] = b.0;
+    V3([
+        ay.mul(bz).sub(az.mul(by)),
+        az.mul(bx).sub(ax.mul(bz)),
+        ax.mul(by).sub(ay.mul(bx)),
+    ])
+}
+
+/// glam's `normalize`: `a * (1 / |a|)`.
+#[inline(always)]
+fn unit<V: Lanes>(a: V3<V>) -> V3<V> {
+    a.scale(V::splat(1.0).div(a.dot(a).sqrt()))
+}
+
+/// Per lane `if mask { a } else { b }`, for each component.
+#[inline(always)]
+fn select3<V: Lanes>(mask: V, a: V3<V>, b: V3<V>) -> V3<V> {
+    V3([
+        V::select(mask, a.0[0], b.0[0]),
+        V::select(mask, a.0[1], b.0[1]),
+        V::select(mask, a.0[2], b.0[2]),
+    ])
+}
+
 /// `light::toward` for eight points: unit `L`, the distance, `fatten`, and the lanes where
 /// `r > 0`; `fatten = 1 / (a + b r + c r^2)`, 1 for all-zero coefficients.
 #[inline(always)]
@@ -323,12 +473,13 @@ fn toward<V: Lanes>(
 fn lit<V: Lanes, K: Kernel>(
     k: K,
     b: &Batch,
+    s: &Shading<V>,
     l: &SceneLight,
     reach: Reach<V>,
     color: V3<V>,
-    occluded: &mut dyn FnMut(usize, Vec3A, f32) -> bool,
+    occluded: &mut Occluded,
 ) -> V3<V> {
-    let normal = V3::<V>::load(&b.normal);
+    let normal = s.normal;
     let n_dot_l = normal.dot(reach.to_light);
     let mut lit = reach.valid.and(n_dot_l.gt(V::splat(0.0)));
     let mut bits = lit.bits();
@@ -336,18 +487,15 @@ fn lit<V: Lanes, K: Kernel>(
         return color;
     }
     if k.shadows() && l.cast_shadows {
-        let mut ls = [[0.0; WIDTH]; 3];
-        for (o, c) in ls.iter_mut().zip(reach.to_light.0) {
-            c.store(o);
-        }
+        let (ls, ps, gs) = (reach.to_light.store(), s.point.store(), s.geometric.store());
+        let at = |a: &[F8; 3], l: usize| Vec3A::new(a[0][l], a[1][l], a[2][l]);
         let mut dist = [0.0; WIDTH];
         reach.distance.store(&mut dist);
         let mut rest = bits;
         while rest != 0 {
             let lane = rest.trailing_zeros() as usize;
             rest &= rest - 1;
-            let to_light = Vec3A::new(ls[0][lane], ls[1][lane], ls[2][lane]);
-            if occluded(lane, to_light, dist[lane]) {
+            if occluded(at(&ps, lane), at(&gs, lane), at(&ls, lane), dist[lane]) {
                 bits &= !(1 << lane);
             }
         }
@@ -360,7 +508,7 @@ fn lit<V: Lanes, K: Kernel>(
         .intensity
         .mul(V3::<V>::load(&b.diffuse).scale(n_dot_l));
     let term = if k.specular() && bits & b.glossy != 0 {
-        let to_eye = V3::<V>::load(&b.to_eye);
+        let to_eye = s.to_eye;
         let cosine = specular_cosine(b, bits, normal, reach.to_light, to_eye, n_dot_l);
         let spec = lobe_power(cosine, V::load(&b.shininess));
         diffuse.add(reach.intensity.mul(V3::<V>::load(&b.specular).scale(spec)))
