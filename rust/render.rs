@@ -537,6 +537,9 @@ fn render_band<K: Kernel>(
         Phase::Refine { .. } => plan.base..plan.spp,
     };
     let forward = camera.plane_point(0.5 * width as f32, 0.5 * camera.height as f32);
+    // Pixel positions of the band's full-width tiles, made once (only a last, narrower tile
+    // needs its own).
+    let full = Tile::layout(TILE, band.rows);
     let mut active = [0u8; TILE_PIXELS];
     let mut jobs = [Job::default(); TILE_PIXELS];
     for x0 in (0..width).step_by(TILE) {
@@ -551,7 +554,11 @@ fn render_band<K: Kernel>(
         let (ya, yb) = (band.row0 as f32, (band.row0 + band.rows) as f32);
         let tile = Tile {
             x0,
-            at: Tile::layout(tw, band.rows),
+            at: if tw == TILE {
+                full
+            } else {
+                Tile::layout(tw, band.rows)
+            },
             visible: geometry.may_hit_frustum(
                 camera.eye,
                 [
