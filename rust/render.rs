@@ -1123,33 +1123,45 @@ pub fn render(
     pick!(; specular shadows reflections terms smooth)
 }
 
-/// Runs `f` on a rayon pool of `threads` workers (0 = one per core); pools are kept per size.
-pub fn with_threads<R: Send>(threads: usize, f: impl FnOnce() -> R + Send) -> R {
+/// The rayon pool of `threads` workers (0 = one per core), made on first use and kept per size;
+/// `None` when no threads could be started.
+fn pool(threads: usize) -> Option<Arc<rayon::ThreadPool>> {
     type Pools = Mutex<Vec<(usize, Arc<rayon::ThreadPool>)>>;
     static POOLS: OnceLock<Pools> = OnceLock::new();
-    let pool = {
-        let mut pools = POOLS
-            .get_or_init(Default::default)
-            .lock()
-            .unwrap_or_else(|e| e.into_inner());
-        match pools.iter().find(|(n, _)| *n == threads) {
-            Some((_, p)) => p.clone(),
-            None => {
-                let p = rayon::ThreadPoolBuilder::new()
-                    .num_threads(threads)
-                    .thread_name(|i| format!("phongtrace-{i}"))
-                    .build()
-                    .map(Arc::new);
-                match p {
-                    Ok(p) => {
-                        pools.push((threads, p.clone()));
-                        p
-                    }
-                    // No threads could be started: run on the caller's thread instead.
-                    Err(_) => return f(),
-                }
-            }
+    let mut pools = POOLS
+        .get_or_init(Default::default)
+        .lock()
+        .unwrap_or_else(|e| e.into_inner());
+    if let Some((_, p)) = pools.iter().find(|(n, _)| *n == threads) {
+        return Some(p.clone());
+    }
+    let p = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .thread_name(|i| format!("phongtrace-{i}"))
+        .build()
+        .map(Arc::new)
+        .ok()?;
+    pools.push((threads, p.clone()));
+    Some(p)
+}
+
+/// Runs `f` on the pool of `threads` workers (0 = one per core) and waits for it; on the
+/// caller's thread if no threads could be started.
+pub fn with_threads<R: Send>(threads: usize, f: impl FnOnce() -> R + Send) -> R {
+    match pool(threads) {
+        Some(p) => p.install(f),
+        None => f(),
+    }
+}
+
+/// Starts `f` on a worker of the pool of `threads` workers and returns at once (on a thread of
+/// its own if no pool could be started). Inside `f`, `with_threads(threads, ..)` runs in place:
+/// a render started this way wakes one worker, not a thread that then wakes the pool.
+pub fn spawn_on_threads(threads: usize, f: impl FnOnce() + Send + 'static) {
+    match pool(threads) {
+        Some(p) => p.spawn(f),
+        None => {
+            std::thread::spawn(f);
         }
-    };
-    pool.install(f)
+    }
 }
