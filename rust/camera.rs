@@ -11,6 +11,10 @@ use glam::{DVec3, Vec3A};
 use obvhs::ray::Ray;
 
 use crate::bvh::new_ray;
+#[cfg(target_arch = "x86_64")]
+use crate::lanes::Avx;
+use crate::lanes::{Lanes, Portable};
+use crate::packet::Simd;
 
 use crate::error::{Error, Result};
 
@@ -140,11 +144,125 @@ impl Camera {
     pub fn ray(&self, x: f32, y: f32) -> Ray {
         new_ray(self.eye, self.direction(x, y), 0.0, f32::INFINITY)
     }
+
+    /// The camera rays through the pixel positions `(xs[i], ys[i])` into `out`, eight at a
+    /// time in `simd`'s lanes; each is bit for bit `self.ray(xs[i], ys[i])`.
+    pub(crate) fn rays(&self, simd: Simd, xs: &[f32], ys: &[f32], out: &mut [Ray]) {
+        debug_assert!(xs.len() == out.len() && ys.len() == out.len());
+        for ((x, y), out) in xs.chunks(8).zip(ys.chunks(8)).zip(out.chunks_mut(8)) {
+            let (mut xa, mut ya) = ([0.5; 8], [0.5; 8]);
+            xa[..x.len()].copy_from_slice(x);
+            ya[..y.len()].copy_from_slice(y);
+            let [dx, dy, dz, ix, iy, iz] = match simd {
+                #[cfg(target_arch = "x86_64")]
+                // SAFETY: `Simd::Avx2` is only chosen where the CPU has AVX2.
+                Simd::Avx2 => unsafe { directions_avx2(self, &xa, &ya) },
+                _ => directions::<Portable>(self, &xa, &ya),
+            };
+            for (l, ray) in out.iter_mut().enumerate() {
+                *ray = Ray {
+                    origin: self.eye,
+                    direction: Vec3A::new(dx[l], dy[l], dz[l]),
+                    inv_direction: Vec3A::new(ix[l], iy[l], iz[l]),
+                    tmin: 0.0,
+                    tmax: f32::INFINITY,
+                };
+            }
+        }
+    }
+}
+
+/// The AVX2 copy of `directions`.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn directions_avx2(cam: &Camera, x: &[f32; 8], y: &[f32; 8]) -> [[f32; 8]; 6] {
+    directions::<Avx>(cam, x, y)
+}
+
+/// Unit directions through eight pixel positions and their inverses, as `Camera::ray` makes
+/// them: `normalize(top_left + x du + y dv) + 0` (glam's operations: `p / |p|`; `+ 0` turns `-0`
+/// into `+0`), then obvhs's `safe_inverse` per component (`sign / EPSILON` where
+/// `|d| <= EPSILON`, else `1 / d`).
+#[inline(always)]
+fn directions<V: Lanes>(cam: &Camera, x: &[f32; 8], y: &[f32; 8]) -> [[f32; 8]; 6] {
+    let (x, y) = (V::load(x), V::load(y));
+    // No closure: it would not get the caller's target feature (the intrinsics not inlined).
+    let p = [
+        axis(x, y, cam.top_left.x, cam.du.x, cam.dv.x),
+        axis(x, y, cam.top_left.y, cam.du.y, cam.dv.y),
+        axis(x, y, cam.top_left.z, cam.du.z, cam.dv.z),
+    ];
+    let len = p[0]
+        .mul(p[0])
+        .add(p[1].mul(p[1]))
+        .add(p[2].mul(p[2]))
+        .sqrt();
+
+    let mut out = [[0.0; 8]; 6];
+    let eps = V::splat(f32::EPSILON);
+    for (i, c) in p.into_iter().enumerate() {
+        let d = c.div(len).add(V::splat(0.0));
+        let sign = V::select(d.lt(V::splat(0.0)), V::splat(-1.0), V::splat(1.0));
+        let inv = V::select(d.abs().le(eps), sign.div(eps), V::splat(1.0).div(d));
+        d.store(&mut out[i]);
+        inv.store(&mut out[3 + i]);
+    }
+    out
+}
+
+/// One component of `top_left + x du + y dv`.
+#[inline(always)]
+fn axis<V: Lanes>(x: V, y: V, tl: f32, du: f32, dv: f32) -> V {
+    V::splat(tl)
+        .add(x.mul(V::splat(du)))
+        .add(y.mul(V::splat(dv)))
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn rays_in_lanes_are_the_scalar_rays() {
+        let cam = Camera::new(
+            [0.3, -1.0, 4.0],
+            [0.0, 1.0, 0.0],
+            [0.0, 1.0, 0.0],
+            60.0,
+            37,
+            23,
+        )
+        .unwrap();
+        // Every pixel centre plus jittered positions, in an odd count (a partial chunk), and the
+        // centre column where a component is 0.
+        let mut xs = Vec::new();
+        let mut ys = Vec::new();
+        for row in 0..23 {
+            for col in 0..37 {
+                xs.push(col as f32 + 0.5);
+                ys.push(row as f32 + 0.5);
+                xs.push(col as f32 + 0.123);
+                ys.push(row as f32 + 0.877);
+            }
+        }
+        xs.push(18.5);
+        ys.push(11.5);
+        for simd in [Simd::Portable, Simd::Avx2] {
+            if !simd.available() {
+                continue;
+            }
+            let mut rays = vec![cam.ray(0.0, 0.0); xs.len()];
+            cam.rays(simd, &xs, &ys, &mut rays);
+            for ((x, y), got) in xs.iter().zip(&ys).zip(&rays) {
+                let want = cam.ray(*x, *y);
+                let bits = |r: &Ray| {
+                    [r.origin, r.direction, r.inv_direction].map(|v| v.to_array().map(f32::to_bits))
+                };
+                assert_eq!(bits(got), bits(&want), "{simd:?} at ({x}, {y})");
+                assert_eq!((got.tmin, got.tmax), (want.tmin, want.tmax));
+            }
+        }
+    }
 
     #[test]
     fn centre_pixel_looks_at_target() {

@@ -796,7 +796,8 @@ fn run_pass<K: Kernel>(
     // scene's bounds: then every ray misses (about 70% of the bunny benchmark's tiles) and none
     // is made.
     if tile.visible {
-        for (ray, job) in buf.rays[..n].iter_mut().zip(jobs) {
+        let (mut xs, mut ys) = ([0.0; TILE_PIXELS], [0.0; TILE_PIXELS]);
+        for ((x, y), job) in xs.iter_mut().zip(&mut ys).zip(jobs) {
             let (row, col) = tile.pixel(band, job.pixel as usize);
             let (dx, dy) = if job.sample == CENTRE || plan.spp == 1 {
                 (0.5, 0.5)
@@ -804,8 +805,9 @@ fn run_pass<K: Kernel>(
                 let p = sample::pattern(plan.seed, (row * width + col) as u64);
                 sample::sampled_offset(plan.sampler, job.sample, plan.spp, p)
             };
-            *ray = camera.ray(col as f32 + dx, row as f32 + dy);
+            (*x, *y) = (col as f32 + dx, row as f32 + dy);
         }
+        camera.rays(ctx.simd, &xs[..n], &ys[..n], &mut buf.rays[..n]);
     }
     let t0 = Instant::now();
     if !tile.visible {

@@ -430,10 +430,10 @@ fn cross<V: Lanes>(a: V3<V>, b: V3<V>) -> V3<V> {
     ])
 }
 
-/// glam's `normalize`: `a * (1 / |a|)`.
+/// glam's `normalize`: `a / |a|`.
 #[inline(always)]
 fn unit<V: Lanes>(a: V3<V>) -> V3<V> {
-    a.scale(V::splat(1.0).div(a.dot(a).sqrt()))
+    a.div(a.dot(a).sqrt())
 }
 
 /// Per lane `if mask { a } else { b }`, for each component.
