@@ -8,28 +8,42 @@
 //! none, so a node costs one 8-ray slab test in the common case where the parent's first ray
 //! still hits. Children are visited near-first by the sign of that ray's direction on the axis
 //! that separates their centroids. Leaves (the subtrees of up to `PACKET_LEAF_MAX` triangles
-//! of the PLOC tree the CWBVH is built from) test each triangle against every 8-ray chunk that
-//! hits the leaf's box.
+//! of the PLOC tree the CWBVH is built from) test each ray that hits the leaf's box against all
+//! its triangles at once, one triangle per lane (`LeafLanes`).
 //!
 //! A node missed by the first chunk is then tested against the packet's bounding pyramid
 //! (`Frustum`, when the rays share an origin, as camera rays do) before the other chunks are
 //! scanned, so a node no ray enters costs one scalar test.
 //!
-//! Rays are stored as structure of arrays, 8 lanes per chunk; the slab and triangle tests are
-//! written once over `lanes::Lanes` and compiled twice: with AVX2 enabled over `Avx` (one ymm
-//! register per chunk; LLVM's auto-vectorisation of plain loops gave mostly 4-wide code there)
-//! and over `Portable` (array loops) for any CPU, chosen at run time (`Simd::detect`), never
-//! with `target-cpu=native`. Bunny at 1080p, 8x8 tiles, 1 thread: one `closest_hit` per ray
-//! 231 ms, packets 64 ms (AVX2) and 88 ms (portable).
+//! Rays are stored as structure of arrays, 8 lanes per chunk (8 rays per slab test, 8
+//! triangles per triangle test); both tests are written once over `lanes::Lanes` and compiled
+//! twice: with AVX2 enabled over `Avx` (one ymm register per chunk; LLVM's auto-vectorisation
+//! of plain loops gave mostly 4-wide code there) and over `Portable` (array loops) for any CPU,
+//! chosen at run time (`Simd::detect`), never with `target-cpu=native`. Bunny at 1080p, 8x8
+//! tiles, 1 thread: one `closest_hit` per ray 231 ms, packets 64 ms (AVX2) and 88 ms
+//! (portable), before leaves were tested by ray.
+//!
+//! Why one ray against a leaf's triangles rather than a chunk of rays against one triangle:
+//! near the leaves packets diverge. On the 4M-triangle knot (about 14 triangles per covered
+//! pixel, 59 distinct triangles hit per 8x8 tile) a chunk that reached a leaf had 1.4 of its 8
+//! lanes in the box on average, so 82% of the lanes of the 8-ray triangle tests were wasted;
+//! a leaf holds 6 triangles on average, so a ray's test of all of them fills 75% of its lanes.
+//! Camera-ray trace, 1 thread, AVX2, the tiles the renderer traces: knot 0.169 -> 0.131 s,
+//! bunny 0.049 -> 0.041 s. Choosing per leaf between the two (by lanes filled) was no faster
+//! than always testing by ray, on either mesh. Falling back to single rays where packets
+//! diverge did not pay on the knot: each ray alone through this tree was 2.3x slower than the
+//! packets, and below nodes entered by at most 1 to 8 of a packet's rays 0 to 6% slower
+//! (single rays over the CWBVH, `layout="cwbvh"`: 0.141 s per thread against the packets'
+//! 0.087 s, 2 threads, before this change).
 //!
 //! The result is exactly the single-ray `Bvh::closest_hit`: the same watertight test (Woop,
 //! Benthin and Wald 2013) with the same operations in the same order (Rust never contracts a
 //! product and a sum into an FMA, with or without AVX2), the same tie-break (`closer`), and
-//! every lane that needs the f64 edge recompute, or whose axis permutation differs from the
-//! packet's first ray, traced by the scalar `intersect` itself. Culling is conservative (the
-//! robust slab test of Ize 2013 against `cull_bound`), so the closest hit is found whatever the
-//! order; extra triangle tests of rays that would not have visited a leaf only add candidates
-//! that the tie-break orders the same way.
+//! every ray/triangle pair that needs the f64 edge recompute, and every ray whose axis
+//! permutation differs from the packet's first ray, traced by the scalar `intersect` itself.
+//! Culling is conservative (the robust slab test of Ize 2013 against `cull_bound`), so the
+//! closest hit is found whatever the order; extra triangle tests of rays that would not have
+//! visited a leaf only add candidates that the tie-break orders the same way.
 
 use std::sync::OnceLock;
 
@@ -55,6 +69,8 @@ const CHUNKS: usize = PACKET / LANES;
 /// knot's peak RSS rendering from Python fell from 817 to 708 MiB and its trace from 0.096 to
 /// 0.089 s, and the bunny frame stayed at 0.048 s (2 threads, whole frames, same session).
 const PACKET_LEAF_MAX: u32 = 8;
+// A leaf's triangles fill at most one chunk's lanes (`LeafLanes`).
+const _: () = assert!(PACKET_LEAF_MAX as usize <= LANES);
 
 type F8 = [f32; LANES];
 
@@ -364,10 +380,7 @@ struct Packet<'a> {
     inv: [[F8; CHUNKS]; 3],
     tmin: [F8; CHUNKS],
     tmax: [F8; CHUNKS],
-    /// The ray's `tmin`, or +inf for lanes the 8-wide triangle test must reject (their axis
-    /// permutation is not the packet's: the scalar test traces them).
-    tmin_tri: [F8; CHUNKS],
-    /// Lanes traced by the scalar triangle test.
+    /// Lanes whose axis permutation is not the packet's: the scalar test traces them.
     scalar: [u32; CHUNKS],
     /// The packet's axis permutation (its first ray's) and each lane's permuted origin and shear.
     perm: [usize; 3],
@@ -437,6 +450,121 @@ fn max(a: f32, b: f32) -> f32 {
     }
 }
 
+/// Eight watertight ray/triangle tests (Woop, Benthin and Wald 2013) in lanes, in the packet's
+/// permuted axes, with the operations of `bvh::intersect` in its order, so each lane computes
+/// exactly what it computes.
+struct Watertight<V> {
+    u: V,
+    v: V,
+    w: V,
+    /// The vertices' permuted z, relative to the origin.
+    z: [V; 3],
+    sz: V,
+    inv: V,
+    t: V,
+    /// An edge function is exactly 0: `intersect` decides in f64.
+    on_edge: V,
+    /// No hit in `(tmin, tmax]`, or `on_edge`.
+    miss: V,
+}
+
+impl<V: Lanes> Watertight<V> {
+    /// The tests of vertices `p` (`[x, y, z]` each, permuted) against rays from `o` (permuted)
+    /// with shears `[sx, sy, sz]`, over `(tmin, tmax]`.
+    #[inline(always)]
+    fn new(p: [[V; 3]; 3], o: [V; 3], [sx, sy, sz]: [V; 3], [tmin, tmax]: [V; 2]) -> Self {
+        let [ox, oy, oz] = o;
+        // Translate to the origin, shear and scale so the ray runs along +z.
+        let (az, bz, cz) = (p[0][2].sub(oz), p[1][2].sub(oz), p[2][2].sub(oz));
+        let ax = p[0][0].sub(ox).sub(sx.mul(az));
+        let ay = p[0][1].sub(oy).sub(sy.mul(az));
+        let bx = p[1][0].sub(ox).sub(sx.mul(bz));
+        let by = p[1][1].sub(oy).sub(sy.mul(bz));
+        let cx = p[2][0].sub(ox).sub(sx.mul(cz));
+        let cy = p[2][1].sub(oy).sub(sy.mul(cz));
+        // U = C x B, V = A x C, W = B x A.
+        let u = cx.mul(by).sub(cy.mul(bx));
+        let v = ax.mul(cy).sub(ay.mul(cx));
+        let w = bx.mul(ay).sub(by.mul(ax));
+        let zero = V::splat(0.0);
+        let on_edge = u.eq(zero).or(v.eq(zero)).or(w.eq(zero));
+        let negative = u.lt(zero).or(v.lt(zero)).or(w.lt(zero));
+        let positive = u.gt(zero).or(v.gt(zero)).or(w.gt(zero));
+        let det = u.add(v).add(w);
+        let t_scaled = sz.mul(u.mul(az).add(v.mul(bz)).add(w.mul(cz)));
+        // signum(det) for det != 0; a NaN det makes t NaN, which `le` rejects as in scalar.
+        let sign = V::select(det.lt(zero), V::splat(-1.0), V::splat(1.0));
+        let (t_abs, det_abs) = (t_scaled.mul(sign), det.mul(sign));
+        let out_of_range = t_abs.le(tmin.mul(det_abs)).or(t_abs.gt(tmax.mul(det_abs)));
+        let miss = on_edge
+            .or(negative.and(positive))
+            .or(det.eq(zero))
+            .or(out_of_range);
+        let inv = V::splat(1.0).div(det);
+        Watertight {
+            u,
+            v,
+            w,
+            z: [az, bz, cz],
+            sz,
+            inv,
+            t: t_scaled.mul(inv),
+            on_edge,
+            miss,
+        }
+    }
+
+    /// Per lane `t`, `u`, `v` and the magnitude of the terms of `t` that `cull_bound` takes.
+    #[inline(always)]
+    fn candidates(&self) -> [F8; 4] {
+        let [az, bz, cz] = self.z;
+        let terms = (self.u.mul(az).abs())
+            .add(self.v.mul(bz).abs())
+            .add(self.w.mul(cz).abs());
+        let magnitude = self.sz.mul(self.inv).abs().mul(terms);
+        let mut lanes = [[0.0f32; LANES]; 4];
+        self.t.store(&mut lanes[0]);
+        self.v.mul(self.inv).store(&mut lanes[1]);
+        self.w.mul(self.inv).store(&mut lanes[2]);
+        magnitude.store(&mut lanes[3]);
+        lanes
+    }
+}
+
+/// A leaf's triangles transposed, one per lane (lanes past `count` repeat the first).
+struct LeafLanes {
+    /// Coordinate `k` of vertex `v` of each triangle: `p[v][k]`, axes not permuted.
+    p: [[F8; 3]; 3],
+    ids: [u32; LANES],
+    slots: [u32; LANES],
+    count: usize,
+}
+
+impl LeafLanes {
+    /// The triangles at `slots` (1 to 8 of them).
+    #[inline(always)]
+    fn new(scene: &Scene, slots: &[u32]) -> LeafLanes {
+        debug_assert!(!slots.is_empty() && slots.len() <= LANES);
+        let mut leaf = LeafLanes {
+            p: [[[0.0; LANES]; 3]; 3],
+            ids: [0; LANES],
+            slots: [0; LANES],
+            count: slots.len(),
+        };
+        for j in 0..LANES {
+            let slot = slots[if j < slots.len() { j } else { 0 }];
+            for (v, p) in scene.tris[slot as usize].iter().enumerate() {
+                for k in 0..3 {
+                    leaf.p[v][k][j] = p[k];
+                }
+            }
+            leaf.ids[j] = scene.ids[slot as usize];
+            leaf.slots[j] = slot;
+        }
+        leaf
+    }
+}
+
 impl<'a> Packet<'a> {
     /// Transposes the rays into lanes; the shears are computed 8 lanes at a time (the same
     /// divisions as `RayShear::new`).
@@ -455,7 +583,6 @@ impl<'a> Packet<'a> {
             inv: [zero; 3],
             tmin: zero,
             tmax: zero,
-            tmin_tri: zero,
             scalar: [0; CHUNKS],
             perm,
             okx: zero,
@@ -491,7 +618,6 @@ impl<'a> Packet<'a> {
             // store-forwarding stall that cost 13% of the trace.
             let axes = RayShear::axes(r.direction);
             let same = axes[0] == kx && axes[2] == kz;
-            p.tmin_tri[c][l] = if same { r.tmin } else { f32::INFINITY };
             if i < n {
                 p.valid[c] |= 1 << l;
                 p.scalar[c] |= u32::from(!same) << l;
@@ -609,21 +735,20 @@ impl<'a> Packet<'a> {
                 stack.push((node.first + flip, first as u32));
                 continue;
             }
-            // Leaf: the chunks with a ray in the box, then every triangle against each of them.
-            let mut masks = [0u32; CHUNKS];
-            let c0 = first / LANES;
-            masks[c0] = mask;
-            for (m, c) in masks[c0 + 1..self.chunks].iter_mut().zip(c0 + 1..) {
-                *m = self.slab::<V>(c, node);
-            }
+            // Leaf: its triangles in lanes, then each ray in the box against all of them.
             let refs = node.first as usize..node.first as usize + node.count as usize;
-            for &slot in &scene.bvh.slots[refs] {
-                let tri = &scene.tris[slot as usize];
-                let id = scene.ids[slot as usize];
-                for (&m, c) in masks[c0..self.chunks].iter().zip(c0..) {
-                    if m != 0 {
-                        self.intersect_chunk::<V>(c, tri, id, slot);
-                    }
+            let leaf = LeafLanes::new(scene, &scene.bvh.slots[refs]);
+            let c0 = first / LANES;
+            for c in c0..self.chunks {
+                let mut m = if c == c0 {
+                    mask
+                } else {
+                    self.slab::<V>(c, node)
+                };
+                while m != 0 {
+                    let l = m.trailing_zeros() as usize;
+                    m &= m - 1;
+                    self.intersect_leaf::<V>(c, l, &leaf, scene);
                 }
             }
             if let Some(f) = &self.frustum {
@@ -638,101 +763,69 @@ impl<'a> Packet<'a> {
         }
     }
 
-    /// The watertight test of `tri` against the 8 lanes of chunk `c`, exactly as
-    /// `bvh::intersect` computes it; lanes that need the f64 edge recompute (an edge function
-    /// exactly 0) or have their own axis permutation go through `intersect` itself, and so do
-    /// exact ties in `t` (to compare triangle indices). Lanes that take a hit are rare: they are
-    /// written one by one.
+    /// The watertight test of lane `l` of chunk `c` against the triangles of `leaf`, one per
+    /// lane, exactly as `bvh::intersect` computes it; pairs that need the f64 edge recompute (an
+    /// edge function exactly 0) go through `intersect` itself, and so does every triangle for a
+    /// lane with its own axis permutation. Candidates (closer than the best hit, or tied with
+    /// it) are rare: they are offered one by one, so exact ties compare triangle indices.
     #[inline(always)]
-    fn intersect_chunk<V: Lanes>(&mut self, c: usize, tri: &[Vec3A; 3], id: u32, slot: u32) {
+    fn intersect_leaf<V: Lanes>(&mut self, c: usize, l: usize, leaf: &LeafLanes, scene: &Scene) {
+        if self.scalar[c] >> l & 1 != 0 {
+            for j in 0..leaf.count {
+                self.intersect_exact(c, l, scene, leaf.slots[j]);
+            }
+            return;
+        }
         let [kx, ky, kz] = self.perm;
-        let (p0, p1, p2) = (tri[0], tri[1], tri[2]);
         let s = V::splat;
-        let (ox, oy, oz) = (
-            V::load(&self.okx[c]),
-            V::load(&self.oky[c]),
-            V::load(&self.okz[c]),
+        let vertex = |p: &[F8; 3]| [V::load(&p[kx]), V::load(&p[ky]), V::load(&p[kz])];
+        let test = Watertight::new(
+            [vertex(&leaf.p[0]), vertex(&leaf.p[1]), vertex(&leaf.p[2])],
+            [s(self.okx[c][l]), s(self.oky[c][l]), s(self.okz[c][l])],
+            [s(self.sx[c][l]), s(self.sy[c][l]), s(self.sz[c][l])],
+            [s(self.tmin[c][l]), s(self.tmax[c][l])],
         );
-        let (sx, sy, sz) = (
-            V::load(&self.sx[c]),
-            V::load(&self.sy[c]),
-            V::load(&self.sz[c]),
-        );
-        // Translate to the origin, shear and scale so the ray runs along +z.
-        let (az, bz, cz) = (s(p0[kz]).sub(oz), s(p1[kz]).sub(oz), s(p2[kz]).sub(oz));
-        let ax = s(p0[kx]).sub(ox).sub(sx.mul(az));
-        let ay = s(p0[ky]).sub(oy).sub(sy.mul(az));
-        let bx = s(p1[kx]).sub(ox).sub(sx.mul(bz));
-        let by = s(p1[ky]).sub(oy).sub(sy.mul(bz));
-        let cx = s(p2[kx]).sub(ox).sub(sx.mul(cz));
-        let cy = s(p2[ky]).sub(oy).sub(sy.mul(cz));
-        // U = C x B, V = A x C, W = B x A.
-        let u = cx.mul(by).sub(cy.mul(bx));
-        let v = ax.mul(cy).sub(ay.mul(cx));
-        let w = bx.mul(ay).sub(by.mul(ax));
-        let zero = s(0.0);
-        let on_edge = u.eq(zero).or(v.eq(zero)).or(w.eq(zero));
-        let negative = u.lt(zero).or(v.lt(zero)).or(w.lt(zero));
-        let positive = u.gt(zero).or(v.gt(zero)).or(w.gt(zero));
-        let det = u.add(v).add(w);
-        let t_scaled = sz.mul(u.mul(az).add(v.mul(bz)).add(w.mul(cz)));
-        // signum(det) for det != 0; a NaN det makes t NaN, which `lt`/`eq` reject as in scalar.
-        let sign = V::select(det.lt(zero), s(-1.0), s(1.0));
-        let (t_abs, det_abs) = (t_scaled.mul(sign), det.mul(sign));
-        let out_of_range = t_abs
-            .le(V::load(&self.tmin_tri[c]).mul(det_abs))
-            .or(t_abs.gt(V::load(&self.tmax[c]).mul(det_abs)));
-        let miss = on_edge
-            .or(negative.and(positive))
-            .or(det.eq(zero))
-            .or(out_of_range);
-        let inv = s(1.0).div(det);
-        let t = t_scaled.mul(inv);
-        let best = V::load(&self.t[c]);
-        let valid = self.valid[c];
-        let closer_lanes = t.lt(best).and_not(miss).bits() & valid;
-        let tie_lanes = t.eq(best).and_not(miss).bits() & valid;
-        let exact_lanes = (on_edge.bits() | self.scalar[c]) & valid;
-        if closer_lanes | tie_lanes != 0 {
-            let magnitude = sz
-                .mul(inv)
-                .abs()
-                .mul(u.mul(az).abs().add(v.mul(bz).abs()).add(w.mul(cz).abs()));
-            let mut lanes = [[0.0f32; LANES]; 4];
-            t.store(&mut lanes[0]);
-            v.mul(inv).store(&mut lanes[1]);
-            w.mul(inv).store(&mut lanes[2]);
-            magnitude.store(&mut lanes[3]);
-            let mut take = closer_lanes | tie_lanes;
+        let valid = (1u32 << leaf.count) - 1;
+        let mut take = test.t.le(s(self.t[c][l])).and_not(test.miss).bits() & valid;
+        if take != 0 {
+            let [t, u, v, magnitude] = test.candidates();
             while take != 0 {
-                let l = take.trailing_zeros() as usize;
+                let j = take.trailing_zeros() as usize;
                 take &= take - 1;
-                if closer(lanes[0][l], id, self.t[c][l], self.id[c][l]) {
-                    self.t[c][l] = lanes[0][l];
-                    self.u[c][l] = lanes[1][l];
-                    self.v[c][l] = lanes[2][l];
-                    self.id[c][l] = id;
-                    self.slot[c][l] = slot;
-                    self.cull[c][l] = min(cull_bound(lanes[0][l], lanes[3][l]), self.cull[c][l]);
-                }
+                let cull = cull_bound(t[j], magnitude[j]);
+                self.offer(c, l, [t[j], u[j], v[j], cull], leaf.ids[j], leaf.slots[j]);
             }
         }
-        let mut rest = exact_lanes;
+        let mut rest = test.on_edge.bits() & valid;
         while rest != 0 {
-            let l = rest.trailing_zeros() as usize;
+            let j = rest.trailing_zeros() as usize;
             rest &= rest - 1;
-            let i = c * LANES + l;
-            let ray = &self.rays[i];
-            if let Some(h) = intersect(ray, &RayShear::new(ray.direction), tri) {
-                if closer(h.t, id, self.t[c][l], self.id[c][l]) {
-                    self.t[c][l] = h.t;
-                    self.u[c][l] = h.u;
-                    self.v[c][l] = h.v;
-                    self.id[c][l] = id;
-                    self.slot[c][l] = slot;
-                    self.cull[c][l] = min(h.cull, self.cull[c][l]);
-                }
-            }
+            self.intersect_exact(c, l, scene, leaf.slots[j]);
+        }
+    }
+
+    /// The scalar `intersect` of lane `l` of chunk `c` against the triangle at `slot`.
+    #[inline(never)]
+    fn intersect_exact(&mut self, c: usize, l: usize, scene: &Scene, slot: u32) {
+        let ray = &self.rays[c * LANES + l];
+        let tri = &scene.tris[slot as usize];
+        if let Some(h) = intersect(ray, &RayShear::new(ray.direction), tri) {
+            let id = scene.ids[slot as usize];
+            self.offer(c, l, [h.t, h.u, h.v, h.cull], id, slot);
+        }
+    }
+
+    /// Makes `[t, u, v, cull]` on triangle `id` the best hit of lane `l` of chunk `c` if it is
+    /// `closer` than the best so far.
+    #[inline(always)]
+    fn offer(&mut self, c: usize, l: usize, [t, u, v, cull]: [f32; 4], id: u32, slot: u32) {
+        if closer(t, id, self.t[c][l], self.id[c][l]) {
+            self.t[c][l] = t;
+            self.u[c][l] = u;
+            self.v[c][l] = v;
+            self.id[c][l] = id;
+            self.slot[c][l] = slot;
+            self.cull[c][l] = min(cull, self.cull[c][l]);
         }
     }
 
@@ -826,6 +919,26 @@ mod tests {
             hit += assert_packets_match(&bvh, &tile(eye, at, 8, 0.02 + 0.3 * (k % 5) as f32));
         }
         assert!(hit > 3000, "{hit} hits");
+    }
+
+    #[test]
+    fn tiles_over_a_dense_mesh_match_single_rays() {
+        // 4 x 160 x 320 triangles, about 10 per ray's footprint: the packets diverge below the
+        // top levels, and most leaves are entered by one or two rays.
+        let tris = sphere_tris(160);
+        let bvh = Bvh::build(&tris, BuildQuality::Fast);
+        let mut rng = Rng(17);
+        for k in 0..12 {
+            let eye = point(&mut rng, 1.0).normalize() * 3.0;
+            let rays = tile(eye, point(&mut rng, 0.2), 8, 0.2 + 0.01 * k as f32);
+            assert_eq!(assert_packets_match(&bvh, &rays), 64, "tile {k}");
+            let mut hits = vec![None; rays.len()];
+            bvh.closest_hits(&rays, &mut hits);
+            let mut hit: Vec<u32> = hits.iter().flatten().map(|h| h.triangle).collect();
+            hit.sort_unstable();
+            hit.dedup();
+            assert!(hit.len() > 40, "tile {k}: {} distinct triangles", hit.len());
+        }
     }
 
     #[test]
