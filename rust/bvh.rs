@@ -1,9 +1,15 @@
 //! Thin wrapper over an obvhs compressed wide BVH (CWBVH) with a watertight triangle test.
 //!
 //! `Bvh::build` takes world-space triangles, builds with obvhs's PLOC builder and stores the
-//! triangles in the BVH's leaf order, so traversal reads them without the `primitive_indices`
-//! indirection; `Hit::triangle` is always the index into the caller's input (the reorder stays
-//! hidden here). Triangles of exactly zero area are left out: they are never hit.
+//! triangles in the leaf order of the packet tree (`packet.rs`), so that each packet leaf reads
+//! consecutive triangles; the CWBVH's `primitive_indices` are rewritten to positions in that
+//! order (its leaves hold 1 to 3 triangles of one packet leaf, but the triangles of one CWBVH
+//! node's leaves are not consecutive there). Camera rays in packets, the tiles the renderer
+//! traces, 1 thread: 4M-triangle knot 0.127 -> 0.120 s, bunny 0.045 -> 0.043 s, against the
+//! CWBVH's leaf order with a slot list per packet leaf; single rays over the CWBVH, one more
+//! load per triangle: knot 0.274 -> 0.283 s, bunny unchanged at 0.20 s. `Hit::triangle` is
+//! always the index into the caller's input (the reorder stays hidden here). Triangles of
+//! exactly zero area are left out: they are never hit.
 //!
 //! The triangle test is Woop, Benthin and Wald (2013), "Watertight Ray/Triangle Intersection"
 //! (JCGT 2(1)): vertices are translated to the ray origin and sheared so the ray runs along +z;
@@ -95,7 +101,8 @@ pub struct Hit {
     pub v: f32,
     /// Index of the triangle in the input of `Bvh::build`.
     pub triangle: u32,
-    /// Position of the triangle in the BVH's leaf order (for `Bvh::vertices`).
+    /// Position of the triangle in the BVH's leaf order (for `Bvh::vertices`). With spatial
+    /// splits a triangle is stored more than once, and either copy may be named.
     pub(crate) slot: u32,
 }
 
@@ -104,7 +111,8 @@ pub struct Bvh {
     cwbvh: CwBvh,
     /// The binary tree of the same build, for packets of camera rays (`closest_hits`).
     packet: PacketBvh,
-    /// Triangle vertices, in the order of `cwbvh.primitive_indices`.
+    /// Triangle vertices, in the packet tree's leaf order; CWBVH slot `s` holds
+    /// `leaf_tris[cwbvh.primitive_indices[s]]`.
     leaf_tris: Vec<[Vec3A; 3]>,
     /// Input index of each entry of `leaf_tris`.
     leaf_ids: Vec<u32>,
@@ -391,16 +399,13 @@ impl Bvh {
             .into_par_iter()
             .filter(|&i| !is_degenerate(&tris[i as usize]))
             .collect();
-        let (cwbvh, packet) = if kept.is_empty() {
-            (CwBvh::default(), PacketBvh::default())
+        let (cwbvh, packet, order) = if kept.is_empty() {
+            (CwBvh::default(), PacketBvh::default(), Vec::new())
         } else {
             crate::bvh_build::build(&tris, &kept, quality.params())
         };
-        let leaf_ids: Vec<u32> = cwbvh
-            .primitive_indices
-            .iter()
-            .map(|&p| kept[p as usize])
-            .collect();
+        let leaf_ids: Vec<u32> = order.iter().map(|&p| kept[p as usize]).collect();
+        drop(order);
         drop(kept);
         let leaf_tris = if is_permutation(&leaf_ids, tris.len()) {
             gather_in_place(&mut tris, &leaf_ids);
@@ -480,7 +485,7 @@ impl Bvh {
             state,
             intersect_node(node, &traverse_ray, state.oct_inv4),
             {
-                let slot = state.primitive_id;
+                let slot = self.cwbvh.primitive_indices[state.primitive_id as usize];
                 if let Some(c) = intersect(ray, &shear, &self.leaf_tris[slot as usize]) {
                     let id = self.leaf_ids[slot as usize];
                     let (best_t, best_id) =
@@ -525,7 +530,7 @@ impl Bvh {
         let mut hit = obvhs::ray::RayHit::none();
         self.cwbvh
             .ray_traverse(*ray, &mut hit, |r, slot| {
-                let [v0, v1, v2] = self.leaf_tris[slot];
+                let [v0, v1, v2] = self.leaf_tris[self.cwbvh.primitive_indices[slot] as usize];
                 Triangle { v0, v1, v2 }.intersect(r)
             })
             .then_some(hit.t)
@@ -553,7 +558,8 @@ impl Bvh {
             state,
             intersect_node(node, ray, state.oct_inv4),
             {
-                if intersect(ray, &shear, &self.leaf_tris[state.primitive_id as usize]).is_some() {
+                let slot = self.cwbvh.primitive_indices[state.primitive_id as usize];
+                if intersect(ray, &shear, &self.leaf_tris[slot as usize]).is_some() {
                     hit = true;
                     end_traversal(&mut state);
                 }

@@ -35,13 +35,14 @@ pub const CHUNK: usize = 1 << 16;
 /// about 5% longer in two parts).
 pub const SPLIT_ABOVE: usize = 1 << 18;
 
-/// The CWBVH over `tris[kept[i]]`, `i` in `0..kept.len()` (its `primitive_indices` index
-/// `kept`), and the binary packet tree over the same triangles (its leaves name CWBVH slots).
+/// The CWBVH and the binary packet tree over `tris[kept[i]]`, `i` in `0..kept.len()`, and
+/// their leaf order: slot `s` holds triangle `kept[order[s]]`, the packet tree's leaves are
+/// runs of slots, and the CWBVH's `primitive_indices` name slots.
 pub(crate) fn build(
     tris: &[[Vec3A; 3]],
     kept: &[u32],
     params: BvhBuildParams,
-) -> (CwBvh, PacketBvh) {
+) -> (CwBvh, PacketBvh, Vec<u32>) {
     let chunk = if kept.len() <= SPLIT_ABOVE {
         kept.len()
     } else {
@@ -56,7 +57,7 @@ fn build_in_parts(
     kept: &[u32],
     params: BvhBuildParams,
     chunk: usize,
-) -> (CwBvh, PacketBvh) {
+) -> (CwBvh, PacketBvh, Vec<u32>) {
     let gather = |ids: &[u32]| -> Vec<Triangle> {
         ids.iter()
             .map(|&i| {
@@ -65,16 +66,20 @@ fn build_in_parts(
             })
             .collect()
     };
-    // Both trees of one build; the packet tree's leaves name slots of the CWBVH's leaf order
-    // (the first slot, when spatial splits repeat a triangle).
+    // Both trees of one build, in the packet tree's leaf order; the CWBVH names the slot of
+    // each of its primitives (the first, when spatial splits repeat a triangle).
     let trees = |prims: &[Triangle]| {
-        let (cwbvh, bvh2) = build_trees(prims, params);
+        let (mut cwbvh, bvh2) = build_trees(prims, params);
+        let (packet, order) = PacketBvh::new(&bvh2);
+        drop(bvh2);
         let mut slot_of_prim = vec![u32::MAX; prims.len()];
-        for (slot, &p) in cwbvh.primitive_indices.iter().enumerate().rev() {
+        for (slot, &p) in order.iter().enumerate().rev() {
             slot_of_prim[p as usize] = slot as u32;
         }
-        let packet = PacketBvh::new(&bvh2, &slot_of_prim);
-        (cwbvh, packet)
+        for p in &mut cwbvh.primitive_indices {
+            *p = slot_of_prim[*p as usize];
+        }
+        (cwbvh, packet, order)
     };
     if kept.len() <= chunk {
         let all: Vec<u32> = (0..kept.len() as u32).collect();
@@ -97,33 +102,30 @@ fn build_in_parts(
     split(&mut records, levels, part);
     let order: Vec<u32> = records.iter().map(|r| r.1).collect();
     drop(records);
-    let parts: Vec<(CwBvh, PacketBvh)> = order
+    let parts: Vec<(CwBvh, PacketBvh, Vec<u32>)> = order
         .par_chunks(part)
         .map(|ids| {
-            let (mut bvh, packet) = trees(&gather(ids));
-            for p in &mut bvh.primitive_indices {
+            let (mut bvh, packet, mut leaves) = trees(&gather(ids));
+            for p in &mut leaves {
                 *p = ids[*p as usize];
             }
             // obvhs reserves one node per triangle; a part keeps about one in six. The
             // allocator hands out memory the part's builder just touched, so unused capacity
             // is resident: without this the parts of the 4M knot held 280 MB more.
             bvh.nodes.shrink_to_fit();
-            (bvh, packet)
+            (bvh, packet, leaves)
         })
         .collect();
     drop(order);
     // Part c's slots start after the slots of the parts before it, in both trees.
-    let (cwbvhs, packets): (Vec<CwBvh>, Vec<PacketBvh>) = parts.into_iter().unzip();
-    let mut offset = 0;
-    let packets = packets
-        .into_iter()
-        .zip(&cwbvhs)
-        .map(|(p, c)| {
-            let first = offset;
-            offset += c.primitive_indices.len() as u32;
-            (p, first)
-        })
-        .collect();
+    let mut cwbvhs = Vec::with_capacity(parts.len());
+    let mut packets = Vec::with_capacity(parts.len());
+    let mut order = Vec::with_capacity(kept.len());
+    for (cwbvh, packet, leaves) in parts {
+        packets.push((packet, order.len() as u32));
+        order.extend_from_slice(&leaves);
+        cwbvhs.push(cwbvh);
+    }
     // The parts' builders are freed by now, and the packet join frees each part as it copies
     // it: handing those pages back before each join allocates its whole tree keeps the two
     // joins from stacking (4M knot, peak RSS of a render from Python: 907 MiB without the
@@ -131,7 +133,7 @@ fn build_in_parts(
     release_free_memory();
     let packet = PacketBvh::join(packets);
     release_free_memory();
-    (join(cwbvhs), packet)
+    (join(cwbvhs), packet, order)
 }
 
 /// Hands memory the build freed back to the operating system (called once a build is done).
@@ -185,7 +187,8 @@ fn split(records: &mut [([f32; 3], u32)], levels: u32, part: usize) {
 }
 
 /// One CWBVH over the parts: merge nodes (each over up to 8 consecutive parts or merge
-/// nodes) first, level by level from the root, then each part's nodes.
+/// nodes) first, level by level from the root, then each part's nodes. Each part names its
+/// own slots from 0: they are offset by the slots of the parts before it.
 fn join(parts: Vec<CwBvh>) -> CwBvh {
     // Boxes per level, from the parts' roots up to the single root.
     let mut levels: Vec<Vec<Aabb>> = vec![parts.iter().map(|p| p.total_aabb).collect()];
@@ -245,7 +248,7 @@ fn join(parts: Vec<CwBvh>) -> CwBvh {
         };
         nodes[at(0, c)] = relocate(part.nodes[0]);
         nodes.extend(part.nodes[1..].iter().map(|&n| relocate(n)));
-        primitive_indices.extend_from_slice(&part.primitive_indices);
+        primitive_indices.extend(part.primitive_indices.iter().map(|&p| p + prims));
     }
     CwBvh {
         nodes,
@@ -364,7 +367,16 @@ mod tests {
             })
             .collect();
         let params = BvhBuildParams::fast_build();
-        let whole = build_in_parts(&tris, &kept, params, kept.len()).0;
+        // The CWBVH of a build with `primitive_indices` naming `prims` again, not slots.
+        let by_prim = |(cwbvh, _, order): &(CwBvh, PacketBvh, Vec<u32>)| {
+            let mut c = cwbvh.clone();
+            for p in &mut c.primitive_indices {
+                *p = order[*p as usize];
+            }
+            c
+        };
+        let whole_build = build_in_parts(&tris, &kept, params, kept.len());
+        let whole = by_prim(&whole_build);
         let mut rng = Rng(99);
         let rays: Vec<_> = (0..3000)
             .map(|_| {
@@ -393,30 +405,27 @@ mod tests {
         let want = trace(&whole);
         assert!(want.iter().filter(|h| h.0 != u32::MAX).count() > 1000);
         for chunk in [kept.len() / 4 + 1, kept.len() / 60] {
-            let (parts, packet) = build_in_parts(&tris, &kept, params, chunk);
+            let build = build_in_parts(&tris, &kept, params, chunk);
             // The joined packet tree finds what the whole one finds, ray by ray.
-            let leaf = |c: &CwBvh| -> (Vec<[Vec3A; 3]>, Vec<u32>) {
-                let ids: Vec<u32> = c
-                    .primitive_indices
-                    .iter()
-                    .map(|&p| kept[p as usize])
-                    .collect();
-                (ids.iter().map(|&i| tris[i as usize]).collect(), ids)
-            };
-            let packet_hits = |p: &PacketBvh, c: &CwBvh| {
-                let (leaf_tris, ids) = leaf(c);
+            let packet_hits = |(_, p, order): &(CwBvh, PacketBvh, Vec<u32>)| {
+                let ids: Vec<u32> = order.iter().map(|&p| kept[p as usize]).collect();
+                let leaf_tris: Vec<_> = ids.iter().map(|&i| tris[i as usize]).collect();
                 let mut hits = vec![None; rays.len()];
                 p.closest_hits(Simd::Portable, &leaf_tris, &ids, &rays, &mut hits);
                 hits.iter()
                     .map(|h| h.map(|h| (h.triangle, h.t.to_bits())))
                     .collect::<Vec<_>>()
             };
-            let whole_packet = build_in_parts(&tris, &kept, params, kept.len());
             assert_eq!(
-                packet_hits(&packet, &parts),
-                packet_hits(&whole_packet.1, &whole_packet.0),
+                packet_hits(&build),
+                packet_hits(&whole_build),
                 "chunk {chunk}"
             );
+            // Both trees name every slot once.
+            let mut slots = build.0.primitive_indices.clone();
+            slots.sort_unstable();
+            assert!(slots.iter().copied().eq(0..prims.len() as u32));
+            let parts = by_prim(&build);
             let report = parts.validate(&prims, false);
             assert_eq!(
                 report.discovered_primitives.len(),

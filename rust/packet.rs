@@ -115,7 +115,7 @@ impl Simd {
 struct Node {
     min: [f32; 3],
     /// Inner node: index of the child with the lower centroid on `axis` (the other follows it).
-    /// Leaf: index of its first entry in `PacketBvh::slots`.
+    /// Leaf: slot of its first triangle (its triangles are consecutive in leaf order).
     first: u32,
     max: [f32; 3],
     /// Triangles in the leaf; 0 for an inner node.
@@ -124,20 +124,22 @@ struct Node {
     axis: u16,
 }
 
-/// The binary BVH for packets; leaves name triangles by their slot in `Bvh`'s leaf order.
+/// The binary BVH for packets; its leaves' triangles are consecutive slots of `Bvh`'s leaf
+/// order, which is this tree's (the order of its leaves, depth first).
 #[derive(Default)]
 pub(crate) struct PacketBvh {
     nodes: Vec<Node>,
-    slots: Vec<u32>,
+    /// Triangles under the tree (slots `0..len`).
+    len: usize,
     /// Depth of the tree (root = 1): bounds the traversal stack.
     depth: usize,
 }
 
 impl PacketBvh {
-    /// Converts obvhs's binary tree (node 0 the root, children at `first_index` and the next);
-    /// `slot_of_prim` maps its primitive indices to leaf slots. Depth-first order, so a subtree
-    /// is contiguous in memory.
-    pub(crate) fn new(bvh2: &Bvh2, slot_of_prim: &[u32]) -> PacketBvh {
+    /// Converts obvhs's binary tree (node 0 the root, children at `first_index` and the next),
+    /// and returns the leaf order: slot `i` holds primitive `order[i]` of `bvh2`. Depth-first
+    /// order, so a subtree's nodes, and its triangles, are contiguous in memory.
+    pub(crate) fn new(bvh2: &Bvh2) -> (PacketBvh, Vec<u32>) {
         // Triangles under each node (post-order, explicit stack).
         let b = &bvh2.nodes;
         let mut under = vec![0u32; b.len()];
@@ -153,7 +155,7 @@ impl PacketBvh {
             }
         }
         let mut nodes = vec![Node::default()];
-        let mut slots = Vec::with_capacity(bvh2.primitive_indices.len());
+        let mut order = Vec::with_capacity(bvh2.primitive_indices.len());
         let mut depth = 0;
         let mut todo = vec![(0usize, 0usize, 1usize)];
         let mut subtree = Vec::new();
@@ -163,17 +165,13 @@ impl PacketBvh {
             let (min, max) = (n.aabb.min.to_array(), n.aabb.max.to_array());
             if n.is_leaf() || under[from] <= PACKET_LEAF_MAX {
                 // One leaf with every triangle of the subtree.
-                let first = slots.len() as u32;
+                let first = order.len() as u32;
                 subtree.push(from);
                 while let Some(i) = subtree.pop() {
                     let m = &b[i];
                     if m.is_leaf() {
                         let prims = m.first_index as usize..(m.first_index + m.prim_count) as usize;
-                        slots.extend(
-                            bvh2.primitive_indices[prims]
-                                .iter()
-                                .map(|&p| slot_of_prim[p as usize]),
-                        );
+                        order.extend_from_slice(&bvh2.primitive_indices[prims]);
                     } else {
                         subtree.extend([m.first_index as usize, m.first_index as usize + 1]);
                     }
@@ -182,7 +180,7 @@ impl PacketBvh {
                     min,
                     first,
                     max,
-                    count: (slots.len() as u32 - first) as u16,
+                    count: (order.len() as u32 - first) as u16,
                     axis: 0,
                 };
             } else {
@@ -203,11 +201,12 @@ impl PacketBvh {
                 todo.push((low, base, level + 1));
             }
         }
-        PacketBvh {
+        let bvh = PacketBvh {
             nodes,
-            slots,
+            len: order.len(),
             depth,
-        }
+        };
+        (bvh, order)
     }
 
     /// One tree over `parts` (each with the first slot of its triangles in the joined leaf
@@ -229,7 +228,7 @@ impl PacketBvh {
         };
         let mut joined = PacketBvh {
             nodes: Vec::with_capacity(sizes(|p| p.nodes.len()) + 2 * parts.len()),
-            slots: Vec::with_capacity(sizes(|p| p.slots.len())),
+            len: sizes(|p| p.len),
             depth: 0,
         };
         joined.nodes.push(Node::default());
@@ -258,20 +257,17 @@ impl PacketBvh {
             };
             // The part's root lands at `to`, its node k >= 1 at `base + k - 1`.
             let base = self.nodes.len();
-            let slots = self.slots.len() as u32;
             let relocate = |mut n: Node| {
                 n.first = if n.count == 0 {
                     (base + n.first as usize - 1) as u32
                 } else {
-                    slots + n.first
+                    first_slot + n.first
                 };
                 n
             };
             self.nodes[to] = relocate(part.nodes[0]);
             self.nodes
                 .extend(part.nodes[1..].iter().map(|&n| relocate(n)));
-            self.slots
-                .extend(part.slots.iter().map(|&s| s + first_slot));
             self.depth = self.depth.max(level - 1 + part.depth);
             return;
         }
@@ -311,6 +307,7 @@ impl PacketBvh {
         hits: &mut [Option<Hit>],
     ) {
         assert_eq!(rays.len(), hits.len(), "one hit per ray");
+        debug_assert_eq!((tris.len(), ids.len()), (self.len, self.len));
         if self.nodes.is_empty() {
             hits.fill(None);
             return;
@@ -536,32 +533,37 @@ struct LeafLanes {
     /// Coordinate `k` of vertex `v` of each triangle: `p[v][k]`, axes not permuted.
     p: [[F8; 3]; 3],
     ids: [u32; LANES],
-    slots: [u32; LANES],
+    /// Slot of the triangle in lane 0; lane `j` holds slot `first + j`.
+    first: u32,
     count: usize,
 }
 
 impl LeafLanes {
-    /// The triangles at `slots` (1 to 8 of them).
+    /// The triangles of `leaf` (1 to 8 consecutive slots).
     #[inline(always)]
-    fn new(scene: &Scene, slots: &[u32]) -> LeafLanes {
-        debug_assert!(!slots.is_empty() && slots.len() <= LANES);
-        let mut leaf = LeafLanes {
+    fn new(scene: &Scene, leaf: &Node) -> LeafLanes {
+        let (first, count) = (leaf.first as usize, leaf.count as usize);
+        debug_assert!((1..=LANES).contains(&count));
+        let (tris, ids) = (
+            &scene.tris[first..first + count],
+            &scene.ids[first..first + count],
+        );
+        let mut lanes = LeafLanes {
             p: [[[0.0; LANES]; 3]; 3],
             ids: [0; LANES],
-            slots: [0; LANES],
-            count: slots.len(),
+            first: leaf.first,
+            count,
         };
         for j in 0..LANES {
-            let slot = slots[if j < slots.len() { j } else { 0 }];
-            for (v, p) in scene.tris[slot as usize].iter().enumerate() {
+            let i = if j < count { j } else { 0 };
+            for (v, p) in tris[i].iter().enumerate() {
                 for k in 0..3 {
-                    leaf.p[v][k][j] = p[k];
+                    lanes.p[v][k][j] = p[k];
                 }
             }
-            leaf.ids[j] = scene.ids[slot as usize];
-            leaf.slots[j] = slot;
+            lanes.ids[j] = ids[i];
         }
-        leaf
+        lanes
     }
 }
 
@@ -736,8 +738,7 @@ impl<'a> Packet<'a> {
                 continue;
             }
             // Leaf: its triangles in lanes, then each ray in the box against all of them.
-            let refs = node.first as usize..node.first as usize + node.count as usize;
-            let leaf = LeafLanes::new(scene, &scene.bvh.slots[refs]);
+            let leaf = LeafLanes::new(scene, node);
             let c0 = first / LANES;
             for c in c0..self.chunks {
                 let mut m = if c == c0 {
@@ -772,7 +773,7 @@ impl<'a> Packet<'a> {
     fn intersect_leaf<V: Lanes>(&mut self, c: usize, l: usize, leaf: &LeafLanes, scene: &Scene) {
         if self.scalar[c] >> l & 1 != 0 {
             for j in 0..leaf.count {
-                self.intersect_exact(c, l, scene, leaf.slots[j]);
+                self.intersect_exact(c, l, scene, leaf.first + j as u32);
             }
             return;
         }
@@ -793,14 +794,15 @@ impl<'a> Packet<'a> {
                 let j = take.trailing_zeros() as usize;
                 take &= take - 1;
                 let cull = cull_bound(t[j], magnitude[j]);
-                self.offer(c, l, [t[j], u[j], v[j], cull], leaf.ids[j], leaf.slots[j]);
+                let slot = leaf.first + j as u32;
+                self.offer(c, l, [t[j], u[j], v[j], cull], leaf.ids[j], slot);
             }
         }
         let mut rest = test.on_edge.bits() & valid;
         while rest != 0 {
             let j = rest.trailing_zeros() as usize;
             rest &= rest - 1;
-            self.intersect_exact(c, l, scene, leaf.slots[j]);
+            self.intersect_exact(c, l, scene, leaf.first + j as u32);
         }
     }
 
