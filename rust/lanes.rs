@@ -10,6 +10,8 @@
 //! from code inlined into a `#[target_feature(enable = "avx2")]` function that runs after
 //! `is_x86_feature_detected!("avx2")` (`packet::Simd`), which is what makes them sound.
 
+use glam::Vec3A;
+
 /// Eight lanes of f32 with the operations the packet traversal needs.
 pub(crate) trait Lanes: Copy {
     fn splat(x: f32) -> Self;
@@ -34,6 +36,8 @@ pub(crate) trait Lanes: Copy {
     fn select(mask: Self, a: Self, b: Self) -> Self;
     /// Bit `l` set when lane `l`'s sign bit is (for masks: the lane is true).
     fn bits(self) -> u32;
+    /// Eight points transposed: lane `l` of `[x, y, z]` holds `p[l]`'s coordinates.
+    fn transpose(p: [Vec3A; 8]) -> [Self; 3];
 }
 
 /// The portable lanes: loops over an array, which LLVM vectorises for whatever the target has.
@@ -144,6 +148,10 @@ impl Lanes for Portable {
         }
         m
     }
+    #[inline(always)]
+    fn transpose(p: [Vec3A; 8]) -> [Self; 3] {
+        [0, 1, 2].map(|k| Portable(std::array::from_fn(|l| p[l][k])))
+    }
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -152,6 +160,7 @@ pub(crate) use avx::Avx;
 #[cfg(target_arch = "x86_64")]
 mod avx {
     use super::Lanes;
+    use glam::Vec3A;
     use std::arch::x86_64::*;
 
     /// One AVX register of 8 f32.
@@ -241,6 +250,31 @@ mod avx {
         fn bits(self) -> u32 {
             unsafe { _mm256_movemask_ps(self.0) as u32 }
         }
+        /// Points `l` and `l + 4` side by side in one register per `l < 4`, then a 4x4
+        /// transpose within each 128-bit half: 4 inserts and 7 shuffles instead of 24 scalar
+        /// stores read back as 3 vectors. Packet trace with a leaf's triangles transposed so,
+        /// 1 thread: 4M-triangle knot 0.120 -> 0.111 s, bunny 0.040 -> 0.039 s.
+        #[inline(always)]
+        fn transpose(p: [Vec3A; 8]) -> [Self; 3] {
+            let m = |l: usize| __m128::from(p[l]);
+            unsafe {
+                let r = [0, 1, 2, 3].map(|l| _mm256_set_m128(m(l + 4), m(l)));
+                // [x0 x1 y0 y1 | x4 x5 y4 y5], [z0 z1 w0 w1 | z4 z5 w4 w5], and for 2, 3 and 6, 7.
+                let (a, b) = (
+                    _mm256_unpacklo_ps(r[0], r[1]),
+                    _mm256_unpackhi_ps(r[0], r[1]),
+                );
+                let (c, d) = (
+                    _mm256_unpacklo_ps(r[2], r[3]),
+                    _mm256_unpackhi_ps(r[2], r[3]),
+                );
+                [
+                    Avx(_mm256_shuffle_ps::<0x44>(a, c)),
+                    Avx(_mm256_shuffle_ps::<0xEE>(a, c)),
+                    Avx(_mm256_shuffle_ps::<0x44>(b, d)),
+                ]
+            }
+        }
     }
 }
 
@@ -301,6 +335,27 @@ mod tests {
             portable
         };
         let r = run(&a, &b);
+        // Transposed points, in both copies: lane l of axis k is p[l][k].
+        let p: [Vec3A; 8] =
+            std::array::from_fn(|l| Vec3A::new(l as f32, 10.0 + l as f32, -0.5 * l as f32));
+        fn transposed<V: Lanes>(p: [Vec3A; 8]) -> [[f32; 8]; 3] {
+            let mut out = [[0.0; 8]; 3];
+            for (o, v) in out.iter_mut().zip(V::transpose(std::hint::black_box(p))) {
+                v.store(o);
+            }
+            out
+        }
+        let want: [[f32; 8]; 3] = std::array::from_fn(|k| std::array::from_fn(|l| p[l][k]));
+        assert_eq!(transposed::<Portable>(p), want);
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            #[target_feature(enable = "avx2")]
+            unsafe fn avx(p: [Vec3A; 8]) -> [[f32; 8]; 3] {
+                transposed::<Avx>(p)
+            }
+            // SAFETY: the CPU has AVX2 (checked above).
+            assert_eq!(unsafe { avx(p) }, want);
+        }
         // min/max follow `a < b ? a : b`: with a NaN the second operand.
         assert_eq!(r[4 * 9 + 6], 2.0f32.to_bits());
         assert!(f32::from_bits(r[4 * 9 + 7]).is_nan());

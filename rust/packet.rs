@@ -529,41 +529,46 @@ impl<V: Lanes> Watertight<V> {
 }
 
 /// A leaf's triangles transposed, one per lane (lanes past `count` repeat the first).
-struct LeafLanes {
+struct LeafLanes<V> {
     /// Coordinate `k` of vertex `v` of each triangle: `p[v][k]`, axes not permuted.
-    p: [[F8; 3]; 3],
+    p: [[V; 3]; 3],
     ids: [u32; LANES],
     /// Slot of the triangle in lane 0; lane `j` holds slot `first + j`.
     first: u32,
     count: usize,
 }
 
-impl LeafLanes {
+impl<V: Lanes> LeafLanes<V> {
     /// The triangles of `leaf` (1 to 8 consecutive slots).
     #[inline(always)]
-    fn new(scene: &Scene, leaf: &Node) -> LeafLanes {
+    fn new(scene: &Scene, leaf: &Node) -> Self {
         let (first, count) = (leaf.first as usize, leaf.count as usize);
         debug_assert!((1..=LANES).contains(&count));
         let (tris, ids) = (
             &scene.tris[first..first + count],
             &scene.ids[first..first + count],
         );
-        let mut lanes = LeafLanes {
-            p: [[[0.0; LANES]; 3]; 3],
-            ids: [0; LANES],
-            first: leaf.first,
-            count,
-        };
+        // Plain loops and indexing: with `array::map` and `from_fn` closures here and in
+        // `intersect_leaf`, the knot's packet trace took 45% longer.
+        let mut points = [[Vec3A::ZERO; LANES]; 3];
+        let mut lane_ids = [0; LANES];
         for j in 0..LANES {
             let i = if j < count { j } else { 0 };
-            for (v, p) in tris[i].iter().enumerate() {
-                for k in 0..3 {
-                    lanes.p[v][k][j] = p[k];
-                }
+            for v in 0..3 {
+                points[v][j] = tris[i][v];
             }
-            lanes.ids[j] = ids[i];
+            lane_ids[j] = ids[i];
         }
-        lanes
+        LeafLanes {
+            p: [
+                V::transpose(points[0]),
+                V::transpose(points[1]),
+                V::transpose(points[2]),
+            ],
+            ids: lane_ids,
+            first: leaf.first,
+            count,
+        }
     }
 }
 
@@ -738,7 +743,7 @@ impl<'a> Packet<'a> {
                 continue;
             }
             // Leaf: its triangles in lanes, then each ray in the box against all of them.
-            let leaf = LeafLanes::new(scene, node);
+            let leaf = LeafLanes::<V>::new(scene, node);
             let c0 = first / LANES;
             for c in c0..self.chunks {
                 let mut m = if c == c0 {
@@ -770,7 +775,7 @@ impl<'a> Packet<'a> {
     /// lane with its own axis permutation. Candidates (closer than the best hit, or tied with
     /// it) are rare: they are offered one by one, so exact ties compare triangle indices.
     #[inline(always)]
-    fn intersect_leaf<V: Lanes>(&mut self, c: usize, l: usize, leaf: &LeafLanes, scene: &Scene) {
+    fn intersect_leaf<V: Lanes>(&mut self, c: usize, l: usize, leaf: &LeafLanes<V>, scene: &Scene) {
         if self.scalar[c] >> l & 1 != 0 {
             for j in 0..leaf.count {
                 self.intersect_exact(c, l, scene, leaf.first + j as u32);
@@ -779,9 +784,13 @@ impl<'a> Packet<'a> {
         }
         let [kx, ky, kz] = self.perm;
         let s = V::splat;
-        let vertex = |p: &[F8; 3]| [V::load(&p[kx]), V::load(&p[ky]), V::load(&p[kz])];
+        let p = &leaf.p;
         let test = Watertight::new(
-            [vertex(&leaf.p[0]), vertex(&leaf.p[1]), vertex(&leaf.p[2])],
+            [
+                [p[0][kx], p[0][ky], p[0][kz]],
+                [p[1][kx], p[1][ky], p[1][kz]],
+                [p[2][kx], p[2][ky], p[2][kz]],
+            ],
             [s(self.okx[c][l]), s(self.oky[c][l]), s(self.okz[c][l])],
             [s(self.sx[c][l]), s(self.sy[c][l]), s(self.sz[c][l])],
             [s(self.tmin[c][l]), s(self.tmax[c][l])],
