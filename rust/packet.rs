@@ -758,11 +758,17 @@ impl<'a> Packet<'a> {
                 }
             }
             if let Some(f) = &self.frustum {
-                let mut far = 0.0f32;
+                // The largest `cull`, 8 lanes at a time (knot packet trace, 1 thread: 0.109 ->
+                // 0.106 s against a scalar loop over the 64; bunny 0.039 -> 0.038 s).
+                let mut chunks = V::splat(0.0);
                 for cull in &self.cull[..self.chunks] {
-                    for &x in cull {
-                        far = max(far, x);
-                    }
+                    chunks = chunks.max(V::load(cull));
+                }
+                let mut lanes = [0.0f32; LANES];
+                chunks.store(&mut lanes);
+                let mut far = 0.0f32;
+                for x in lanes {
+                    far = max(far, x);
                 }
                 self.reach = far * f.dz;
             }
