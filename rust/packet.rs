@@ -427,6 +427,17 @@ fn clearly_below(a: f32, b: f32) -> bool {
     a - b < -FRUSTUM_MARGIN * (a.abs() + b.abs())
 }
 
+/// Asks the CPU to bring `x`'s cache line in (a hint: nothing happens elsewhere than x86-64).
+#[inline(always)]
+fn prefetch<T>(x: Option<&T>) {
+    #[cfg(target_arch = "x86_64")]
+    if let Some(x) = x {
+        use std::arch::x86_64::{_mm_prefetch, _MM_HINT_T0};
+        // SAFETY: SSE is baseline on x86-64, and a prefetch never faults.
+        unsafe { _mm_prefetch::<_MM_HINT_T0>((x as *const T).cast()) }
+    }
+}
+
 /// `a < b ? a : b`, one `minps` (the rays' and boxes' values are never NaN here).
 #[inline(always)]
 fn min(a: f32, b: f32) -> f32 {
@@ -740,6 +751,20 @@ impl<'a> Packet<'a> {
                 let flip = u32::from(self.inv[node.axis as usize][c][l] < 0.0);
                 stack.push((node.first + (1 - flip), first as u32));
                 stack.push((node.first + flip, first as u32));
+                // Start fetching what the children lead to: a leaf's triangles, an inner node's
+                // children. Deep nodes and leaves of a large mesh are rarely in cache, and the
+                // traversal otherwise waits for node, then triangles, one after the other
+                // (knot packet trace, 1 thread: 0.106 -> 0.101 s for the triangles, -> 0.098 s
+                // with the nodes; bunny unchanged at 0.038 s).
+                for child in &nodes[node.first as usize..node.first as usize + 2] {
+                    if child.count != 0 {
+                        let tris = &scene.tris[child.first as usize..][..child.count as usize];
+                        prefetch(tris.first());
+                        prefetch(tris.last());
+                    } else {
+                        prefetch(nodes.get(child.first as usize));
+                    }
+                }
                 continue;
             }
             // Leaf: its triangles in lanes, then each ray in the box against all of them.
