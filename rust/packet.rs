@@ -8,28 +8,42 @@
 //! none, so a node costs one 8-ray slab test in the common case where the parent's first ray
 //! still hits. Children are visited near-first by the sign of that ray's direction on the axis
 //! that separates their centroids. Leaves (the subtrees of up to `PACKET_LEAF_MAX` triangles
-//! of the PLOC tree the CWBVH is built from) test each triangle against every 8-ray chunk that
-//! hits the leaf's box.
+//! of the PLOC tree the CWBVH is built from) test each ray that hits the leaf's box against all
+//! its triangles at once, one triangle per lane (`LeafLanes`).
 //!
 //! A node missed by the first chunk is then tested against the packet's bounding pyramid
 //! (`Frustum`, when the rays share an origin, as camera rays do) before the other chunks are
 //! scanned, so a node no ray enters costs one scalar test.
 //!
-//! Rays are stored as structure of arrays, 8 lanes per chunk; the slab and triangle tests are
-//! written once over `lanes::Lanes` and compiled twice: with AVX2 enabled over `Avx` (one ymm
-//! register per chunk; LLVM's auto-vectorisation of plain loops gave mostly 4-wide code there)
-//! and over `Portable` (array loops) for any CPU, chosen at run time (`Simd::detect`), never
-//! with `target-cpu=native`. Bunny at 1080p, 8x8 tiles, 1 thread: one `closest_hit` per ray
-//! 231 ms, packets 64 ms (AVX2) and 88 ms (portable).
+//! Rays are stored as structure of arrays, 8 lanes per chunk (8 rays per slab test, 8
+//! triangles per triangle test); both tests are written once over `lanes::Lanes` and compiled
+//! twice: with AVX2 enabled over `Avx` (one ymm register per chunk; LLVM's auto-vectorisation
+//! of plain loops gave mostly 4-wide code there) and over `Portable` (array loops) for any CPU,
+//! chosen at run time (`Simd::detect`), never with `target-cpu=native`. Bunny at 1080p, 8x8
+//! tiles, 1 thread: one `closest_hit` per ray 231 ms, packets 64 ms (AVX2) and 88 ms
+//! (portable), before leaves were tested by ray.
+//!
+//! Why one ray against a leaf's triangles rather than a chunk of rays against one triangle:
+//! near the leaves packets diverge. On the 4M-triangle knot (about 14 triangles per covered
+//! pixel, 59 distinct triangles hit per 8x8 tile) a chunk that reached a leaf had 1.4 of its 8
+//! lanes in the box on average, so 82% of the lanes of the 8-ray triangle tests were wasted;
+//! a leaf holds 6 triangles on average, so a ray's test of all of them fills 75% of its lanes.
+//! Camera-ray trace, 1 thread, AVX2, the tiles the renderer traces: knot 0.169 -> 0.131 s,
+//! bunny 0.049 -> 0.041 s. Choosing per leaf between the two (by lanes filled) was no faster
+//! than always testing by ray, on either mesh. Falling back to single rays where packets
+//! diverge did not pay on the knot: each ray alone through this tree was 2.3x slower than the
+//! packets, and below nodes entered by at most 1 to 8 of a packet's rays 0 to 6% slower
+//! (single rays over the CWBVH, `layout="cwbvh"`: 0.141 s per thread against the packets'
+//! 0.087 s, 2 threads, before this change).
 //!
 //! The result is exactly the single-ray `Bvh::closest_hit`: the same watertight test (Woop,
 //! Benthin and Wald 2013) with the same operations in the same order (Rust never contracts a
 //! product and a sum into an FMA, with or without AVX2), the same tie-break (`closer`), and
-//! every lane that needs the f64 edge recompute, or whose axis permutation differs from the
-//! packet's first ray, traced by the scalar `intersect` itself. Culling is conservative (the
-//! robust slab test of Ize 2013 against `cull_bound`), so the closest hit is found whatever the
-//! order; extra triangle tests of rays that would not have visited a leaf only add candidates
-//! that the tie-break orders the same way.
+//! every ray/triangle pair that needs the f64 edge recompute, and every ray whose axis
+//! permutation differs from the packet's first ray, traced by the scalar `intersect` itself.
+//! Culling is conservative (the robust slab test of Ize 2013 against `cull_bound`), so the
+//! closest hit is found whatever the order; extra triangle tests of rays that would not have
+//! visited a leaf only add candidates that the tie-break orders the same way.
 
 use std::sync::OnceLock;
 
@@ -55,6 +69,8 @@ const CHUNKS: usize = PACKET / LANES;
 /// knot's peak RSS rendering from Python fell from 817 to 708 MiB and its trace from 0.096 to
 /// 0.089 s, and the bunny frame stayed at 0.048 s (2 threads, whole frames, same session).
 const PACKET_LEAF_MAX: u32 = 8;
+// A leaf's triangles fill at most one chunk's lanes (`LeafLanes`).
+const _: () = assert!(PACKET_LEAF_MAX as usize <= LANES);
 
 type F8 = [f32; LANES];
 
@@ -99,7 +115,7 @@ impl Simd {
 struct Node {
     min: [f32; 3],
     /// Inner node: index of the child with the lower centroid on `axis` (the other follows it).
-    /// Leaf: index of its first entry in `PacketBvh::slots`.
+    /// Leaf: slot of its first triangle (its triangles are consecutive in leaf order).
     first: u32,
     max: [f32; 3],
     /// Triangles in the leaf; 0 for an inner node.
@@ -108,20 +124,22 @@ struct Node {
     axis: u16,
 }
 
-/// The binary BVH for packets; leaves name triangles by their slot in `Bvh`'s leaf order.
+/// The binary BVH for packets; its leaves' triangles are consecutive slots of `Bvh`'s leaf
+/// order, which is this tree's (the order of its leaves, depth first).
 #[derive(Default)]
 pub(crate) struct PacketBvh {
     nodes: Vec<Node>,
-    slots: Vec<u32>,
+    /// Triangles under the tree (slots `0..len`).
+    len: usize,
     /// Depth of the tree (root = 1): bounds the traversal stack.
     depth: usize,
 }
 
 impl PacketBvh {
-    /// Converts obvhs's binary tree (node 0 the root, children at `first_index` and the next);
-    /// `slot_of_prim` maps its primitive indices to leaf slots. Depth-first order, so a subtree
-    /// is contiguous in memory.
-    pub(crate) fn new(bvh2: &Bvh2, slot_of_prim: &[u32]) -> PacketBvh {
+    /// Converts obvhs's binary tree (node 0 the root, children at `first_index` and the next),
+    /// and returns the leaf order: slot `i` holds primitive `order[i]` of `bvh2`. Depth-first
+    /// order, so a subtree's nodes, and its triangles, are contiguous in memory.
+    pub(crate) fn new(bvh2: &Bvh2) -> (PacketBvh, Vec<u32>) {
         // Triangles under each node (post-order, explicit stack).
         let b = &bvh2.nodes;
         let mut under = vec![0u32; b.len()];
@@ -137,7 +155,7 @@ impl PacketBvh {
             }
         }
         let mut nodes = vec![Node::default()];
-        let mut slots = Vec::with_capacity(bvh2.primitive_indices.len());
+        let mut order = Vec::with_capacity(bvh2.primitive_indices.len());
         let mut depth = 0;
         let mut todo = vec![(0usize, 0usize, 1usize)];
         let mut subtree = Vec::new();
@@ -147,17 +165,13 @@ impl PacketBvh {
             let (min, max) = (n.aabb.min.to_array(), n.aabb.max.to_array());
             if n.is_leaf() || under[from] <= PACKET_LEAF_MAX {
                 // One leaf with every triangle of the subtree.
-                let first = slots.len() as u32;
+                let first = order.len() as u32;
                 subtree.push(from);
                 while let Some(i) = subtree.pop() {
                     let m = &b[i];
                     if m.is_leaf() {
                         let prims = m.first_index as usize..(m.first_index + m.prim_count) as usize;
-                        slots.extend(
-                            bvh2.primitive_indices[prims]
-                                .iter()
-                                .map(|&p| slot_of_prim[p as usize]),
-                        );
+                        order.extend_from_slice(&bvh2.primitive_indices[prims]);
                     } else {
                         subtree.extend([m.first_index as usize, m.first_index as usize + 1]);
                     }
@@ -166,7 +180,7 @@ impl PacketBvh {
                     min,
                     first,
                     max,
-                    count: (slots.len() as u32 - first) as u16,
+                    count: (order.len() as u32 - first) as u16,
                     axis: 0,
                 };
             } else {
@@ -187,11 +201,12 @@ impl PacketBvh {
                 todo.push((low, base, level + 1));
             }
         }
-        PacketBvh {
+        let bvh = PacketBvh {
             nodes,
-            slots,
+            len: order.len(),
             depth,
-        }
+        };
+        (bvh, order)
     }
 
     /// One tree over `parts` (each with the first slot of its triangles in the joined leaf
@@ -213,7 +228,7 @@ impl PacketBvh {
         };
         let mut joined = PacketBvh {
             nodes: Vec::with_capacity(sizes(|p| p.nodes.len()) + 2 * parts.len()),
-            slots: Vec::with_capacity(sizes(|p| p.slots.len())),
+            len: sizes(|p| p.len),
             depth: 0,
         };
         joined.nodes.push(Node::default());
@@ -242,20 +257,17 @@ impl PacketBvh {
             };
             // The part's root lands at `to`, its node k >= 1 at `base + k - 1`.
             let base = self.nodes.len();
-            let slots = self.slots.len() as u32;
             let relocate = |mut n: Node| {
                 n.first = if n.count == 0 {
                     (base + n.first as usize - 1) as u32
                 } else {
-                    slots + n.first
+                    first_slot + n.first
                 };
                 n
             };
             self.nodes[to] = relocate(part.nodes[0]);
             self.nodes
                 .extend(part.nodes[1..].iter().map(|&n| relocate(n)));
-            self.slots
-                .extend(part.slots.iter().map(|&s| s + first_slot));
             self.depth = self.depth.max(level - 1 + part.depth);
             return;
         }
@@ -295,6 +307,7 @@ impl PacketBvh {
         hits: &mut [Option<Hit>],
     ) {
         assert_eq!(rays.len(), hits.len(), "one hit per ray");
+        debug_assert_eq!((tris.len(), ids.len()), (self.len, self.len));
         if self.nodes.is_empty() {
             hits.fill(None);
             return;
@@ -364,10 +377,7 @@ struct Packet<'a> {
     inv: [[F8; CHUNKS]; 3],
     tmin: [F8; CHUNKS],
     tmax: [F8; CHUNKS],
-    /// The ray's `tmin`, or +inf for lanes the 8-wide triangle test must reject (their axis
-    /// permutation is not the packet's: the scalar test traces them).
-    tmin_tri: [F8; CHUNKS],
-    /// Lanes traced by the scalar triangle test.
+    /// Lanes whose axis permutation is not the packet's: the scalar test traces them.
     scalar: [u32; CHUNKS],
     /// The packet's axis permutation (its first ray's) and each lane's permuted origin and shear.
     perm: [usize; 3],
@@ -417,6 +427,17 @@ fn clearly_below(a: f32, b: f32) -> bool {
     a - b < -FRUSTUM_MARGIN * (a.abs() + b.abs())
 }
 
+/// Asks the CPU to bring `x`'s cache line in (a hint: nothing happens elsewhere than x86-64).
+#[inline(always)]
+fn prefetch<T>(x: Option<&T>) {
+    #[cfg(target_arch = "x86_64")]
+    if let Some(x) = x {
+        use std::arch::x86_64::{_mm_prefetch, _MM_HINT_T0};
+        // SAFETY: SSE is baseline on x86-64, and a prefetch never faults.
+        unsafe { _mm_prefetch::<_MM_HINT_T0>((x as *const T).cast()) }
+    }
+}
+
 /// `a < b ? a : b`, one `minps` (the rays' and boxes' values are never NaN here).
 #[inline(always)]
 fn min(a: f32, b: f32) -> f32 {
@@ -434,6 +455,131 @@ fn max(a: f32, b: f32) -> f32 {
         a
     } else {
         b
+    }
+}
+
+/// Eight watertight ray/triangle tests (Woop, Benthin and Wald 2013) in lanes, in the packet's
+/// permuted axes, with the operations of `bvh::intersect` in its order, so each lane computes
+/// exactly what it computes.
+struct Watertight<V> {
+    u: V,
+    v: V,
+    w: V,
+    /// The vertices' permuted z, relative to the origin.
+    z: [V; 3],
+    sz: V,
+    inv: V,
+    t: V,
+    /// An edge function is exactly 0: `intersect` decides in f64.
+    on_edge: V,
+    /// No hit in `(tmin, tmax]`, or `on_edge`.
+    miss: V,
+}
+
+impl<V: Lanes> Watertight<V> {
+    /// The tests of vertices `p` (`[x, y, z]` each, permuted) against rays from `o` (permuted)
+    /// with shears `[sx, sy, sz]`, over `(tmin, tmax]`.
+    #[inline(always)]
+    fn new(p: [[V; 3]; 3], o: [V; 3], [sx, sy, sz]: [V; 3], [tmin, tmax]: [V; 2]) -> Self {
+        let [ox, oy, oz] = o;
+        // Translate to the origin, shear and scale so the ray runs along +z.
+        let (az, bz, cz) = (p[0][2].sub(oz), p[1][2].sub(oz), p[2][2].sub(oz));
+        let ax = p[0][0].sub(ox).sub(sx.mul(az));
+        let ay = p[0][1].sub(oy).sub(sy.mul(az));
+        let bx = p[1][0].sub(ox).sub(sx.mul(bz));
+        let by = p[1][1].sub(oy).sub(sy.mul(bz));
+        let cx = p[2][0].sub(ox).sub(sx.mul(cz));
+        let cy = p[2][1].sub(oy).sub(sy.mul(cz));
+        // U = C x B, V = A x C, W = B x A.
+        let u = cx.mul(by).sub(cy.mul(bx));
+        let v = ax.mul(cy).sub(ay.mul(cx));
+        let w = bx.mul(ay).sub(by.mul(ax));
+        let zero = V::splat(0.0);
+        let on_edge = u.eq(zero).or(v.eq(zero)).or(w.eq(zero));
+        let negative = u.lt(zero).or(v.lt(zero)).or(w.lt(zero));
+        let positive = u.gt(zero).or(v.gt(zero)).or(w.gt(zero));
+        let det = u.add(v).add(w);
+        let t_scaled = sz.mul(u.mul(az).add(v.mul(bz)).add(w.mul(cz)));
+        // signum(det) for det != 0; a NaN det makes t NaN, which `le` rejects as in scalar.
+        let sign = V::select(det.lt(zero), V::splat(-1.0), V::splat(1.0));
+        let (t_abs, det_abs) = (t_scaled.mul(sign), det.mul(sign));
+        let out_of_range = t_abs.le(tmin.mul(det_abs)).or(t_abs.gt(tmax.mul(det_abs)));
+        let miss = on_edge
+            .or(negative.and(positive))
+            .or(det.eq(zero))
+            .or(out_of_range);
+        let inv = V::splat(1.0).div(det);
+        Watertight {
+            u,
+            v,
+            w,
+            z: [az, bz, cz],
+            sz,
+            inv,
+            t: t_scaled.mul(inv),
+            on_edge,
+            miss,
+        }
+    }
+
+    /// Per lane `t`, `u`, `v` and the magnitude of the terms of `t` that `cull_bound` takes.
+    #[inline(always)]
+    fn candidates(&self) -> [F8; 4] {
+        let [az, bz, cz] = self.z;
+        let terms = (self.u.mul(az).abs())
+            .add(self.v.mul(bz).abs())
+            .add(self.w.mul(cz).abs());
+        let magnitude = self.sz.mul(self.inv).abs().mul(terms);
+        let mut lanes = [[0.0f32; LANES]; 4];
+        self.t.store(&mut lanes[0]);
+        self.v.mul(self.inv).store(&mut lanes[1]);
+        self.w.mul(self.inv).store(&mut lanes[2]);
+        magnitude.store(&mut lanes[3]);
+        lanes
+    }
+}
+
+/// A leaf's triangles transposed, one per lane (lanes past `count` repeat the first).
+struct LeafLanes<V> {
+    /// Coordinate `k` of vertex `v` of each triangle: `p[v][k]`, axes not permuted.
+    p: [[V; 3]; 3],
+    ids: [u32; LANES],
+    /// Slot of the triangle in lane 0; lane `j` holds slot `first + j`.
+    first: u32,
+    count: usize,
+}
+
+impl<V: Lanes> LeafLanes<V> {
+    /// The triangles of `leaf` (1 to 8 consecutive slots).
+    #[inline(always)]
+    fn new(scene: &Scene, leaf: &Node) -> Self {
+        let (first, count) = (leaf.first as usize, leaf.count as usize);
+        debug_assert!((1..=LANES).contains(&count));
+        let (tris, ids) = (
+            &scene.tris[first..first + count],
+            &scene.ids[first..first + count],
+        );
+        // Plain loops and indexing: with `array::map` and `from_fn` closures here and in
+        // `intersect_leaf`, the knot's packet trace took 45% longer.
+        let mut points = [[Vec3A::ZERO; LANES]; 3];
+        let mut lane_ids = [0; LANES];
+        for j in 0..LANES {
+            let i = if j < count { j } else { 0 };
+            for v in 0..3 {
+                points[v][j] = tris[i][v];
+            }
+            lane_ids[j] = ids[i];
+        }
+        LeafLanes {
+            p: [
+                V::transpose(points[0]),
+                V::transpose(points[1]),
+                V::transpose(points[2]),
+            ],
+            ids: lane_ids,
+            first: leaf.first,
+            count,
+        }
     }
 }
 
@@ -455,7 +601,6 @@ impl<'a> Packet<'a> {
             inv: [zero; 3],
             tmin: zero,
             tmax: zero,
-            tmin_tri: zero,
             scalar: [0; CHUNKS],
             perm,
             okx: zero,
@@ -491,7 +636,6 @@ impl<'a> Packet<'a> {
             // store-forwarding stall that cost 13% of the trace.
             let axes = RayShear::axes(r.direction);
             let same = axes[0] == kx && axes[2] == kz;
-            p.tmin_tri[c][l] = if same { r.tmin } else { f32::INFINITY };
             if i < n {
                 p.valid[c] |= 1 << l;
                 p.scalar[c] |= u32::from(!same) << l;
@@ -607,132 +751,123 @@ impl<'a> Packet<'a> {
                 let flip = u32::from(self.inv[node.axis as usize][c][l] < 0.0);
                 stack.push((node.first + (1 - flip), first as u32));
                 stack.push((node.first + flip, first as u32));
+                // Start fetching what the children lead to: a leaf's triangles, an inner node's
+                // children. Deep nodes and leaves of a large mesh are rarely in cache, and the
+                // traversal otherwise waits for node, then triangles, one after the other
+                // (knot packet trace, 1 thread: 0.106 -> 0.101 s for the triangles, -> 0.098 s
+                // with the nodes; bunny unchanged at 0.038 s).
+                for child in &nodes[node.first as usize..node.first as usize + 2] {
+                    if child.count != 0 {
+                        let tris = &scene.tris[child.first as usize..][..child.count as usize];
+                        prefetch(tris.first());
+                        prefetch(tris.last());
+                    } else {
+                        prefetch(nodes.get(child.first as usize));
+                    }
+                }
                 continue;
             }
-            // Leaf: the chunks with a ray in the box, then every triangle against each of them.
-            let mut masks = [0u32; CHUNKS];
+            // Leaf: its triangles in lanes, then each ray in the box against all of them.
+            let leaf = LeafLanes::<V>::new(scene, node);
             let c0 = first / LANES;
-            masks[c0] = mask;
-            for (m, c) in masks[c0 + 1..self.chunks].iter_mut().zip(c0 + 1..) {
-                *m = self.slab::<V>(c, node);
-            }
-            let refs = node.first as usize..node.first as usize + node.count as usize;
-            for &slot in &scene.bvh.slots[refs] {
-                let tri = &scene.tris[slot as usize];
-                let id = scene.ids[slot as usize];
-                for (&m, c) in masks[c0..self.chunks].iter().zip(c0..) {
-                    if m != 0 {
-                        self.intersect_chunk::<V>(c, tri, id, slot);
-                    }
+            for c in c0..self.chunks {
+                let mut m = if c == c0 {
+                    mask
+                } else {
+                    self.slab::<V>(c, node)
+                };
+                while m != 0 {
+                    let l = m.trailing_zeros() as usize;
+                    m &= m - 1;
+                    self.intersect_leaf::<V>(c, l, &leaf, scene);
                 }
             }
             if let Some(f) = &self.frustum {
-                let mut far = 0.0f32;
+                // The largest `cull`, 8 lanes at a time (knot packet trace, 1 thread: 0.109 ->
+                // 0.106 s against a scalar loop over the 64; bunny 0.039 -> 0.038 s).
+                let mut chunks = V::splat(0.0);
                 for cull in &self.cull[..self.chunks] {
-                    for &x in cull {
-                        far = max(far, x);
-                    }
+                    chunks = chunks.max(V::load(cull));
+                }
+                let mut lanes = [0.0f32; LANES];
+                chunks.store(&mut lanes);
+                let mut far = 0.0f32;
+                for x in lanes {
+                    far = max(far, x);
                 }
                 self.reach = far * f.dz;
             }
         }
     }
 
-    /// The watertight test of `tri` against the 8 lanes of chunk `c`, exactly as
-    /// `bvh::intersect` computes it; lanes that need the f64 edge recompute (an edge function
-    /// exactly 0) or have their own axis permutation go through `intersect` itself, and so do
-    /// exact ties in `t` (to compare triangle indices). Lanes that take a hit are rare: they are
-    /// written one by one.
+    /// The watertight test of lane `l` of chunk `c` against the triangles of `leaf`, one per
+    /// lane, exactly as `bvh::intersect` computes it; pairs that need the f64 edge recompute (an
+    /// edge function exactly 0) go through `intersect` itself, and so does every triangle for a
+    /// lane with its own axis permutation. Candidates (closer than the best hit, or tied with
+    /// it) are rare: they are offered one by one, so exact ties compare triangle indices.
     #[inline(always)]
-    fn intersect_chunk<V: Lanes>(&mut self, c: usize, tri: &[Vec3A; 3], id: u32, slot: u32) {
+    fn intersect_leaf<V: Lanes>(&mut self, c: usize, l: usize, leaf: &LeafLanes<V>, scene: &Scene) {
+        if self.scalar[c] >> l & 1 != 0 {
+            for j in 0..leaf.count {
+                self.intersect_exact(c, l, scene, leaf.first + j as u32);
+            }
+            return;
+        }
         let [kx, ky, kz] = self.perm;
-        let (p0, p1, p2) = (tri[0], tri[1], tri[2]);
         let s = V::splat;
-        let (ox, oy, oz) = (
-            V::load(&self.okx[c]),
-            V::load(&self.oky[c]),
-            V::load(&self.okz[c]),
+        let p = &leaf.p;
+        let test = Watertight::new(
+            [
+                [p[0][kx], p[0][ky], p[0][kz]],
+                [p[1][kx], p[1][ky], p[1][kz]],
+                [p[2][kx], p[2][ky], p[2][kz]],
+            ],
+            [s(self.okx[c][l]), s(self.oky[c][l]), s(self.okz[c][l])],
+            [s(self.sx[c][l]), s(self.sy[c][l]), s(self.sz[c][l])],
+            [s(self.tmin[c][l]), s(self.tmax[c][l])],
         );
-        let (sx, sy, sz) = (
-            V::load(&self.sx[c]),
-            V::load(&self.sy[c]),
-            V::load(&self.sz[c]),
-        );
-        // Translate to the origin, shear and scale so the ray runs along +z.
-        let (az, bz, cz) = (s(p0[kz]).sub(oz), s(p1[kz]).sub(oz), s(p2[kz]).sub(oz));
-        let ax = s(p0[kx]).sub(ox).sub(sx.mul(az));
-        let ay = s(p0[ky]).sub(oy).sub(sy.mul(az));
-        let bx = s(p1[kx]).sub(ox).sub(sx.mul(bz));
-        let by = s(p1[ky]).sub(oy).sub(sy.mul(bz));
-        let cx = s(p2[kx]).sub(ox).sub(sx.mul(cz));
-        let cy = s(p2[ky]).sub(oy).sub(sy.mul(cz));
-        // U = C x B, V = A x C, W = B x A.
-        let u = cx.mul(by).sub(cy.mul(bx));
-        let v = ax.mul(cy).sub(ay.mul(cx));
-        let w = bx.mul(ay).sub(by.mul(ax));
-        let zero = s(0.0);
-        let on_edge = u.eq(zero).or(v.eq(zero)).or(w.eq(zero));
-        let negative = u.lt(zero).or(v.lt(zero)).or(w.lt(zero));
-        let positive = u.gt(zero).or(v.gt(zero)).or(w.gt(zero));
-        let det = u.add(v).add(w);
-        let t_scaled = sz.mul(u.mul(az).add(v.mul(bz)).add(w.mul(cz)));
-        // signum(det) for det != 0; a NaN det makes t NaN, which `lt`/`eq` reject as in scalar.
-        let sign = V::select(det.lt(zero), s(-1.0), s(1.0));
-        let (t_abs, det_abs) = (t_scaled.mul(sign), det.mul(sign));
-        let out_of_range = t_abs
-            .le(V::load(&self.tmin_tri[c]).mul(det_abs))
-            .or(t_abs.gt(V::load(&self.tmax[c]).mul(det_abs)));
-        let miss = on_edge
-            .or(negative.and(positive))
-            .or(det.eq(zero))
-            .or(out_of_range);
-        let inv = s(1.0).div(det);
-        let t = t_scaled.mul(inv);
-        let best = V::load(&self.t[c]);
-        let valid = self.valid[c];
-        let closer_lanes = t.lt(best).and_not(miss).bits() & valid;
-        let tie_lanes = t.eq(best).and_not(miss).bits() & valid;
-        let exact_lanes = (on_edge.bits() | self.scalar[c]) & valid;
-        if closer_lanes | tie_lanes != 0 {
-            let magnitude = sz
-                .mul(inv)
-                .abs()
-                .mul(u.mul(az).abs().add(v.mul(bz).abs()).add(w.mul(cz).abs()));
-            let mut lanes = [[0.0f32; LANES]; 4];
-            t.store(&mut lanes[0]);
-            v.mul(inv).store(&mut lanes[1]);
-            w.mul(inv).store(&mut lanes[2]);
-            magnitude.store(&mut lanes[3]);
-            let mut take = closer_lanes | tie_lanes;
+        let valid = (1u32 << leaf.count) - 1;
+        let mut take = test.t.le(s(self.t[c][l])).and_not(test.miss).bits() & valid;
+        if take != 0 {
+            let [t, u, v, magnitude] = test.candidates();
             while take != 0 {
-                let l = take.trailing_zeros() as usize;
+                let j = take.trailing_zeros() as usize;
                 take &= take - 1;
-                if closer(lanes[0][l], id, self.t[c][l], self.id[c][l]) {
-                    self.t[c][l] = lanes[0][l];
-                    self.u[c][l] = lanes[1][l];
-                    self.v[c][l] = lanes[2][l];
-                    self.id[c][l] = id;
-                    self.slot[c][l] = slot;
-                    self.cull[c][l] = min(cull_bound(lanes[0][l], lanes[3][l]), self.cull[c][l]);
-                }
+                let cull = cull_bound(t[j], magnitude[j]);
+                let slot = leaf.first + j as u32;
+                self.offer(c, l, [t[j], u[j], v[j], cull], leaf.ids[j], slot);
             }
         }
-        let mut rest = exact_lanes;
+        let mut rest = test.on_edge.bits() & valid;
         while rest != 0 {
-            let l = rest.trailing_zeros() as usize;
+            let j = rest.trailing_zeros() as usize;
             rest &= rest - 1;
-            let i = c * LANES + l;
-            let ray = &self.rays[i];
-            if let Some(h) = intersect(ray, &RayShear::new(ray.direction), tri) {
-                if closer(h.t, id, self.t[c][l], self.id[c][l]) {
-                    self.t[c][l] = h.t;
-                    self.u[c][l] = h.u;
-                    self.v[c][l] = h.v;
-                    self.id[c][l] = id;
-                    self.slot[c][l] = slot;
-                    self.cull[c][l] = min(h.cull, self.cull[c][l]);
-                }
-            }
+            self.intersect_exact(c, l, scene, leaf.first + j as u32);
+        }
+    }
+
+    /// The scalar `intersect` of lane `l` of chunk `c` against the triangle at `slot`.
+    #[inline(never)]
+    fn intersect_exact(&mut self, c: usize, l: usize, scene: &Scene, slot: u32) {
+        let ray = &self.rays[c * LANES + l];
+        let tri = &scene.tris[slot as usize];
+        if let Some(h) = intersect(ray, &RayShear::new(ray.direction), tri) {
+            let id = scene.ids[slot as usize];
+            self.offer(c, l, [h.t, h.u, h.v, h.cull], id, slot);
+        }
+    }
+
+    /// Makes `[t, u, v, cull]` on triangle `id` the best hit of lane `l` of chunk `c` if it is
+    /// `closer` than the best so far.
+    #[inline(always)]
+    fn offer(&mut self, c: usize, l: usize, [t, u, v, cull]: [f32; 4], id: u32, slot: u32) {
+        if closer(t, id, self.t[c][l], self.id[c][l]) {
+            self.t[c][l] = t;
+            self.u[c][l] = u;
+            self.v[c][l] = v;
+            self.id[c][l] = id;
+            self.slot[c][l] = slot;
+            self.cull[c][l] = min(cull, self.cull[c][l]);
         }
     }
 
@@ -826,6 +961,26 @@ mod tests {
             hit += assert_packets_match(&bvh, &tile(eye, at, 8, 0.02 + 0.3 * (k % 5) as f32));
         }
         assert!(hit > 3000, "{hit} hits");
+    }
+
+    #[test]
+    fn tiles_over_a_dense_mesh_match_single_rays() {
+        // 4 x 160 x 320 triangles, about 10 per ray's footprint: the packets diverge below the
+        // top levels, and most leaves are entered by one or two rays.
+        let tris = sphere_tris(160);
+        let bvh = Bvh::build(&tris, BuildQuality::Fast);
+        let mut rng = Rng(17);
+        for k in 0..12 {
+            let eye = point(&mut rng, 1.0).normalize() * 3.0;
+            let rays = tile(eye, point(&mut rng, 0.2), 8, 0.2 + 0.01 * k as f32);
+            assert_eq!(assert_packets_match(&bvh, &rays), 64, "tile {k}");
+            let mut hits = vec![None; rays.len()];
+            bvh.closest_hits(&rays, &mut hits);
+            let mut hit: Vec<u32> = hits.iter().flatten().map(|h| h.triangle).collect();
+            hit.sort_unstable();
+            hit.dedup();
+            assert!(hit.len() > 40, "tile {k}: {} distinct triangles", hit.len());
+        }
     }
 
     #[test]
