@@ -1,7 +1,10 @@
 //! The hot loop: row bands in parallel (rayon), 8x8 tiles within a band, trace -> shade -> film.
 //!
-//! Per tile: generate the tile's camera rays for one sample index, trace them all, shade them
-//! all, accumulate; at 1 spp the single centre sample also gives depth, normal and ids. Above
+//! Per tile: generate the tile's camera rays for one sample index (eight at a time in SIMD lanes,
+//! `Camera::rays`), trace them all (one packet over a flat BVH), shade them all, accumulate; at
+//! 1 spp the single centre sample also gives depth, normal and ids. Shading runs eight hits at a
+//! time in lanes (`shade.rs`); kernels with per-term outputs or reflections shade one hit at a
+//! time (`Ctx::shade`, the same sum, recursive for mirrors). Above
 //! 1 spp colour is the box-filtered mean of the samples and the auxiliary outputs come from one
 //! extra pixel-centre ray, traced only when they were requested. Nothing here allocates per
 //! pixel or returns `Result`; everything it reads was validated and fixed in `Plan` and
