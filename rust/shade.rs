@@ -141,10 +141,12 @@ impl Batch {
         self.len += 1;
     }
 
-    /// Empties the batch (lane contents are overwritten by the next pushes).
+    /// Empties the batch (lane contents are overwritten by the next pushes); no lane is left
+    /// marked as a hit to resolve, so a batch of resolved points skips the resolve.
     #[inline(always)]
     pub(crate) fn clear(&mut self) {
         self.len = 0;
+        self.raw = 0;
     }
 }
 
@@ -574,7 +576,7 @@ fn lobe_power<V: Lanes>(x: V, ns: V) -> V {
 /// `2^f`, `|f| <= 1/2`, by the Taylor series of `e^(f ln 2)` to degree 7 (below 6e-9).
 /// Subnormal `x` is scaled by `2^24` first.
 #[inline(always)]
-pub(crate) fn pow01<V: Lanes>(x: V, y: V) -> V {
+fn pow01<V: Lanes>(x: V, y: V) -> V {
     let splat = V::splat;
     let tiny = x.lt(splat(f32::MIN_POSITIVE));
     let (e, m) = V::select(tiny, x.mul(splat(16_777_216.0)), x).split_exponent();
