@@ -18,8 +18,10 @@ use glam::DMat4;
 use rayon::prelude::*;
 use serde_json::Value;
 
+use phongtrace::scene::obj;
+
 use phongtrace::{
-    check_transform, obj, render, render_with, with_threads, BuildQuality, Camera, Frame, General,
+    check_transform, render, render_with, with_threads, BuildQuality, Camera, Frame, General,
     Geometry, Hit, Instance, Light, Material, Options, Outputs, Plan, Progress, SceneLight, Simd,
     Stats,
 };

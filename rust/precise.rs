@@ -16,12 +16,12 @@ use std::sync::Arc;
 use glam::{DMat3, DVec3};
 use rayon::prelude::*;
 
-use crate::effects::Outputs;
+use crate::accel::geometry::Instance;
 use crate::error::{Error, Result};
-use crate::mesh::Mesh;
+use crate::render::plan::Outputs;
+use crate::render::sample::{self, Sampler};
 use crate::render::Progress;
-use crate::sample::{self, Sampler};
-use crate::scene::Instance;
+use crate::scene::mesh::Mesh;
 
 /// Triangles per BVH leaf, at most.
 const LEAF: usize = 4;
@@ -731,7 +731,7 @@ mod tests {
 
     use glam::{DMat4, Vec3};
 
-    use crate::bvh::tests::Rng;
+    use crate::accel::bvh::tests::Rng;
 
     /// Random triangles in a unit box, as one instance placed far away by a transform.
     fn soup(n: usize, rng: &mut Rng) -> Instance {

@@ -45,15 +45,14 @@
 //! closest hit is found whatever the order; extra triangle tests of rays that would not have
 //! visited a leaf only add candidates that the tie-break orders the same way.
 
-use std::sync::OnceLock;
-
 use glam::Vec3A;
 use obvhs::{bvh2::Bvh2, faststack::FastStack, ray::Ray};
 
-use crate::bvh::{closer, cull_bound, intersect, Hit, RayShear, ROBUST_FAR};
+use crate::accel::bvh::{closer, cull_bound, intersect, Hit, RayShear, ROBUST_FAR};
 #[cfg(target_arch = "x86_64")]
-use crate::lanes::Avx;
-use crate::lanes::{Lanes, Portable};
+use crate::num::lanes::Avx;
+use crate::num::lanes::{Lanes, Portable};
+use crate::num::simd::Simd;
 
 /// Rays per packet: one 8x8 tile.
 pub const PACKET: usize = 64;
@@ -73,42 +72,6 @@ const PACKET_LEAF_MAX: u32 = 8;
 const _: () = assert!(PACKET_LEAF_MAX as usize <= LANES);
 
 type F8 = [f32; LANES];
-
-/// Which compiled copy of the packet code runs.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Simd {
-    /// Baseline x86-64 (SSE2) or the target's default: runs everywhere.
-    Portable,
-    /// AVX2 (8 lanes per instruction); used only where the CPU has it.
-    Avx2,
-}
-
-impl Simd {
-    /// The fastest copy this CPU runs, decided once; `PHONGTRACE_SIMD=portable` forces the
-    /// portable one.
-    pub fn detect() -> Simd {
-        static CHOICE: OnceLock<Simd> = OnceLock::new();
-        *CHOICE.get_or_init(|| {
-            let forced = std::env::var("PHONGTRACE_SIMD").is_ok_and(|v| v == "portable");
-            if !forced && Simd::Avx2.available() {
-                Simd::Avx2
-            } else {
-                Simd::Portable
-            }
-        })
-    }
-
-    /// True when this CPU can run this copy.
-    pub fn available(self) -> bool {
-        match self {
-            Simd::Portable => true,
-            #[cfg(target_arch = "x86_64")]
-            Simd::Avx2 => std::arch::is_x86_feature_detected!("avx2"),
-            #[cfg(not(target_arch = "x86_64"))]
-            Simd::Avx2 => false,
-        }
-    }
-}
 
 /// A node of the packet tree: 32 bytes, children side by side.
 #[derive(Clone, Copy, Debug, Default)]
@@ -890,8 +853,8 @@ impl<'a> Packet<'a> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::bvh::tests::{brute_force, sphere_tris, Rng};
-    use crate::bvh::{new_ray, BuildQuality, Bvh};
+    use crate::accel::bvh::tests::{brute_force, sphere_tris, Rng};
+    use crate::accel::bvh::{new_ray, BuildQuality, Bvh};
 
     /// Every compiled copy this CPU runs.
     fn copies() -> Vec<Simd> {

@@ -42,7 +42,8 @@ use obvhs::{
     BvhBuildParams,
 };
 
-use crate::packet::{PacketBvh, Simd};
+use crate::accel::packet::PacketBvh;
+use crate::num::simd::Simd;
 
 /// How much work the builder spends on tree quality (obvhs presets).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
@@ -402,7 +403,7 @@ impl Bvh {
         let (cwbvh, packet, order) = if kept.is_empty() {
             (CwBvh::default(), PacketBvh::default(), Vec::new())
         } else {
-            crate::bvh_build::build(&tris, &kept, quality.params())
+            crate::accel::build::build(&tris, &kept, quality.params())
         };
         let leaf_ids: Vec<u32> = order.iter().map(|&p| kept[p as usize]).collect();
         drop(order);

@@ -14,8 +14,8 @@ use std::sync::Mutex;
 use glam::Vec3A;
 
 use crate::error::{Error, Result};
-use crate::material::Material;
-use crate::mesh::Mesh;
+use crate::scene::material::Material;
+use crate::scene::mesh::Mesh;
 
 /// One object of an OBJ file.
 #[derive(Debug)]

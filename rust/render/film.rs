@@ -3,7 +3,7 @@
 //! Buffers are plain row-major `Vec`s (row 0 at the top) so `python.rs` hands them to NumPy
 //! without a copy. An output that was not requested has an empty buffer and costs nothing.
 
-use crate::effects::Outputs;
+use crate::render::plan::Outputs;
 use rayon::prelude::*;
 
 /// The rendered arrays; unrequested ones are empty.

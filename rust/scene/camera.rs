@@ -10,11 +10,11 @@
 use glam::{DVec3, Vec3A};
 use obvhs::ray::Ray;
 
-use crate::bvh::new_ray;
+use crate::accel::bvh::new_ray;
 #[cfg(target_arch = "x86_64")]
-use crate::lanes::Avx;
-use crate::lanes::{Lanes, Portable};
-use crate::packet::Simd;
+use crate::num::lanes::Avx;
+use crate::num::lanes::{Lanes, Portable};
+use crate::num::simd::Simd;
 
 use crate::error::{Error, Result};
 

@@ -8,7 +8,7 @@
 //!
 //! `Avx`'s methods are `#[inline(always)]` wrappers of intrinsics; they are only ever called
 //! from code inlined into a `#[target_feature(enable = "avx2")]` function that runs after
-//! `is_x86_feature_detected!("avx2")` (`packet::Simd`), which is what makes them sound.
+//! `is_x86_feature_detected!("avx2")` (`num::simd::Simd`), which is what makes them sound.
 
 use glam::Vec3A;
 

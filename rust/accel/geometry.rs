@@ -17,10 +17,10 @@ use glam::{DAffine3, DMat3, DMat4, DVec3, Vec3A};
 use obvhs::ray::Ray;
 use rayon::prelude::*;
 
-use crate::bvh::{BuildQuality, Bvh, Hit};
+use crate::accel::bvh::{BuildQuality, Bvh, Hit};
+use crate::accel::instanced::{normalising_frame, Instanced, Placed};
 use crate::error::{Error, Result};
-use crate::instance::{normalising_frame, Instanced, Placed};
-use crate::mesh::Mesh;
+use crate::scene::mesh::Mesh;
 
 /// One placement of a mesh in the world.
 #[derive(Clone, Debug)]
@@ -268,7 +268,7 @@ impl Geometry {
                 .collect();
             Instanced::build(&shared, &placed, quality)
         });
-        crate::bvh_build::release_free_memory();
+        crate::accel::build::release_free_memory();
         Ok(Geometry {
             bvh,
             instanced,
@@ -322,7 +322,7 @@ impl Geometry {
                     tmax: f32::INFINITY,
                     ..*ray
                 };
-                if let Some((t, u, v)) = crate::bvh::intersect_triangle(&whole, &tri) {
+                if let Some((t, u, v)) = crate::accel::bvh::intersect_triangle(&whole, &tri) {
                     (hit.t, hit.u, hit.v) = (t, u, v);
                 }
                 Some(hit)
@@ -464,8 +464,8 @@ impl Geometry {
 mod tests {
     use super::*;
 
-    use crate::bvh::new_ray;
-    use crate::bvh::tests::{brute_force, Rng};
+    use crate::accel::bvh::new_ray;
+    use crate::accel::bvh::tests::{brute_force, Rng};
 
     /// Seeded rays from around the bounds toward points inside them; BVH == brute force.
     fn check_against_brute_force(g: &Geometry, tris: &[[Vec3A; 3]], rays: usize) {
@@ -526,7 +526,7 @@ mod tests {
     fn bvh_equals_brute_force_on_the_spot_mesh() {
         let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
             .join("python/phongtrace/data/spot.obj");
-        let loaded = crate::obj::load(&path).unwrap();
+        let loaded = crate::scene::obj::load(&path).unwrap();
         let mesh = Arc::new(loaded.meshes.into_iter().next().unwrap().mesh);
         assert_eq!(mesh.triangle_count(), 5856);
         let placed = check_transform([
@@ -646,7 +646,7 @@ mod tests {
         assert_eq!(g.locate(0), (0, 0));
         assert_eq!(g.locate(1), (1, 0));
         let o = g.to_render_space([0.4, 0.2, 10.0]).map(|c| c as f32);
-        let ray = crate::bvh::new_ray(Vec3A::from_array(o), -Vec3A::Z, 0.0, f32::INFINITY);
+        let ray = crate::accel::bvh::new_ray(Vec3A::from_array(o), -Vec3A::Z, 0.0, f32::INFINITY);
         let hit = g.closest_hit(&ray).unwrap();
         assert_eq!(g.locate(hit.triangle), (1, 0));
         assert!(

@@ -15,6 +15,10 @@
 //! iterates the lights by type. `General` is the same code with the flags read at run time and
 //! one mixed light list; it exists as the benchmark baseline of the specialisation.
 
+pub mod film;
+pub mod plan;
+pub mod sample;
+
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex, OnceLock};
 use std::time::{Duration, Instant};
@@ -23,20 +27,19 @@ use glam::Vec3A;
 use obvhs::ray::Ray;
 use rayon::prelude::*;
 
-use crate::bvh::{new_ray, offset_origin, Hit};
-use crate::camera::Camera;
-use crate::effects::{
+use crate::accel::bvh::{new_ray, offset_origin, Hit};
+use crate::accel::geometry::Geometry;
+use crate::error::{Error, Result};
+use crate::num::simd::Simd;
+use crate::render::film::{split, Band, Frame};
+use crate::render::plan::{
     Effects, Plan, SceneLight, TERM_AMBIENT, TERM_DIFFUSE, TERM_EMISSIVE, TERM_LIGHT0,
     TERM_REFLECTED, TERM_SPECULAR,
 };
-use crate::error::{Error, Result};
-use crate::image::{split, Band, Frame};
-use crate::light::{saturate, Incident, Light};
-use crate::material::{lobe_power, specular_cosine, Material};
-use crate::packet::Simd;
-use crate::sample;
-use crate::scene::Geometry;
-use crate::shade::{self, Batch};
+use crate::scene::camera::Camera;
+use crate::scene::light::{saturate, Incident, Light};
+use crate::scene::material::{lobe_power, specular_cosine, Material};
+use crate::shade::batch::{self as shade, Batch};
 
 /// Side of a square tile in pixels; also the height of a band.
 pub const TILE: usize = 8;

@@ -20,8 +20,8 @@ use obvhs::{
 };
 use rayon::prelude::*;
 
-use crate::bvh::build_trees;
-use crate::packet::PacketBvh;
+use crate::accel::bvh::build_trees;
+use crate::accel::packet::PacketBvh;
 
 /// Most triangles built as one part. 2^16: a part's builder holds about 25 MB. Peak RSS of a
 /// 1080p render of the 4M knot from Python (arrays, mesh, BVH, frame) was 1591 MiB in one
@@ -333,9 +333,9 @@ mod tests {
 
     use obvhs::ray::RayHit;
 
-    use crate::bvh::new_ray;
-    use crate::bvh::tests::Rng;
-    use crate::packet::Simd;
+    use crate::accel::bvh::new_ray;
+    use crate::accel::bvh::tests::Rng;
+    use crate::num::simd::Simd;
 
     #[test]
     fn trees_built_in_parts_find_the_same_hits() {

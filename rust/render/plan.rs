@@ -9,9 +9,9 @@
 use glam::Vec3A;
 
 use crate::error::{Error, Result};
-use crate::light::Light;
-use crate::material::Material;
-use crate::sample::Sampler;
+use crate::render::sample::Sampler;
+use crate::scene::light::Light;
+use crate::scene::material::Material;
 
 /// The largest accepted samples per pixel.
 pub const MAX_SPP: u32 = 1 << 16;
@@ -302,7 +302,7 @@ impl Plan {
             m.validate()?;
         }
         let (order, base) = match tolerance {
-            Some(_) => crate::sample::adaptive_order(spp),
+            Some(_) => crate::render::sample::adaptive_order(spp),
             None => ((0..spp).collect(), spp),
         };
         let mut ambient = Vec3A::ZERO;

@@ -18,17 +18,17 @@ use pyo3::exceptions::{PyKeyboardInterrupt, PyOSError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use crate::bvh::BuildQuality;
-use crate::camera::Camera;
-use crate::effects::{Options, Outputs, Plan, SceneLight};
+use crate::accel::bvh::BuildQuality;
+use crate::accel::geometry::{check_transform, Geometry, Instance};
 use crate::error::Error;
-use crate::light::Light;
-use crate::material::{self, Material, SpecularModel};
-use crate::mesh::Mesh;
 use crate::precise::{self, LightF64, MaterialF64, PreciseGeometry, PrecisePlan};
+use crate::render::plan::{Options, Outputs, Plan, SceneLight};
+use crate::render::sample::Sampler;
 use crate::render::{self, Progress};
-use crate::sample::Sampler;
-use crate::scene::{check_transform, Geometry, Instance};
+use crate::scene::camera::Camera;
+use crate::scene::light::Light;
+use crate::scene::material::{self, Material, SpecularModel};
+use crate::scene::mesh::Mesh;
 
 impl From<Error> for PyErr {
     fn from(e: Error) -> PyErr {
@@ -784,7 +784,7 @@ type LoadedArgs<'py> = (
 /// Loads an OBJ file (and its MTL); returns the objects and a list of warnings.
 #[pyfunction]
 fn load_obj(py: Python<'_>, path: PathBuf) -> PyResult<(Vec<LoadedArgs<'_>>, Vec<String>)> {
-    let loaded = py.detach(|| crate::obj::load(&path))?;
+    let loaded = py.detach(|| crate::scene::obj::load(&path))?;
     let mut out = Vec::with_capacity(loaded.meshes.len());
     for m in loaded.meshes {
         let nv = m.mesh.positions.len();
@@ -854,8 +854,8 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyScene>()?;
     m.add_function(wrap_pyfunction!(load_obj, m)?)?;
     m.add_function(wrap_pyfunction!(brdf, m)?)?;
-    m.add("MAX_SPP", crate::effects::MAX_SPP)?;
-    m.add("OUTPUTS", crate::effects::Outputs::NAMES.to_vec())?;
-    m.add("MAX_DEPTH", crate::effects::MAX_DEPTH)?;
+    m.add("MAX_SPP", crate::render::plan::MAX_SPP)?;
+    m.add("OUTPUTS", crate::render::plan::Outputs::NAMES.to_vec())?;
+    m.add("MAX_DEPTH", crate::render::plan::MAX_DEPTH)?;
     Ok(())
 }

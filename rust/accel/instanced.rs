@@ -23,8 +23,8 @@ use obvhs::{
 };
 use rayon::prelude::*;
 
-use crate::bvh::{end_traversal, intersect_node, new_ray, BuildQuality, Bvh, Hit};
-use crate::mesh::Mesh;
+use crate::accel::bvh::{end_traversal, intersect_node, new_ray, BuildQuality, Bvh, Hit};
+use crate::scene::mesh::Mesh;
 
 /// A shared mesh's BVH, over its triangles in normalised object space.
 struct Blas {
@@ -273,18 +273,18 @@ mod tests {
 
     use glam::{DMat4, DQuat};
 
-    use crate::camera::Camera;
-    use crate::effects::{Options, Outputs, Plan, SceneLight};
-    use crate::image::Frame;
-    use crate::light::Light;
-    use crate::material::Material;
+    use crate::accel::geometry::{Geometry, Instance};
+    use crate::render::film::Frame;
+    use crate::render::plan::{Options, Outputs, Plan, SceneLight};
     use crate::render::{render, Progress, Stats};
-    use crate::scene::{Geometry, Instance};
+    use crate::scene::camera::Camera;
+    use crate::scene::light::Light;
+    use crate::scene::material::Material;
 
     fn spot() -> Arc<Mesh> {
         let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
             .join("python/phongtrace/data/spot.obj");
-        let loaded = crate::obj::load(&path).unwrap();
+        let loaded = crate::scene::obj::load(&path).unwrap();
         Arc::new(loaded.meshes.into_iter().next().unwrap().mesh)
     }
 
@@ -501,7 +501,7 @@ mod tests {
             assert!(g.flat_bvh().is_none());
             let to_light = Vec3A::new(0.3, 1.0, 0.2).normalize();
             let (mut lit, mut blocked) = (0, 0);
-            let mut rng = crate::bvh::tests::Rng(5);
+            let mut rng = crate::accel::bvh::tests::Rng(5);
             for _ in 0..3000 {
                 let target = g.to_render_space(
                     (DVec3::splat(offset)
@@ -529,7 +529,7 @@ mod tests {
                 }
                 lit += 1;
                 let shadow = new_ray(
-                    crate::bvh::offset_origin(p, n),
+                    crate::accel::bvh::offset_origin(p, n),
                     to_light,
                     0.0,
                     f32::INFINITY,

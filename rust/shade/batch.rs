@@ -21,14 +21,14 @@
 
 use glam::Vec3A;
 
-use crate::effects::{Plan, SceneLight};
 #[cfg(target_arch = "x86_64")]
-use crate::lanes::Avx;
-use crate::lanes::{Lanes, Portable};
-use crate::light::Light;
-use crate::material::{Material, SpecularModel};
-use crate::packet::Simd;
+use crate::num::lanes::Avx;
+use crate::num::lanes::{Lanes, Portable};
+use crate::num::simd::Simd;
+use crate::render::plan::{Plan, SceneLight};
 use crate::render::Kernel;
+use crate::scene::light::Light;
+use crate::scene::material::{Material, SpecularModel};
 
 /// Lanes of a batch.
 pub(crate) const WIDTH: usize = 8;

@@ -1,0 +1,8 @@
+//! Descriptions of what to render, validated once: meshes (and OBJ files), instances, the
+//! camera, lights and materials.
+
+pub mod camera;
+pub mod light;
+pub mod material;
+pub mod mesh;
+pub mod obj;

@@ -1,0 +1,3 @@
+//! Shading: the Blinn-Phong model at hit points.
+
+pub(crate) mod batch;
