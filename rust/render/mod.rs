@@ -27,19 +27,18 @@ use glam::Vec3A;
 use obvhs::ray::Ray;
 use rayon::prelude::*;
 
-use crate::accel::bvh::{new_ray, offset_origin, Hit};
+use crate::accel::bvh::{new_ray, Hit};
 use crate::accel::geometry::Geometry;
 use crate::error::{Error, Result};
+use crate::num::real::V3;
 use crate::num::simd::Simd;
 use crate::render::film::{split, Band, Frame};
-use crate::render::plan::{
-    Effects, Plan, SceneLight, TERM_AMBIENT, TERM_DIFFUSE, TERM_EMISSIVE, TERM_LIGHT0,
-    TERM_REFLECTED, TERM_SPECULAR,
-};
+use crate::render::plan::{Plan, TERM_EMISSIVE};
 use crate::scene::camera::Camera;
-use crate::scene::light::{saturate, Incident, Light};
-use crate::scene::material::{lobe_power, specular_cosine, Material};
 use crate::shade::batch::{self as shade, Batch};
+pub use crate::shade::kernel::{Fixed, General, Kernel};
+use crate::shade::model::saturate;
+use crate::shade::point::{surface, Ctx, Secondary, Surface};
 
 /// Side of a square tile in pixels; also the height of a band.
 pub const TILE: usize = 8;
@@ -81,348 +80,6 @@ impl Stats {
         self.shadow_rays += other.shadow_rays;
         self.reflection_rays += other.reflection_rays;
         self.samples += other.samples;
-    }
-}
-
-/// Which optional work a kernel does. `Fixed` answers from const generics (the branches fold
-/// away at compile time); `General` reads flags at run time.
-pub trait Kernel: Copy + Send + Sync {
-    /// Evaluate the specular lobe.
-    fn specular(self) -> bool;
-    /// Trace occlusion rays for shadow-casting lights.
-    fn shadows(self) -> bool;
-    /// Trace mirror reflection rays.
-    fn reflections(self) -> bool;
-    /// Accumulate per-term outputs.
-    fn terms(self) -> bool;
-    /// Interpolate vertex normals.
-    fn smooth(self) -> bool;
-    /// Iterate lights by type (true) or one mixed list with a match per light (false).
-    fn typed_lights(self) -> bool;
-}
-
-/// A kernel compiled for one combination of effects.
-#[derive(Clone, Copy, Debug, Default)]
-pub struct Fixed<
-    const SPEC: bool,
-    const SHADOW: bool,
-    const REFL: bool,
-    const TERMS: bool,
-    const SMOOTH: bool,
->;
-
-impl<
-        const SPEC: bool,
-        const SHADOW: bool,
-        const REFL: bool,
-        const TERMS: bool,
-        const SMOOTH: bool,
-    > Kernel for Fixed<SPEC, SHADOW, REFL, TERMS, SMOOTH>
-{
-    #[inline(always)]
-    fn specular(self) -> bool {
-        SPEC
-    }
-    #[inline(always)]
-    fn shadows(self) -> bool {
-        SHADOW
-    }
-    #[inline(always)]
-    fn reflections(self) -> bool {
-        REFL
-    }
-    #[inline(always)]
-    fn terms(self) -> bool {
-        TERMS
-    }
-    #[inline(always)]
-    fn smooth(self) -> bool {
-        SMOOTH
-    }
-    #[inline(always)]
-    fn typed_lights(self) -> bool {
-        true
-    }
-}
-
-/// The one general kernel: every effect behind a run-time branch (benchmark baseline).
-#[derive(Clone, Copy, Debug)]
-pub struct General(pub Effects);
-
-impl Kernel for General {
-    #[inline(always)]
-    fn specular(self) -> bool {
-        self.0.specular
-    }
-    #[inline(always)]
-    fn shadows(self) -> bool {
-        self.0.shadows
-    }
-    #[inline(always)]
-    fn reflections(self) -> bool {
-        self.0.reflections
-    }
-    #[inline(always)]
-    fn terms(self) -> bool {
-        self.0.terms
-    }
-    #[inline(always)]
-    fn smooth(self) -> bool {
-        self.0.smooth
-    }
-    #[inline(always)]
-    fn typed_lights(self) -> bool {
-        false
-    }
-}
-
-/// A shading point: everything shading needs from a hit.
-#[derive(Clone, Copy, Debug)]
-struct Surface {
-    /// Render-space position, from the barycentrics.
-    point: Vec3A,
-    /// Unit shading normal, flipped to face the viewer.
-    normal: Vec3A,
-    /// Unit geometric normal, flipped to face the viewer (for ray offsets).
-    geometric: Vec3A,
-    /// Unit direction toward the viewer, `V = -d`.
-    to_eye: Vec3A,
-    instance: usize,
-    face: usize,
-}
-
-/// Resolves a hit into a shading point (two-sided: both normals face the viewer).
-#[inline(always)]
-fn surface<K: Kernel>(k: K, geometry: &Geometry, ray: &Ray, hit: &Hit) -> Surface {
-    let [v0, v1, v2] = geometry.vertices(hit);
-    let point = (1.0 - hit.u - hit.v) * v0 + hit.u * v1 + hit.v * v2;
-    let to_eye = -ray.direction;
-    let (instance, face) = geometry.locate(hit.triangle);
-    // Geometric normal N_g = normalize((v1 - v0) x (v2 - v0)); never zero, degenerate
-    // triangles are not in the BVH.
-    let mut geometric = (v1 - v0).cross(v2 - v0).normalize();
-    if geometric.dot(to_eye) < 0.0 {
-        geometric = -geometric;
-    }
-    // Shading normal: the interpolated one turned into the geometric normal's hemisphere
-    // (consistent two-sided shading); where it still faces away from the viewer (the silhouette
-    // of a smooth mesh) it would light the wrong side, so the geometric normal is used there.
-    let smooth = if k.smooth() {
-        geometry.shading_normal(instance, face, hit)
-    } else {
-        None
-    };
-    let normal = match smooth {
-        Some(n) => {
-            let n = if n.dot(geometric) < 0.0 { -n } else { n };
-            if n.dot(to_eye) > 0.0 {
-                n
-            } else {
-                geometric
-            }
-        }
-        None => geometric,
-    };
-    Surface {
-        point,
-        normal,
-        geometric,
-        to_eye,
-        instance,
-        face,
-    }
-}
-
-/// Per-ray counters of secondary rays, kept per band.
-#[derive(Default)]
-struct Secondary {
-    shadow: u64,
-    reflection: u64,
-}
-
-/// Where one shading point's light goes: the colour, the per-term shares, the ray counters.
-struct Sink<'a> {
-    color: Vec3A,
-    /// Split the terms into `terms` (a constant false in kernels without per-term outputs).
-    track: bool,
-    terms: &'a mut [Vec3A],
-    counts: &'a mut Secondary,
-}
-
-/// Everything `shade` reads, bundled so the recursion passes one reference.
-struct Ctx<'a, K: Kernel> {
-    k: K,
-    geometry: &'a Geometry,
-    plan: &'a Plan,
-    /// The compiled copy of the eight-lane shading (`shade.rs`).
-    simd: Simd,
-}
-
-impl<K: Kernel> Ctx<'_, K> {
-    /// Adds one light's `fspot fatten I B [kd N.L + ks spec^ns]` (after the cone and `N.L` tests,
-    /// then the shadow ray: no occlusion ray for a light that contributes nothing here).
-    #[inline(always)]
-    fn light(&self, m: &Material, s: &Surface, l: &SceneLight, inc: Incident, sink: &mut Sink) {
-        let n_dot_l = s.normal.dot(inc.to_light);
-        if n_dot_l <= 0.0 {
-            return;
-        }
-        if self.k.shadows()
-            && l.cast_shadows
-            && self.occluded(s.point, s.geometric, &inc, sink.counts)
-        {
-            return;
-        }
-        let diffuse = inc.intensity * (m.diffuse * n_dot_l);
-        let specular = if self.k.specular() && m.has_specular() {
-            let spec = lobe_power(
-                specular_cosine(m.model, s.normal, inc.to_light, s.to_eye, n_dot_l),
-                m.shininess,
-            );
-            inc.intensity * (m.specular * spec)
-        } else {
-            Vec3A::ZERO
-        };
-        sink.color += diffuse + specular;
-        if sink.track {
-            sink.terms[TERM_DIFFUSE] += diffuse;
-            sink.terms[TERM_SPECULAR] += specular;
-            sink.terms[TERM_LIGHT0 + l.index] += diffuse + specular;
-        }
-    }
-
-    /// True when something lies between the shading point and the light (any hit, early exit).
-    #[inline(always)]
-    fn occluded(
-        &self,
-        point: Vec3A,
-        geometric: Vec3A,
-        inc: &Incident,
-        counts: &mut Secondary,
-    ) -> bool {
-        counts.shadow += 1;
-        // Leave the surface on the light's side of the geometric normal (Ray Tracing Gems ch. 6);
-        // stop just short of the light itself.
-        let side = if geometric.dot(inc.to_light) >= 0.0 {
-            geometric
-        } else {
-            -geometric
-        };
-        let origin = offset_origin(point, side);
-        let tmax = if inc.distance.is_finite() {
-            inc.distance * (1.0 - 1e-5)
-        } else {
-            f32::INFINITY
-        };
-        self.geometry
-            .occluded(&new_ray(origin, inc.to_light, 0.0, tmax))
-    }
-
-    /// Radiance toward the viewer at a hit; `terms` (when the kernel accumulates them) gets each
-    /// term's share, weighted so the terms sum to the returned colour.
-    fn shade(
-        &self,
-        ray: &Ray,
-        hit: &Hit,
-        depth: u32,
-        terms: &mut [Vec3A],
-        counts: &mut Secondary,
-    ) -> (Vec3A, Surface) {
-        let s = surface(self.k, self.geometry, ray, hit);
-        let plan = self.plan;
-        let m = &plan.materials[s.instance];
-        // I = ke + ka Ia + sum_i fspot_i fatten_i I_i B_i [kd (N.L_i) + ks spec_i^ns]
-        let color = m.emissive + m.ambient * plan.ambient;
-        // Reflection rays shade with an empty `terms`: only the camera ray's hit splits terms.
-        let track = self.k.terms() && !terms.is_empty();
-        if track {
-            terms[TERM_EMISSIVE] += m.emissive;
-            terms[TERM_AMBIENT] += m.ambient * plan.ambient;
-            for a in &plan.ambients {
-                if let Light::Ambient { intensity } = a.light {
-                    terms[TERM_LIGHT0 + a.index] += m.ambient * intensity;
-                }
-            }
-        }
-        let mut sink = Sink {
-            color,
-            track,
-            terms,
-            counts,
-        };
-        if self.k.typed_lights() {
-            for l in &plan.directional {
-                if let Light::Directional {
-                    to_light,
-                    intensity,
-                } = l.light
-                {
-                    let inc = Incident {
-                        to_light,
-                        intensity,
-                        distance: f32::INFINITY,
-                    };
-                    self.light(m, &s, l, inc, &mut sink);
-                }
-            }
-            for l in plan.points.iter().chain(&plan.spots) {
-                if let Some(inc) = l.light.incident(s.point) {
-                    self.light(m, &s, l, inc, &mut sink);
-                }
-            }
-        } else {
-            for l in &plan.lights {
-                if let Some(inc) = l.light.incident(s.point) {
-                    self.light(m, &s, l, inc, &mut sink);
-                }
-            }
-        }
-        let Sink {
-            color,
-            terms,
-            counts,
-            ..
-        } = sink;
-        let mut color = saturate(color);
-        // Mirror reflection: I = (1 - kr) I_local + kr I_reflected; past max_depth the
-        // reflected ray counts as escaped (background).
-        if self.k.reflections() && m.reflects() {
-            let reflected = if depth < plan.max_depth {
-                self.reflect(&s, depth, counts)
-            } else {
-                plan.background
-            };
-            let kr = m.reflectivity;
-            if track {
-                for t in terms.iter_mut() {
-                    *t *= Vec3A::ONE - kr;
-                }
-                terms[TERM_REFLECTED] += kr * reflected;
-            }
-            color = saturate((Vec3A::ONE - kr) * color + kr * reflected);
-        }
-        (color, s)
-    }
-
-    /// Traces the mirror ray `R = d - 2 (d.N) N` and shades what it sees (background on a miss).
-    fn reflect(&self, s: &Surface, depth: u32, counts: &mut Secondary) -> Vec3A {
-        counts.reflection += 1;
-        let d = -s.to_eye;
-        let mut r = d - 2.0 * d.dot(s.normal) * s.normal;
-        if r.dot(s.geometric) <= 0.0 {
-            // An interpolated normal can mirror below the surface: use the geometric one there.
-            r = d - 2.0 * d.dot(s.geometric) * s.geometric;
-        }
-        let ray = new_ray(
-            offset_origin(s.point, s.geometric),
-            r.normalize(),
-            0.0,
-            f32::INFINITY,
-        );
-        match self.geometry.closest_hit(&ray) {
-            Some(hit) => self.shade(&ray, &hit, depth + 1, &mut [], counts).0,
-            None => self.plan.background,
-        }
     }
 }
 
@@ -892,7 +549,7 @@ fn write_auxiliary(plan: &Plan, band: &mut Band, p: usize, hit: &Hit, surf: &Sur
         band.depth[p] = hit.t * plan.depth_scale;
     }
     if o.normal {
-        band.normal[3 * p..3 * p + 3].copy_from_slice(&surf.normal.to_array());
+        band.normal[3 * p..3 * p + 3].copy_from_slice(&surf.normal().to_array());
     }
     if o.instance_id {
         band.instance_id[p] = surf.instance as i32;
@@ -924,16 +581,11 @@ fn shade_lanes<K: Kernel>(
     let mut flush =
         |batch: &mut Batch, slot: &[usize; shade::WIDTH], colors: &mut [Vec3A; TILE_PIXELS]| {
             let mut occluded = |point, geometric, to_light, distance| {
-                let inc = Incident {
-                    to_light,
-                    intensity: Vec3A::ZERO,
-                    distance,
-                };
-                ctx.occluded(point, geometric, &inc, counts)
+                ctx.occluded(point, geometric, to_light, distance, counts)
             };
             let out = shade::shade(ctx.simd, k, plan, batch, &mut occluded);
             for (l, &j) in slot[..batch.len].iter().enumerate() {
-                colors[j] = saturate(Vec3A::new(out[0][l], out[1][l], out[2][l]));
+                colors[j] = Vec3A::from(saturate(V3([out[0][l], out[1][l], out[2][l]])));
             }
             batch.clear();
         };
@@ -979,10 +631,11 @@ fn shade_lanes<K: Kernel>(
                 continue;
             }
             let m = &plan.materials[surf.instance];
+            let at = &surf.at;
             batch.push(
-                surf.point,
-                [surf.normal, surf.geometric],
-                surf.to_eye,
+                at.point.into(),
+                [at.normal.into(), at.geometric.into()],
+                at.to_eye.into(),
                 m,
                 plan.ambient,
             );

@@ -1,18 +1,12 @@
-//! Lights, and what a shading point sees of each.
+//! Lights: their validated descriptions, in the space the caller gives (render space once
+//! placed).
 //!
-//! Directions given by users are the way light travels; `incident` returns the opposite, the unit
-//! vector `L` from the shading point toward the light, with the factor
-//! `fspot * fatten * I` that multiplies the reflected terms:
-//! - point and spot: `fatten = 1 / (a + b r + c r^2)`, `r = |position - x|`;
-//!   `attenuation = (0, 0, 0)` means no attenuation (`fatten = 1`), and a light exactly at the
-//!   shading point (`r = 0`) contributes nothing, since `L` is undefined there;
-//! - spot: `fspot = ((-L).S)^e` where `(-L).S >= cos(cutoff)`, else 0 (the light is skipped);
-//! - directional: `fatten = fspot = 1`.
-//!
-//! `fatten` and `fspot * fatten * I` saturate at the largest f32 (3.4e38) instead of overflowing,
-//! so a colour is always finite and never NaN (`0 * inf`).
-//!
-//! Ambient lights carry no direction: `scene.rs` sums them once into `Ia`.
+//! Directions given by users are the way light travels; a directional light stores the
+//! opposite, the unit vector toward the light. What a shading point receives from a light
+//! (`fspot fatten I` along `L`) is `shade::model::reach`: point and spot lights attenuate by
+//! `1 / (a + b r + c r^2)` (all-zero coefficients: no attenuation), a spot light lights only
+//! inside its cone, with falloff `((-L).S)^e`. Ambient lights carry no direction: the plan sums
+//! them once into `Ia`.
 
 use glam::{DVec3, Vec3A};
 
@@ -57,17 +51,6 @@ pub enum Light {
         /// Exponent `e` of `((-L).S)^e`.
         exponent: f32,
     },
-}
-
-/// What a shading point receives from one light.
-#[derive(Clone, Copy, Debug)]
-pub struct Incident {
-    /// Unit direction from the point toward the light.
-    pub to_light: Vec3A,
-    /// `fspot * fatten * I`, RGB.
-    pub intensity: Vec3A,
-    /// Distance to the light (infinite for directional lights), for shadow rays.
-    pub distance: f32,
 }
 
 fn check3(name: &str, v: [f64; 3], nonneg: bool) -> Result<DVec3> {
@@ -166,112 +149,11 @@ impl Light {
             exponent: exponent as f32,
         })
     }
-
-    /// What point `x` receives from this light, or `None` where it receives nothing
-    /// (ambient lights, outside a spot's cone, a light exactly at `x`).
-    #[inline(always)]
-    pub fn incident(&self, x: Vec3A) -> Option<Incident> {
-        match *self {
-            Light::Ambient { .. } => None,
-            Light::Directional {
-                to_light,
-                intensity,
-            } => Some(Incident {
-                to_light,
-                intensity,
-                distance: f32::INFINITY,
-            }),
-            Light::Point {
-                position,
-                intensity,
-                attenuation,
-            } => toward(position, x, attenuation).map(|(l, r, f)| Incident {
-                to_light: l,
-                intensity: saturate(intensity * f),
-                distance: r,
-            }),
-            Light::Spot {
-                position,
-                axis,
-                intensity,
-                attenuation,
-                cos_cutoff,
-                exponent,
-            } => {
-                let (l, r, f) = toward(position, x, attenuation)?;
-                // fspot = ((-L).S)^e inside the cone (-L).S >= cos(cutoff), else no light.
-                let cos = -l.dot(axis);
-                if cos < cos_cutoff {
-                    return None;
-                }
-                let fspot = cos.clamp(0.0, 1.0).powf(exponent);
-                Some(Incident {
-                    to_light: l,
-                    intensity: saturate(intensity * (f * fspot)),
-                    distance: r,
-                })
-            }
-        }
-    }
-}
-
-/// Clamps each channel to the largest f32: products of huge but finite factors stay finite.
-#[inline(always)]
-pub fn saturate(v: Vec3A) -> Vec3A {
-    v.min(Vec3A::splat(f32::MAX))
-}
-
-/// Unit direction from `x` to `position`, the distance, and `fatten`; `None` at `r = 0`.
-#[inline(always)]
-fn toward(position: Vec3A, x: Vec3A, [a, b, c]: [f32; 3]) -> Option<(Vec3A, f32, f32)> {
-    let d = position - x;
-    let r = d.length();
-    if r <= 0.0 {
-        return None;
-    }
-    // fatten = 1 / (a + b r + c r^2); all-zero coefficients mean no attenuation. The
-    // clamp keeps 1/denom finite when denom is subnormal, so `0 * fatten` is never NaN.
-    let denom = a + r * (b + r * c);
-    let fatten = if denom > 0.0 {
-        (1.0 / denom).min(f32::MAX)
-    } else {
-        1.0
-    };
-    Some((d / r, r, fatten))
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn point_light_attenuates() {
-        let l = Light::point([0.0, 0.0, 2.0], [1.0; 3], [1.0, 0.5, 0.25]).unwrap();
-        let inc = l.incident(Vec3A::ZERO).unwrap();
-        assert!((inc.to_light - Vec3A::Z).length() < 1e-7);
-        // 1 / (1 + 0.5 * 2 + 0.25 * 4) = 1/3
-        assert!((inc.intensity.x - 1.0 / 3.0).abs() < 1e-6);
-        assert!(l.incident(Vec3A::new(0.0, 0.0, 2.0)).is_none());
-    }
-
-    #[test]
-    fn spot_cone_and_falloff() {
-        let l = Light::spot(
-            [0.0, 0.0, 1.0],
-            [0.0, 0.0, -1.0],
-            [1.0; 3],
-            [1.0, 0.0, 0.0],
-            45.0,
-            2.0,
-        )
-        .unwrap();
-        let on_axis = l.incident(Vec3A::ZERO).unwrap();
-        assert!((on_axis.intensity.x - 1.0).abs() < 1e-6);
-        // 30 degrees off axis: cos^2 = 0.75.
-        let x = Vec3A::new((30f32).to_radians().tan(), 0.0, 0.0);
-        assert!((l.incident(x).unwrap().intensity.x - 0.75).abs() < 1e-5);
-        assert!(l.incident(Vec3A::new(2.0, 0.0, 0.0)).is_none());
-    }
 
     #[test]
     fn rejects_bad_parameters() {

@@ -1,0 +1,493 @@
+//! The illumination model, each formula once, generic over the number it runs on (`Real`:
+//! f32 for one hit, eight f32 lanes for eight hits, f64 for `precision="f64"`).
+//!
+//! For a shading point with unit normal `N`, unit `V` toward the eye and a material
+//! `(ke, ka, kd, ks, ns, kr)`, the local colour is
+//!
+//! `I = ke + ka Ia + sum_i fspot_i fatten_i I_i B_i [kd (N.L_i) + ks spec_i^ns]`
+//!
+//! with `spec = N.H` (Blinn, `H = normalize(L + V)`) or `R.V` (Phong, `R = 2 (N.L) N - L`),
+//! both clamped to [0, 1] before the power; a light's whole term is 0 where `N.L <= 0`; `B_i` is
+//! 0 where a shadow ray toward a shadow-casting light is blocked. A mirror then blends
+//! `(1 - kr) I + kr I_reflected`. Guards (README "Hard cases"): no halfway vector for
+//! `L == -V` (the lobe is 0), a light at the point contributes nothing, `x^0 = 1` for every `x`,
+//! powers below the smallest normal float are 0, and every intensity and colour saturates at
+//! the largest finite float, so a colour is never inf or NaN.
+//!
+//! Branches are masks (`Real::Mask`) so the same operations run for one hit or eight; the
+//! callers (`point.rs`, `batch.rs`, `precise.rs`) only gather inputs and scatter results.
+
+use crate::num::real::{Real, V3};
+use crate::scene::light::Light;
+
+/// A shading point: position, unit shading and geometric normals (both facing the viewer),
+/// and the unit direction toward the viewer.
+#[derive(Clone, Copy, Debug)]
+pub struct ShadingPoint<R> {
+    /// Position `P`.
+    pub point: V3<R>,
+    /// Unit shading normal `N`.
+    pub normal: V3<R>,
+    /// Unit geometric normal `N_g` (ray offsets, shadow-ray sides).
+    pub geometric: V3<R>,
+    /// Unit `V = -d`.
+    pub to_eye: V3<R>,
+}
+
+/// Resolves a hit into a two-sided shading point: `P = (1 - u - v) v0 + u v1 + v v2`,
+/// `V = -d`, `N_g = normalize((v1 - v0) x (v2 - v0))` turned toward the viewer. With vertex
+/// normals (`smooth`, in the lanes `mask`), `N` is the interpolated normal turned into `N_g`'s
+/// hemisphere (consistent two-sided shading), used where it faces the viewer; elsewhere (the
+/// silhouette of a smooth mesh, or vertex normals that cancel) `N = N_g`.
+#[inline(always)]
+pub fn shading_point<R: Real>(
+    [v0, v1, v2]: [V3<R>; 3],
+    u: R,
+    v: R,
+    dir: V3<R>,
+    smooth: Option<([V3<R>; 3], R::Mask)>,
+) -> ShadingPoint<R> {
+    let zero = R::c(0.0);
+    let w0 = R::c(1.0).sub(u).sub(v);
+    let point = v0.scale(w0).add(v1.scale(u)).add(v2.scale(v));
+    let to_eye = dir.neg();
+    // Never zero: degenerate triangles are not in any BVH.
+    let geometric = v1.sub(v0).cross(v2.sub(v0)).normalize();
+    let away = geometric.dot(to_eye).lt(zero);
+    let geometric = V3::select(away, geometric.neg(), geometric);
+    let mut normal = geometric;
+    if let Some(([n0, n1, n2], mask)) = smooth {
+        let n = n0.scale(w0).add(n1.scale(u)).add(n2.scale(v));
+        let len2 = n.dot(n);
+        // Opposite vertex normals can cancel; below this the direction means nothing.
+        let usable = R::and(mask, len2.gt(R::splat(R::TINY_LEN2)));
+        let n = n.div(len2.sqrt());
+        let n = V3::select(n.dot(geometric).lt(zero), n.neg(), n);
+        let facing = R::and(usable, n.dot(to_eye).gt(zero));
+        normal = V3::select(facing, n, geometric);
+    }
+    ShadingPoint {
+        point,
+        normal,
+        geometric,
+        to_eye,
+    }
+}
+
+/// `fatten = 1 / (a + b r + c r^2)`, saturating at the largest float (a subnormal
+/// denominator); all-zero coefficients mean no attenuation (1).
+#[inline(always)]
+pub fn attenuation<R: Real>(r: R, [a, b, c]: [R::Scalar; 3]) -> R {
+    let denom = R::splat(a).add(r.mul(R::splat(b).add(r.mul(R::splat(c)))));
+    R::select(
+        denom.gt(R::c(0.0)),
+        R::c(1.0).div(denom).min(R::splat(R::MAX)),
+        R::c(1.0),
+    )
+}
+
+/// What a point receives from a light: unit `L` toward it, `fspot fatten I` per channel, the
+/// distance (infinite for directional lights) and the lanes it reaches at all.
+#[derive(Clone, Copy, Debug)]
+pub struct Reach<R: Real> {
+    /// Unit direction from the point toward the light.
+    pub to_light: V3<R>,
+    /// `fspot fatten I`, saturated.
+    pub intensity: V3<R>,
+    /// Distance to the light.
+    pub distance: R,
+    /// Lanes the light reaches (inside a spot's cone, not at the light's position).
+    pub valid: R::Mask,
+}
+
+/// A local light at `position` seen from `point`: unit `L`, the distance `r`, `fatten`, and
+/// the lanes of `live` with `r > 0` (a light exactly at the point contributes nothing).
+#[inline(always)]
+pub fn toward<R: Real>(
+    position: V3<R>,
+    point: V3<R>,
+    coefficients: [R::Scalar; 3],
+    live: R::Mask,
+) -> (V3<R>, R, R, R::Mask) {
+    let d = position.sub(point);
+    let r = d.dot(d).sqrt();
+    let valid = R::and(live, r.gt(R::c(0.0)));
+    (d.div(r), r, attenuation(r, coefficients), valid)
+}
+
+/// `fspot = ((-L).S)^e` with `(-L).S` clamped to [0, 1], and the lanes of `valid` inside the
+/// cone `(-L).S >= cos(cutoff)`.
+#[inline(always)]
+pub fn spot_falloff<R: Real>(
+    to_light: V3<R>,
+    axis: V3<R>,
+    cos_cutoff: R::Scalar,
+    exponent: R::Scalar,
+    valid: R::Mask,
+) -> (R, R::Mask) {
+    let cos = R::c(0.0).sub(to_light.dot(axis));
+    let inside = R::and_not(valid, cos.lt(R::splat(cos_cutoff)));
+    let fspot = R::pow01(cos.max(R::c(0.0)).min(R::c(1.0)), R::splat(exponent));
+    (fspot, inside)
+}
+
+/// What `point` receives from `light` in the lanes of `live` (`None` for ambient lights).
+#[inline(always)]
+pub fn reach<R: Real<Scalar = f32>>(
+    light: &Light,
+    point: V3<R>,
+    live: R::Mask,
+) -> Option<Reach<R>> {
+    let max = R::splat(R::MAX);
+    match *light {
+        Light::Ambient { .. } => None,
+        Light::Directional {
+            to_light,
+            intensity,
+        } => Some(Reach {
+            to_light: to_light.into_v3(),
+            intensity: intensity.into_v3(),
+            distance: R::splat(R::INFINITY),
+            valid: live,
+        }),
+        Light::Point {
+            position,
+            intensity,
+            attenuation,
+        } => {
+            let (to_light, r, f, valid) = toward(position.into_v3(), point, attenuation, live);
+            Some(Reach {
+                to_light,
+                intensity: intensity.into_v3().scale(f).min(max),
+                distance: r,
+                valid,
+            })
+        }
+        Light::Spot {
+            position,
+            axis,
+            intensity,
+            attenuation,
+            cos_cutoff,
+            exponent,
+        } => {
+            let (to_light, r, f, valid) = toward(position.into_v3(), point, attenuation, live);
+            let (fspot, valid) =
+                spot_falloff(to_light, axis.into_v3(), cos_cutoff, exponent, valid);
+            Some(Reach {
+                to_light,
+                intensity: intensity.into_v3().scale(f.mul(fspot)).min(max),
+                distance: r,
+                valid,
+            })
+        }
+    }
+}
+
+/// A world vector splatted into every lane of `V3<R>`.
+trait IntoV3 {
+    fn into_v3<R: Real<Scalar = f32>>(self) -> V3<R>;
+}
+
+impl IntoV3 for glam::Vec3A {
+    #[inline(always)]
+    fn into_v3<R: Real<Scalar = f32>>(self) -> V3<R> {
+        V3::new(self.x, self.y, self.z)
+    }
+}
+
+/// `N.H` with `H = normalize(L + V)`, as `N.(L + V) / |L + V|`; 0 where there is no halfway
+/// vector (`L == -V`: such a light is behind the surface whenever the viewer is in front).
+#[inline(always)]
+pub fn blinn_cosine<R: Real>(n: V3<R>, l: V3<R>, v: V3<R>) -> R {
+    let h = l.add(v);
+    let len2 = h.dot(h);
+    R::select(
+        len2.gt(R::splat(R::TINY_LEN2)),
+        n.dot(h).div(len2.sqrt()),
+        R::c(0.0),
+    )
+}
+
+/// `R.V` with the mirror direction of the light `R = 2 (N.L) N - L`.
+#[inline(always)]
+pub fn phong_cosine<R: Real>(n: V3<R>, l: V3<R>, v: V3<R>, n_dot_l: R) -> R {
+    n.scale(R::c(2.0).mul(n_dot_l)).sub(l).dot(v)
+}
+
+/// The specular cosine before the power, per lane: Phong where bit `l` of `phong` is set, else
+/// Blinn (each computed only if some lane of `lit` needs it).
+#[inline(always)]
+pub fn specular_cosine<R: Real>(
+    phong: u32,
+    lit: u32,
+    n: V3<R>,
+    l: V3<R>,
+    v: V3<R>,
+    n_dot_l: R,
+) -> R {
+    let p = lit & phong;
+    if p == 0 {
+        blinn_cosine(n, l, v)
+    } else if p == lit {
+        phong_cosine(n, l, v, n_dot_l)
+    } else {
+        R::select(
+            R::mask(phong),
+            phong_cosine(n, l, v, n_dot_l),
+            blinn_cosine(n, l, v),
+        )
+    }
+}
+
+/// The lobe `clamp(x, 0, 1)^ns`, 0 below the smallest normal float. The clamp keeps
+/// `(-1e-7)^2.5` from being NaN; the flush keeps shininess 1e4 off the slow subnormal path.
+#[inline(always)]
+pub fn lobe_power<R: Real>(x: R, ns: R) -> R {
+    let p = R::pow01(x.max(R::c(0.0)).min(R::c(1.0)), ns);
+    R::select(p.lt(R::splat(R::MIN_POSITIVE)), R::c(0.0), p)
+}
+
+/// A material's coefficients at the shading points (per lane for lanes).
+#[derive(Clone, Copy, Debug)]
+pub struct Coefficients<R> {
+    /// `kd`.
+    pub diffuse: V3<R>,
+    /// `ks`.
+    pub specular: V3<R>,
+    /// `ns`.
+    pub shininess: R,
+    /// Lanes whose lobe is Phong's (bit per lane; bit 0 for scalars).
+    pub phong: u32,
+    /// Lanes with `ks > 0` in some channel.
+    pub glossy: u32,
+}
+
+/// One light's term where it lights the point: `fspot fatten I kd (N.L)` and, if computed,
+/// `fspot fatten I ks spec^ns`, valid in the lanes `lit`.
+#[derive(Clone, Copy, Debug)]
+pub struct Term<R: Real> {
+    /// The diffuse part.
+    pub diffuse: V3<R>,
+    /// The specular part (`None` where no lit lane is glossy, or the kernel has no specular).
+    pub specular: Option<V3<R>>,
+    /// Lanes the light lights.
+    pub lit: R::Mask,
+}
+
+impl<R: Real> Term<R> {
+    /// `diffuse + specular`.
+    #[inline(always)]
+    pub fn sum(&self) -> V3<R> {
+        match self.specular {
+            Some(s) => self.diffuse.add(s),
+            None => self.diffuse,
+        }
+    }
+}
+
+/// Answers shadow queries for `light_term`: of the lanes `lit`, those whose shadow ray toward
+/// the light is not blocked. Only called for lanes the light would light.
+pub trait Occluder<R: Real> {
+    /// Bits of `lit` left lit after the shadow rays.
+    fn unoccluded(&mut self, p: &ShadingPoint<R>, reach: &Reach<R>, lit: u32) -> u32;
+}
+
+/// One light's term at `p` (after the cone and `N.L` tests, then the shadow rays when
+/// `shadows`: no occlusion ray for a light that contributes nothing here); `None` where it
+/// lights no lane. `specular` says whether the kernel evaluates the lobe at all.
+#[inline(always)]
+pub fn light_term<R: Real, O: Occluder<R>>(
+    specular: bool,
+    shadows: bool,
+    p: &ShadingPoint<R>,
+    c: &Coefficients<R>,
+    reach: &Reach<R>,
+    occluder: &mut O,
+) -> Option<Term<R>> {
+    let n_dot_l = p.normal.dot(reach.to_light);
+    let mut lit = R::and(reach.valid, n_dot_l.gt(R::c(0.0)));
+    let mut bits = R::bits(lit);
+    if bits == 0 {
+        return None;
+    }
+    if shadows {
+        bits = occluder.unoccluded(p, reach, bits);
+        if bits == 0 {
+            return None;
+        }
+        lit = R::mask(bits);
+    }
+    // Diffuse kd (N.L) and specular ks spec^ns, each times fspot fatten I.
+    let diffuse = reach.intensity.mul(c.diffuse.scale(n_dot_l));
+    let specular = if specular && bits & c.glossy != 0 {
+        let cosine = specular_cosine(c.phong, bits, p.normal, reach.to_light, p.to_eye, n_dot_l);
+        let spec = lobe_power(cosine, c.shininess);
+        Some(reach.intensity.mul(c.specular.scale(spec)))
+    } else {
+        None
+    };
+    Some(Term {
+        diffuse,
+        specular,
+        lit,
+    })
+}
+
+/// How a shadow ray toward a light leaves the point: the side of the geometric normal the light
+/// is on (Ray Tracing Gems ch. 6: offset the origin along it) and the ray's end, just short of
+/// a light at a finite distance.
+#[inline(always)]
+pub fn shadow_ray<R: Real>(geometric: V3<R>, to_light: V3<R>, distance: R) -> (V3<R>, R) {
+    let side = V3::select(
+        geometric.dot(to_light).ge(R::c(0.0)),
+        geometric,
+        geometric.neg(),
+    );
+    let finite = distance.lt(R::splat(R::INFINITY));
+    let shortened = distance.mul(R::c(1.0).sub(R::splat(R::SHADOW_SHORTEN)));
+    (side, R::select(finite, shortened, distance))
+}
+
+/// The unit mirror direction `R = d - 2 (d.N) N` of the view ray `d = -V`; where an
+/// interpolated normal mirrors below the surface, the geometric normal's mirror instead.
+#[inline(always)]
+pub fn mirror_ray<R: Real>(p: &ShadingPoint<R>) -> V3<R> {
+    let d = p.to_eye.neg();
+    let mirror = |n: V3<R>| d.sub(n.scale(R::c(2.0).mul(d.dot(n))));
+    let r = mirror(p.normal);
+    let below = R::c(0.0).ge(r.dot(p.geometric));
+    V3::select(below, mirror(p.geometric), r).normalize()
+}
+
+/// `ke + ka Ia`.
+#[inline(always)]
+pub fn base<R: Real>(emissive: V3<R>, ambient: V3<R>, ia: V3<R>) -> V3<R> {
+    emissive.add(ambient.mul(ia))
+}
+
+/// The colour after a mirror: `(1 - kr) local + kr reflected`, saturated.
+#[inline(always)]
+pub fn mirror_blend<R: Real>(local: V3<R>, reflected: V3<R>, kr: V3<R>) -> V3<R> {
+    saturate(V3([R::c(1.0); 3]).sub(kr).mul(local).add(kr.mul(reflected)))
+}
+
+/// Each channel clamped to the largest float: products of huge but finite factors stay finite.
+#[inline(always)]
+pub fn saturate<R: Real>(v: V3<R>) -> V3<R> {
+    v.min(R::splat(R::MAX))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    struct Lit;
+    impl<R: Real> Occluder<R> for Lit {
+        fn unoccluded(&mut self, _: &ShadingPoint<R>, _: &Reach<R>, lit: u32) -> u32 {
+            lit
+        }
+    }
+
+    fn point(normal: [f32; 3], to_eye: [f32; 3]) -> ShadingPoint<f32> {
+        ShadingPoint {
+            point: V3([0.0; 3]),
+            normal: V3(normal),
+            geometric: V3(normal),
+            to_eye: V3(to_eye),
+        }
+    }
+
+    fn coefficients(phong: bool) -> Coefficients<f32> {
+        Coefficients {
+            diffuse: V3([0.5; 3]),
+            specular: V3([0.25; 3]),
+            shininess: 2.0,
+            phong: u32::from(phong),
+            glossy: 1,
+        }
+    }
+
+    fn unit_light(l: [f32; 3]) -> Reach<f32> {
+        Reach {
+            to_light: V3(l).normalize(),
+            intensity: V3([1.0; 3]),
+            distance: f32::INFINITY,
+            valid: true,
+        }
+    }
+
+    #[test]
+    fn blinn_closed_form() {
+        let p = point([0.0, 0.0, 1.0], [0.0, 0.0, 1.0]);
+        let reach = unit_light([1.0, 0.0, 1.0]);
+        let t = light_term(true, false, &p, &coefficients(false), &reach, &mut Lit).unwrap();
+        let ndl = std::f32::consts::FRAC_1_SQRT_2;
+        // H bisects 0 and 45 degrees: N.H = cos(22.5 deg).
+        let ndh = (std::f32::consts::PI / 8.0).cos();
+        assert!((t.diffuse.0[0] - 0.5 * ndl).abs() < 1e-6);
+        assert!((t.specular.unwrap().0[0] - 0.25 * ndh * ndh).abs() < 1e-6);
+    }
+
+    #[test]
+    fn phong_closed_form_and_no_light_from_behind() {
+        let v = V3([-1.0f32, 0.0, 1.0]).normalize().0;
+        let p = point([0.0, 0.0, 1.0], v);
+        // R is the mirror of L, which is exactly V.
+        let t = light_term(
+            true,
+            false,
+            &p,
+            &coefficients(true),
+            &unit_light([1.0, 0.0, 1.0]),
+            &mut Lit,
+        );
+        assert!((t.unwrap().specular.unwrap().0[0] - 0.25).abs() < 1e-6);
+        let behind = unit_light([0.0, 0.0, -1.0]);
+        assert!(light_term(true, false, &p, &coefficients(true), &behind, &mut Lit).is_none());
+    }
+
+    #[test]
+    fn guards() {
+        assert_eq!(lobe_power(-1e-7f32, 2.5), 0.0);
+        assert_eq!(lobe_power(0.0f32, 0.0), 1.0);
+        assert_eq!(lobe_power(0.5f32, 1e4), 0.0);
+        let z = V3([0.0f32, 0.0, 1.0]);
+        let x = V3([1.0f32, 0.0, 0.0]);
+        assert_eq!(blinn_cosine(z, x, x.neg()), 0.0);
+        assert_eq!(attenuation(2.0f32, [0.0; 3]), 1.0);
+        assert_eq!(attenuation(0.0f32, [1e-45, 0.0, 0.0]), f32::MAX);
+        assert!((attenuation(2.0f64, [1.0, 0.5, 0.25]) - 1.0 / 3.0).abs() < 1e-15);
+        let (_, _, _, valid) = toward(V3([1.0f32; 3]), V3([1.0; 3]), [1.0, 0.0, 0.0], true);
+        assert!(!valid);
+    }
+
+    #[test]
+    fn spot_cone_and_falloff() {
+        let l = Light::spot(
+            [0.0, 0.0, 1.0],
+            [0.0, 0.0, -1.0],
+            [1.0; 3],
+            [1.0, 0.0, 0.0],
+            45.0,
+            2.0,
+        )
+        .unwrap();
+        let on_axis = reach::<f32>(&l, V3([0.0; 3]), true).unwrap();
+        assert!(on_axis.valid && (on_axis.intensity.0[0] - 1.0).abs() < 1e-6);
+        // 30 degrees off axis: cos^2 = 0.75.
+        let x = (30f32).to_radians().tan();
+        let off = reach::<f32>(&l, V3([x, 0.0, 0.0]), true).unwrap();
+        assert!((off.intensity.0[0] - 0.75).abs() < 1e-5);
+        assert!(!reach::<f32>(&l, V3([2.0, 0.0, 0.0]), true).unwrap().valid);
+    }
+
+    #[test]
+    fn shadow_rays_leave_toward_the_light_and_stop_short() {
+        let g = V3([0.0f64, 0.0, 1.0]);
+        let (side, tmax) = shadow_ray(g, V3([0.0, 0.0, -1.0]), 2.0);
+        assert_eq!(side.0, [-0.0, -0.0, -1.0]);
+        assert_eq!(tmax, 2.0 * (1.0 - 1e-9));
+        assert_eq!(shadow_ray(g, g, f64::INFINITY).1, f64::INFINITY);
+    }
+}

@@ -1,0 +1,215 @@
+//! Shading one hit at a time: the kernels with per-term outputs or mirror reflections (the
+//! recursion follows one ray at a time), and the shading points the auxiliary outputs read.
+//!
+//! The sum is `model.rs`'s, in f32; `batch.rs` runs the same formulas eight hits at a time for
+//! every other kernel. Per-term outputs split the sum into its parts (emissive, ambient,
+//! diffuse, specular, reflected, one per light), weighted so the parts add up to the colour.
+
+use glam::Vec3A;
+use obvhs::ray::Ray;
+
+use crate::accel::bvh::{new_ray, offset_origin, Hit};
+use crate::accel::geometry::Geometry;
+use crate::num::real::V3;
+use crate::num::simd::Simd;
+use crate::render::plan::{
+    Plan, SceneLight, TERM_AMBIENT, TERM_DIFFUSE, TERM_EMISSIVE, TERM_LIGHT0, TERM_REFLECTED,
+    TERM_SPECULAR,
+};
+use crate::scene::light::Light;
+use crate::shade::kernel::Kernel;
+use crate::shade::model::{self, Occluder, Reach, ShadingPoint};
+
+/// A shading point and the face it lies on.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Surface {
+    /// Position, normals and `V` in render space.
+    pub(crate) at: ShadingPoint<f32>,
+    /// Instance index.
+    pub(crate) instance: usize,
+    /// Face index within the instance's mesh.
+    pub(crate) face: usize,
+}
+
+impl Surface {
+    /// The unit shading normal.
+    #[inline(always)]
+    pub(crate) fn normal(&self) -> Vec3A {
+        self.at.normal.into()
+    }
+}
+
+/// Resolves a hit into a shading point (`model::shading_point`, two-sided).
+#[inline(always)]
+pub(crate) fn surface<K: Kernel>(k: K, geometry: &Geometry, ray: &Ray, hit: &Hit) -> Surface {
+    let tri = geometry.vertices(hit).map(V3::from);
+    let (instance, face) = geometry.locate(hit.triangle);
+    let smooth = if k.smooth() {
+        geometry
+            .vertex_normals(instance, face)
+            .map(|ns| (ns.map(V3::from), true))
+    } else {
+        None
+    };
+    Surface {
+        at: model::shading_point(tri, hit.u, hit.v, ray.direction.into(), smooth),
+        instance,
+        face,
+    }
+}
+
+/// Counters of secondary rays, kept per band.
+#[derive(Default)]
+pub(crate) struct Secondary {
+    /// Occlusion rays traced.
+    pub(crate) shadow: u64,
+    /// Mirror rays traced.
+    pub(crate) reflection: u64,
+}
+
+/// Everything shading reads, bundled so the recursion passes one reference.
+pub(crate) struct Ctx<'a, K: Kernel> {
+    /// The kernel's effects.
+    pub(crate) k: K,
+    /// The traced scene.
+    pub(crate) geometry: &'a Geometry,
+    /// Lights, materials and options.
+    pub(crate) plan: &'a Plan,
+    /// The compiled copy of the eight-lane code.
+    pub(crate) simd: Simd,
+}
+
+/// Shadow queries of the one-hit path: one occlusion ray per lit point.
+struct Shadows<'a, 'c, K: Kernel> {
+    ctx: &'a Ctx<'c, K>,
+    counts: &'a mut Secondary,
+}
+
+impl<K: Kernel> Occluder<f32> for Shadows<'_, '_, K> {
+    #[inline(always)]
+    fn unoccluded(&mut self, p: &ShadingPoint<f32>, reach: &Reach<f32>, lit: u32) -> u32 {
+        let blocked = self.ctx.occluded(
+            p.point.into(),
+            p.geometric.into(),
+            reach.to_light.into(),
+            reach.distance,
+            self.counts,
+        );
+        if blocked {
+            0
+        } else {
+            lit
+        }
+    }
+}
+
+impl<K: Kernel> Ctx<'_, K> {
+    /// True when something lies between `point` and the light at `distance` along `to_light`
+    /// (any hit, early exit); counts the ray.
+    #[inline(always)]
+    pub(crate) fn occluded(
+        &self,
+        point: Vec3A,
+        geometric: Vec3A,
+        to_light: Vec3A,
+        distance: f32,
+        counts: &mut Secondary,
+    ) -> bool {
+        counts.shadow += 1;
+        let (side, tmax) = model::shadow_ray(geometric.into(), to_light.into(), distance);
+        let origin = offset_origin(point, side.into());
+        self.geometry
+            .occluded(&new_ray(origin, to_light, 0.0, tmax))
+    }
+
+    /// Radiance toward the viewer at a hit; `terms` (when the kernel accumulates them) gets each
+    /// term's share, weighted so the terms sum to the returned colour.
+    pub(crate) fn shade(
+        &self,
+        ray: &Ray,
+        hit: &Hit,
+        depth: u32,
+        terms: &mut [Vec3A],
+        counts: &mut Secondary,
+    ) -> (Vec3A, Surface) {
+        let s = surface(self.k, self.geometry, ray, hit);
+        let plan = self.plan;
+        let m = &plan.materials[s.instance];
+        let c = m.coefficients();
+        let mut color = model::base(m.emissive.into(), m.ambient.into(), plan.ambient.into());
+        // Reflection rays shade with an empty `terms`: only the camera ray's hit splits terms.
+        let track = self.k.terms() && !terms.is_empty();
+        if track {
+            terms[TERM_EMISSIVE] += m.emissive;
+            terms[TERM_AMBIENT] += m.ambient * plan.ambient;
+            for a in &plan.ambients {
+                if let Light::Ambient { intensity } = a.light {
+                    terms[TERM_LIGHT0 + a.index] += m.ambient * intensity;
+                }
+            }
+        }
+        let mut shadows = Shadows { ctx: self, counts };
+        let typed = plan
+            .directional
+            .iter()
+            .chain(&plan.points)
+            .chain(&plan.spots);
+        let lights: &mut dyn Iterator<Item = &SceneLight> = if self.k.typed_lights() {
+            &mut { typed }
+        } else {
+            &mut plan.lights.iter()
+        };
+        for l in lights {
+            let Some(reach) = model::reach(&l.light, s.at.point, true) else {
+                continue;
+            };
+            let cast = self.k.shadows() && l.cast_shadows;
+            let spec = self.k.specular();
+            let Some(t) = model::light_term(spec, cast, &s.at, &c, &reach, &mut shadows) else {
+                continue;
+            };
+            let sum = t.sum();
+            color = color.add(sum);
+            if track {
+                terms[TERM_DIFFUSE] += Vec3A::from(t.diffuse);
+                terms[TERM_SPECULAR] += t.specular.map_or(Vec3A::ZERO, Vec3A::from);
+                terms[TERM_LIGHT0 + l.index] += Vec3A::from(sum);
+            }
+        }
+        let counts = shadows.counts;
+        let mut color = model::saturate(color);
+        // Mirror reflection: I = (1 - kr) I_local + kr I_reflected; past max_depth the
+        // reflected ray counts as escaped (background).
+        if self.k.reflections() && m.reflects() {
+            let reflected = if depth < plan.max_depth {
+                self.reflect(&s, depth, counts)
+            } else {
+                plan.background
+            };
+            let kr = m.reflectivity;
+            if track {
+                for t in terms.iter_mut() {
+                    *t *= Vec3A::ONE - kr;
+                }
+                terms[TERM_REFLECTED] += kr * reflected;
+            }
+            color = model::mirror_blend(color, reflected.into(), kr.into());
+        }
+        (color.into(), s)
+    }
+
+    /// Traces the mirror ray and shades what it sees (background on a miss).
+    fn reflect(&self, s: &Surface, depth: u32, counts: &mut Secondary) -> Vec3A {
+        counts.reflection += 1;
+        let ray = new_ray(
+            offset_origin(s.at.point.into(), s.at.geometric.into()),
+            model::mirror_ray(&s.at).into(),
+            0.0,
+            f32::INFINITY,
+        );
+        match self.geometry.closest_hit(&ray) {
+            Some(hit) => self.shade(&ray, &hit, depth + 1, &mut [], counts).0,
+            None => self.plan.background,
+        }
+    }
+}
