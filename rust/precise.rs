@@ -18,10 +18,12 @@ use rayon::prelude::*;
 
 use crate::accel::geometry::Instance;
 use crate::error::{Error, Result};
+use crate::num::real::V3;
 use crate::render::plan::Outputs;
 use crate::render::sample::{self, Sampler};
 use crate::render::Progress;
 use crate::scene::mesh::Mesh;
+use crate::shade::model::{self, Coefficients, Occluder, Reach, ShadingPoint};
 
 /// Triangles per BVH leaf, at most.
 const LEAF: usize = 4;
@@ -425,12 +427,9 @@ pub struct PreciseFrame {
     pub rays: [u64; 3],
 }
 
-/// A shading point.
+/// A shading point and the face it lies on.
 struct Surface {
-    point: DVec3,
-    normal: DVec3,
-    geometric: DVec3,
-    to_eye: DVec3,
+    at: ShadingPoint<f64>,
     instance: usize,
     face: usize,
 }
@@ -443,55 +442,19 @@ struct Counts {
 }
 
 impl PreciseGeometry {
+    /// Resolves a hit into a shading point (`model::shading_point`, the fast path's rule).
     fn surface(&self, ray: &Ray, hit: &Hit) -> Surface {
-        let [v0, v1, v2] = self.tris[hit.slot];
-        let point = (1.0 - hit.u - hit.v) * v0 + hit.u * v1 + hit.v * v2;
-        let to_eye = -ray.dir;
+        let tri = self.tris[hit.slot].map(V3::from);
         let (instance, face) = self.locate(self.ids[hit.slot]);
-        let mut geometric = (v1 - v0).cross(v2 - v0).normalize();
-        if geometric.dot(to_eye) < 0.0 {
-            geometric = -geometric;
-        }
-        // The fast path's rule: the interpolated normal turned into the geometric hemisphere,
-        // the geometric normal where it still faces away from the viewer.
-        let smooth = self.normals[instance].as_ref().and_then(|ns| {
+        let smooth = self.normals[instance].as_ref().map(|ns| {
             let f = self.meshes[instance].faces[face];
-            let n = (1.0 - hit.u - hit.v) * ns[f[0] as usize]
-                + hit.u * ns[f[1] as usize]
-                + hit.v * ns[f[2] as usize];
-            let len2 = n.length_squared();
-            (len2 > 1e-24).then(|| n / len2.sqrt())
+            (f.map(|i| V3::from(ns[i as usize])), true)
         });
-        let normal = match smooth {
-            Some(n) => {
-                let n = if n.dot(geometric) < 0.0 { -n } else { n };
-                if n.dot(to_eye) > 0.0 {
-                    n
-                } else {
-                    geometric
-                }
-            }
-            None => geometric,
-        };
         Surface {
-            point,
-            normal,
-            geometric,
-            to_eye,
+            at: model::shading_point(tri, hit.u, hit.v, ray.dir.into(), smooth),
             instance,
             face,
         }
-    }
-}
-
-/// `x^ns` of a cosine clamped to [0, 1], subnormal results flushed to 0 and `0^0 = 1` (the fast
-/// path's `lobe_power` in f64).
-fn lobe_power(x: f64, ns: f64) -> f64 {
-    let p = x.clamp(0.0, 1.0).powf(ns);
-    if p < f64::MIN_POSITIVE {
-        0.0
-    } else {
-        p
     }
 }
 
@@ -501,9 +464,84 @@ fn offset(p: DVec3, n: DVec3) -> DVec3 {
     p + n * (p.abs().max_element().max(1.0) * (1.0 / 4_294_967_296.0))
 }
 
+/// What `point` receives from `light` (`None` for ambient lights), and whether the light casts
+/// shadows: `model::reach` for the f64 light descriptions.
+fn reach(light: &LightF64, point: V3<f64>) -> Option<(Reach<f64>, bool)> {
+    match *light {
+        LightF64::Ambient { .. } => None,
+        LightF64::Directional {
+            to_light,
+            intensity,
+            shadows,
+        } => Some((
+            Reach {
+                to_light: to_light.into(),
+                intensity: intensity.into(),
+                distance: f64::INFINITY,
+                valid: true,
+            },
+            shadows,
+        )),
+        LightF64::Local {
+            position,
+            axis,
+            intensity,
+            attenuation,
+            cos_cutoff,
+            exponent,
+            spot,
+            shadows,
+        } => {
+            let (to_light, r, mut f, mut valid) =
+                model::toward(position.into(), point, attenuation.to_array(), true);
+            if spot {
+                let (fspot, inside) =
+                    model::spot_falloff(to_light, axis.into(), cos_cutoff, exponent, valid);
+                f *= fspot;
+                valid = inside;
+            }
+            let intensity = V3::from(intensity).scale(f).min(f64::MAX);
+            Some((
+                Reach {
+                    to_light,
+                    intensity,
+                    distance: r,
+                    valid,
+                },
+                shadows,
+            ))
+        }
+    }
+}
+
 struct Shader<'a> {
     geometry: &'a PreciseGeometry,
     plan: &'a PrecisePlan,
+    /// `Ia`, the sum of the ambient lights.
+    ambient: V3<f64>,
+}
+
+/// Shadow queries in f64: one occlusion ray per lit point.
+struct Shadows<'a> {
+    geometry: &'a PreciseGeometry,
+    counts: &'a mut Counts,
+}
+
+impl Occluder<f64> for Shadows<'_> {
+    fn unoccluded(&mut self, p: &ShadingPoint<f64>, reach: &Reach<f64>, lit: u32) -> u32 {
+        self.counts.shadow += 1;
+        let (side, tmax) = model::shadow_ray(p.geometric, reach.to_light, reach.distance);
+        let shadow = Ray {
+            origin: offset(p.point.into(), side.into()),
+            dir: reach.to_light.into(),
+            tmax,
+        };
+        if self.geometry.occluded(&shadow) {
+            0
+        } else {
+            lit
+        }
+    }
 }
 
 impl Shader<'_> {
@@ -511,100 +549,34 @@ impl Shader<'_> {
         let s = self.geometry.surface(ray, hit);
         let plan = self.plan;
         let m = &plan.materials[s.instance];
-        let mut color = m.emissive;
+        let c = Coefficients {
+            diffuse: m.diffuse.into(),
+            specular: m.specular.into(),
+            shininess: m.shininess,
+            phong: u32::from(m.phong),
+            glossy: u32::from(m.specular.max_element() > 0.0),
+        };
+        let mut color = model::base(m.emissive.into(), m.ambient.into(), self.ambient);
+        let mut shadows = Shadows {
+            geometry: self.geometry,
+            counts,
+        };
         for light in &plan.lights {
-            let (to_light, intensity, distance, shadows) = match *light {
-                LightF64::Ambient { intensity } => {
-                    color += m.ambient * intensity;
-                    continue;
-                }
-                LightF64::Directional {
-                    to_light,
-                    intensity,
-                    shadows,
-                } => (to_light, intensity, f64::INFINITY, shadows),
-                LightF64::Local {
-                    position,
-                    axis,
-                    intensity,
-                    attenuation,
-                    cos_cutoff,
-                    exponent,
-                    spot,
-                    shadows,
-                } => {
-                    let d = position - s.point;
-                    let r = d.length();
-                    if r <= 0.0 {
-                        continue;
-                    }
-                    let l = d / r;
-                    let denom = attenuation.x + r * (attenuation.y + r * attenuation.z);
-                    let mut f = if denom > 0.0 {
-                        (1.0 / denom).min(f64::MAX)
-                    } else {
-                        1.0
-                    };
-                    if spot {
-                        let cos = -l.dot(axis);
-                        if cos < cos_cutoff {
-                            continue;
-                        }
-                        f *= cos.clamp(0.0, 1.0).powf(exponent);
-                    }
-                    (l, (intensity * f).min(DVec3::splat(f64::MAX)), r, shadows)
-                }
-            };
-            let n_dot_l = s.normal.dot(to_light);
-            if n_dot_l <= 0.0 {
+            let Some((reach, cast)) = reach(light, s.at.point) else {
                 continue;
-            }
-            if shadows {
-                counts.shadow += 1;
-                let side = if s.geometric.dot(to_light) >= 0.0 {
-                    s.geometric
-                } else {
-                    -s.geometric
-                };
-                let shadow = Ray {
-                    origin: offset(s.point, side),
-                    dir: to_light,
-                    tmax: distance * (1.0 - 1e-9),
-                };
-                if self.geometry.occluded(&shadow) {
-                    continue;
-                }
-            }
-            let spec = if m.specular.max_element() > 0.0 {
-                let cosine = if m.phong {
-                    (2.0 * n_dot_l * s.normal - to_light).dot(s.to_eye)
-                } else {
-                    let h = to_light + s.to_eye;
-                    let len2 = h.length_squared();
-                    if len2 > 1e-24 {
-                        s.normal.dot(h) / len2.sqrt()
-                    } else {
-                        0.0
-                    }
-                };
-                lobe_power(cosine, m.shininess)
-            } else {
-                0.0
             };
-            color += intensity * (m.diffuse * n_dot_l + m.specular * spec);
+            if let Some(t) = model::light_term(true, cast, &s.at, &c, &reach, &mut shadows) {
+                color = color.add(t.sum());
+            }
         }
-        let mut color = color.min(DVec3::splat(f64::MAX));
+        let counts = shadows.counts;
+        let mut color = model::saturate(color);
         if m.reflectivity.max_element() > 0.0 && plan.max_depth > 0 {
             let reflected = if depth < plan.max_depth {
                 counts.reflection += 1;
-                let d = ray.dir;
-                let mut r = d - 2.0 * d.dot(s.normal) * s.normal;
-                if r.dot(s.geometric) <= 0.0 {
-                    r = d - 2.0 * d.dot(s.geometric) * s.geometric;
-                }
                 let mirror = Ray {
-                    origin: offset(s.point, s.geometric),
-                    dir: r.normalize(),
+                    origin: offset(s.at.point.into(), s.at.geometric.into()),
+                    dir: model::mirror_ray(&s.at).into(),
                     tmax: f64::INFINITY,
                 };
                 match self.geometry.closest_hit(&mirror) {
@@ -614,10 +586,9 @@ impl Shader<'_> {
             } else {
                 plan.background
             };
-            let kr = m.reflectivity;
-            color = ((DVec3::ONE - kr) * color + kr * reflected).min(DVec3::splat(f64::MAX));
+            color = model::mirror_blend(color, reflected.into(), m.reflectivity.into());
         }
-        (color, s)
+        (color.into(), s)
     }
 }
 
@@ -640,7 +611,15 @@ pub fn render(
         sample_count: vec![plan.spp as i32; take(o.sample_count, w * h)],
         rays: [0; 3],
     };
-    let shader = Shader { geometry, plan };
+    let ambient = plan.lights.iter().fold(V3([0.0; 3]), |ia, l| match l {
+        LightF64::Ambient { intensity } => ia.add((*intensity).into()),
+        _ => ia,
+    });
+    let shader = Shader {
+        geometry,
+        plan,
+        ambient,
+    };
     let aux = o.any_auxiliary();
     let (th, tw) = (plan.tan_half_fov, plan.tan_half_fov * w as f64 / h as f64);
     let ray = |x: f64, y: f64| {
@@ -702,7 +681,7 @@ pub fn render(
                     frame.depth[p] = hit.t / geometry.scale;
                 }
                 if o.normal {
-                    frame.normal[3 * p..3 * p + 3].copy_from_slice(&s.normal.to_array());
+                    frame.normal[3 * p..3 * p + 3].copy_from_slice(&s.at.normal.0);
                 }
                 if o.instance_id {
                     frame.instance_id[p] = s.instance as i32;
@@ -807,7 +786,8 @@ mod tests {
     }
 
     #[test]
-    fn lobe_power_guards() {
+    fn lobe_power_guards_in_f64() {
+        use crate::shade::model::lobe_power;
         assert_eq!(lobe_power(0.0, 0.0), 1.0);
         assert_eq!(lobe_power(-1e-7, 2.5), 0.0);
         assert_eq!(lobe_power(f64::NAN.max(0.3), 1.0), 0.3);
