@@ -1,0 +1,426 @@
+//! One tile's work: make its camera rays for a list of jobs (pixel, sample), trace them
+//! together (a packet over a flat BVH), shade the hits (eight at a time in lanes, or one at a
+//! time for per-term outputs and mirrors), add the colours to the pixels' sums, write the
+//! auxiliary outputs of centre rays, and write the tile's film. Nothing here allocates per
+//! pixel or returns `Result`.
+
+use std::time::Instant;
+
+use glam::Vec3A;
+use obvhs::ray::Ray;
+
+use crate::accel::bvh::{new_ray, Hit};
+use crate::accel::geometry::Geometry;
+use crate::num::real::V3;
+use crate::render::adaptive::PixelSum;
+use crate::render::film::Band;
+use crate::render::plan::{Plan, TERM_EMISSIVE};
+use crate::render::sample;
+use crate::render::{Stats, TILE, TILE_PIXELS};
+use crate::scene::camera::Camera;
+use crate::shade::batch::{self as shade, Batch};
+use crate::shade::kernel::Kernel;
+use crate::shade::model::saturate;
+use crate::shade::point::{surface, Ctx, Secondary, Surface};
+
+/// One camera ray of a tile: sample `sample` of pixel `pixel`'s `spp`-sample pattern, or its
+/// centre when `sample` is `CENTRE` (the auxiliary outputs' ray, which adds no colour).
+#[derive(Clone, Copy, Default)]
+pub(crate) struct Job {
+    /// The pixel within the tile.
+    pub(crate) pixel: u8,
+    /// Index into the pixel's sample pattern, or `CENTRE`.
+    pub(crate) sample: u32,
+}
+
+/// `Job::sample` of the pixel-centre ray.
+pub(crate) const CENTRE: u32 = u32::MAX;
+
+/// One tile's buffers, kept across the tiles of a band (no allocation per tile or pixel).
+pub(crate) struct TileBuffers {
+    rays: [Ray; TILE_PIXELS],
+    hits: [Option<Hit>; TILE_PIXELS],
+    /// Each pixel's colour samples so far.
+    pub(crate) sums: [PixelSum; TILE_PIXELS],
+    /// Sum of each term's samples, `slots` per pixel.
+    pub(crate) terms: Vec<Vec3A>,
+    /// One sample's terms.
+    sample_terms: Vec<Vec3A>,
+}
+
+impl TileBuffers {
+    /// Buffers for tiles with `slots` per-term accumulators per pixel (0 without terms).
+    pub(crate) fn new(slots: usize) -> Self {
+        TileBuffers {
+            rays: [new_ray(Vec3A::ZERO, Vec3A::Z, 0.0, f32::INFINITY); TILE_PIXELS],
+            hits: [None; TILE_PIXELS],
+            sums: [PixelSum::default(); TILE_PIXELS],
+            terms: vec![Vec3A::ZERO; slots * TILE_PIXELS],
+            sample_terms: vec![Vec3A::ZERO; slots],
+        }
+    }
+}
+
+/// Where a tile lies in its band, and whether its pyramid can see any geometry.
+pub(crate) struct Tile {
+    x0: usize,
+    /// Pixels in the tile.
+    pub(crate) count: usize,
+    /// Row within the band and column within the tile of each pixel (row-major), so the hot
+    /// loops look positions up instead of dividing by the tile's width.
+    at: [(u8, u8); TILE_PIXELS],
+    /// The tile's pyramid may meet geometry (else every ray misses).
+    pub(crate) visible: bool,
+}
+
+impl Tile {
+    /// The tile whose left column is `x0` in `band`, with its visibility: the pyramid of its
+    /// outer pixel corners (every sample of every pixel is inside) against the geometry.
+    /// `full` is the layout of a full-width tile, made once per band.
+    pub(crate) fn new(
+        geometry: &Geometry,
+        camera: &Camera,
+        band: &Band,
+        x0: usize,
+        full: &[(u8, u8); TILE_PIXELS],
+    ) -> Tile {
+        let tw = TILE.min(camera.width as usize - x0);
+        let forward = camera.plane_point(0.5 * camera.width as f32, 0.5 * camera.height as f32);
+        let (xa, xb) = (x0 as f32, (x0 + tw) as f32);
+        let (ya, yb) = (band.row0 as f32, (band.row0 + band.rows) as f32);
+        Tile {
+            x0,
+            count: tw * band.rows,
+            at: if tw == TILE {
+                *full
+            } else {
+                Tile::layout(tw, band.rows)
+            },
+            visible: geometry.may_hit_frustum(
+                camera.eye,
+                [
+                    camera.plane_point(xa, ya),
+                    camera.plane_point(xb, ya),
+                    camera.plane_point(xb, yb),
+                    camera.plane_point(xa, yb),
+                ],
+                forward,
+            ),
+        }
+    }
+
+    /// The positions of a `width x rows` tile's pixels, row-major.
+    pub(crate) fn layout(width: usize, rows: usize) -> [(u8, u8); TILE_PIXELS] {
+        let mut at = [(0, 0); TILE_PIXELS];
+        for r in 0..rows {
+            for c in 0..width {
+                at[r * width + c] = (r as u8, c as u8);
+            }
+        }
+        at
+    }
+
+    /// Image row and column of the tile's pixel `i`.
+    #[inline(always)]
+    pub(crate) fn pixel(&self, band: &Band, i: usize) -> (usize, usize) {
+        let (r, c) = self.at[i];
+        (band.row0 + r as usize, self.x0 + c as usize)
+    }
+
+    /// Index of the tile's pixel `i` within its band's buffers.
+    #[inline(always)]
+    pub(crate) fn offset(&self, i: usize, width: usize) -> usize {
+        let (r, c) = self.at[i];
+        r as usize * width + self.x0 + c as usize
+    }
+}
+
+/// Film of a tile that sees only background (no phase of adaptive sampling): what the passes
+/// would write, without making rays. The colour is the same sum of `spp` backgrounds over
+/// `spp` as there, bit for bit; the aux outputs keep their miss values.
+pub(crate) fn background_tile(
+    plan: &Plan,
+    band: &mut Band,
+    tile: &Tile,
+    width: usize,
+    any_color: bool,
+    stats: &mut Stats,
+) {
+    let outputs = &plan.outputs;
+    let spp = if any_color { plan.spp } else { 0 };
+    let sum = PixelSum {
+        sum: (0..spp).fold(Vec3A::ZERO, |s, _| s + plan.background),
+        taken: spp,
+        ..PixelSum::default()
+    };
+    let mean = sum.mean();
+    let count = tile.count;
+    for i in 0..count {
+        let p = tile.offset(i, width);
+        if outputs.color {
+            band.color[3 * p..3 * p + 3].copy_from_slice(&mean.to_array());
+        }
+        if outputs.sample_count {
+            band.sample_count[p] = spp as i32;
+        }
+        // The background counts as emitted: every other term is 0 here.
+        for ((_, slot), out) in outputs.terms.iter().zip(band.terms.iter_mut()) {
+            let t = if *slot == TERM_EMISSIVE {
+                mean
+            } else {
+                Vec3A::ZERO
+            };
+            out[3 * p..3 * p + 3].copy_from_slice(&t.to_array());
+        }
+    }
+    let centre = outputs.any_auxiliary() && (plan.spp > 1 || !any_color);
+    stats.camera_rays += (count * (spp as usize + usize::from(centre))) as u64;
+    stats.samples += (count * spp as usize) as u64;
+}
+
+/// Up to a tile's worth of `jobs`: generate their camera rays, trace them, shade the hits
+/// (background on a miss) into the pixels' sums, and write the auxiliary outputs if `aux`;
+/// centre rays (`CENTRE`) add no colour.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn run_pass<K: Kernel>(
+    ctx: &Ctx<K>,
+    camera: &Camera,
+    band: &mut Band,
+    tile: &Tile,
+    jobs: &[Job],
+    aux: bool,
+    buf: &mut TileBuffers,
+    stats: &mut Stats,
+    counts: &mut Secondary,
+) {
+    let (k, geometry, plan) = (ctx.k, ctx.geometry, ctx.plan);
+    let width = camera.width as usize;
+    let slots = buf.sample_terms.len();
+    let n = jobs.len();
+    // Generate one camera ray per job and trace them, unless the tile's pyramid misses the
+    // scene's bounds: then every ray misses (about 70% of the bunny benchmark's tiles) and none
+    // is made.
+    if tile.visible {
+        let (mut xs, mut ys) = ([0.0; TILE_PIXELS], [0.0; TILE_PIXELS]);
+        for ((x, y), job) in xs.iter_mut().zip(&mut ys).zip(jobs) {
+            let (row, col) = tile.pixel(band, job.pixel as usize);
+            let (dx, dy) = if job.sample == CENTRE || plan.spp == 1 {
+                (0.5, 0.5)
+            } else {
+                let p = sample::pattern(plan.seed, (row * width + col) as u64);
+                sample::sampled_offset(plan.sampler, job.sample, plan.spp, p)
+            };
+            (*x, *y) = (col as f32 + dx, row as f32 + dy);
+        }
+        camera.rays(ctx.simd, &xs[..n], &ys[..n], &mut buf.rays[..n]);
+    }
+    let t0 = Instant::now();
+    if !tile.visible {
+        buf.hits[..n].fill(None);
+    } else if let (Some(bvh), true) = (geometry.flat_bvh(), plan.packets) {
+        // One packet: the rays are coherent (`Bvh::closest_hits`, the same hits as
+        // `closest_hit` ray by ray).
+        bvh.closest_hits(&buf.rays[..n], &mut buf.hits[..n]);
+    } else if let Some(bvh) = geometry.flat_bvh() {
+        // `layout="cwbvh"`: one ray at a time over the compressed wide BVH.
+        for (ray, hit) in buf.rays[..n].iter().zip(buf.hits.iter_mut()) {
+            *hit = bvh.closest_hit(ray);
+        }
+    } else {
+        // Shared meshes: every ray through the BVH over instances.
+        for (ray, hit) in buf.rays[..n].iter().zip(buf.hits.iter_mut()) {
+            *hit = geometry.closest_hit(ray);
+        }
+    }
+    let t1 = Instant::now();
+    stats.trace += t1 - t0;
+    stats.camera_rays += n as u64;
+    if !k.terms() && !k.reflections() {
+        shade_batched(ctx, band, tile, width, jobs, aux, buf, counts);
+        stats.shade += t1.elapsed();
+        stats.samples += jobs.iter().filter(|j| j.sample != CENTRE).count() as u64;
+        return;
+    }
+    // Shade and accumulate, one hit at a time (per-term outputs and reflections).
+    for (j, job) in jobs.iter().enumerate() {
+        let i = job.pixel as usize;
+        let shade = job.sample != CENTRE;
+        let mut color = plan.background;
+        if let Some(hit) = &buf.hits[j] {
+            if k.terms() {
+                buf.sample_terms.fill(Vec3A::ZERO);
+            }
+            let surf = if shade {
+                let (c, surf) = ctx.shade(&buf.rays[j], hit, 0, &mut buf.sample_terms, counts);
+                color = c;
+                surf
+            } else {
+                surface(k, geometry, &buf.rays[j], hit)
+            };
+            if aux {
+                write_auxiliary(plan, band, tile.offset(i, width), hit, &surf);
+            }
+        } else if k.terms() {
+            // The background is light from infinity: it counts as emitted, so the terms sum
+            // to the colour on misses too.
+            buf.sample_terms.fill(Vec3A::ZERO);
+            buf.sample_terms[TERM_EMISSIVE] = plan.background;
+        }
+        if !shade {
+            continue;
+        }
+        buf.sums[i].add(color);
+        if k.terms() {
+            for (acc, t) in buf.terms[i * slots..(i + 1) * slots]
+                .iter_mut()
+                .zip(&buf.sample_terms)
+            {
+                *acc += *t;
+            }
+        }
+    }
+    stats.shade += t1.elapsed();
+    stats.samples += jobs.iter().filter(|j| j.sample != CENTRE).count() as u64;
+}
+
+/// The auxiliary outputs of one hit at band offset `p`.
+#[inline(always)]
+fn write_auxiliary(plan: &Plan, band: &mut Band, p: usize, hit: &Hit, surf: &Surface) {
+    let o = &plan.outputs;
+    if o.depth {
+        band.depth[p] = hit.t * plan.depth_scale;
+    }
+    if o.normal {
+        band.normal[3 * p..3 * p + 3].copy_from_slice(&surf.normal().to_array());
+    }
+    if o.instance_id {
+        band.instance_id[p] = surf.instance as i32;
+    }
+    if o.primitive_id {
+        band.primitive_id[p] = surf.face as i32;
+    }
+}
+
+/// `run_pass`'s shading for kernels without per-term outputs or reflections: the hits'
+/// shading points eight at a time through `shade::shade` (the same light sum as `Ctx::shade`
+/// over lanes), then each job's colour into its pixel's sum, in job order.
+#[allow(clippy::too_many_arguments)]
+fn shade_batched<K: Kernel>(
+    ctx: &Ctx<K>,
+    band: &mut Band,
+    tile: &Tile,
+    width: usize,
+    jobs: &[Job],
+    aux: bool,
+    buf: &mut TileBuffers,
+    counts: &mut Secondary,
+) {
+    let (k, geometry, plan) = (ctx.k, ctx.geometry, ctx.plan);
+    let mut colors = [plan.background; TILE_PIXELS];
+    let mut batch = Batch::default();
+    // The job of each lane.
+    let mut slot = [0usize; shade::WIDTH];
+    let mut flush =
+        |batch: &mut Batch, slot: &[usize; shade::WIDTH], colors: &mut [Vec3A; TILE_PIXELS]| {
+            let mut occluded = |point, geometric, to_light, distance| {
+                ctx.occluded(point, geometric, to_light, distance, counts)
+            };
+            let out = shade::shade(ctx.simd, k, plan, batch, &mut occluded);
+            for (l, &j) in slot[..batch.len].iter().enumerate() {
+                colors[j] = Vec3A::from(saturate(V3([out[0][l], out[1][l], out[2][l]])));
+            }
+            batch.clear();
+        };
+    // Hits on a flat BVH are resolved into shading points in lanes, unless the auxiliary
+    // outputs need each one's surface here.
+    let flat = geometry.flat_bvh().filter(|_| !aux);
+    for (j, job) in jobs.iter().enumerate() {
+        let Some(hit) = &buf.hits[j] else {
+            continue;
+        };
+        let ray = &buf.rays[j];
+        if let Some(bvh) = flat {
+            if job.sample == CENTRE {
+                continue;
+            }
+            let (instance, face) = geometry.locate(hit.triangle);
+            let normals = if k.smooth() {
+                geometry.vertex_normals(instance, face)
+            } else {
+                None
+            };
+            let m = &plan.materials[instance];
+            batch.push_hit(
+                bvh.vertices(hit),
+                (hit.u, hit.v),
+                ray.direction,
+                normals,
+                m,
+                plan.ambient,
+            );
+        } else {
+            let surf = surface(k, geometry, ray, hit);
+            if aux {
+                write_auxiliary(
+                    plan,
+                    band,
+                    tile.offset(job.pixel as usize, width),
+                    hit,
+                    &surf,
+                );
+            }
+            if job.sample == CENTRE {
+                continue;
+            }
+            let m = &plan.materials[surf.instance];
+            let at = &surf.at;
+            batch.push(
+                at.point.into(),
+                [at.normal.into(), at.geometric.into()],
+                at.to_eye.into(),
+                m,
+                plan.ambient,
+            );
+        }
+        slot[batch.len - 1] = j;
+        if batch.len == shade::WIDTH {
+            flush(&mut batch, &slot, &mut colors);
+        }
+    }
+    if batch.len > 0 {
+        flush(&mut batch, &slot, &mut colors);
+    }
+    for (j, job) in jobs.iter().enumerate() {
+        if job.sample != CENTRE {
+            buf.sums[job.pixel as usize].add(colors[j]);
+        }
+    }
+}
+
+/// The film of a tile: the box-filtered mean of each pixel's samples, for the colour and the
+/// per-term outputs, and the sample counts.
+pub(crate) fn write_film(
+    plan: &Plan,
+    band: &mut Band,
+    tile: &Tile,
+    width: usize,
+    buf: &TileBuffers,
+) {
+    let outputs = &plan.outputs;
+    let slots = buf.sample_terms.len();
+    for i in 0..tile.count {
+        let p = tile.offset(i, width);
+        let sum = &buf.sums[i];
+        if outputs.color {
+            band.color[3 * p..3 * p + 3].copy_from_slice(&sum.mean().to_array());
+        }
+        if outputs.sample_count {
+            band.sample_count[p] = sum.taken as i32;
+        }
+        let taken = sum.taken.max(1) as f32;
+        for ((_, slot), out) in outputs.terms.iter().zip(band.terms.iter_mut()) {
+            let t = buf.terms[i * slots + slot] / taken;
+            out[3 * p..3 * p + 3].copy_from_slice(&t.to_array());
+        }
+    }
+}
