@@ -24,7 +24,8 @@ pub mod shade;
 #[cfg(feature = "python")]
 mod python;
 
-pub use accel::bvh::{BuildQuality, Bvh, Hit};
+pub use accel::bvh::{BuildQuality, Bvh};
+pub use accel::triangle::Hit;
 pub use accel::geometry::{check_transform, Geometry, Instance};
 pub use error::{Error, Result};
 pub use num::simd::Simd;

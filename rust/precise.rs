@@ -710,7 +710,7 @@ mod tests {
 
     use glam::{DMat4, Vec3};
 
-    use crate::accel::bvh::tests::Rng;
+    use crate::accel::triangle::tests::Rng;
 
     /// Random triangles in a unit box, as one instance placed far away by a transform.
     fn soup(n: usize, rng: &mut Rng) -> Instance {

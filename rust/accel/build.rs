@@ -1,38 +1,42 @@
-//! Building large CWBVHs in spatial chunks, in parallel, joined under merge nodes.
+//! Building a `Bvh`'s two trees: one PLOC build gives both the CWBVH and the packet tree, and
+//! large meshes are built in spatial parts, in parallel, joined under merge nodes.
+//!
+//! Data flow: `bvh.rs` hands the non-degenerate triangles to `build`, which returns both trees
+//! and the leaf order the triangles are then stored in; `geometry.rs` calls
+//! `release_free_memory` once all of a scene's trees are built.
 //!
 //! obvhs builds a binary BVH with PLOC and then converts it to the 8-wide CWBVH in one
 //! single-threaded recursive pass whose cost table holds 7 entries per binary node; for 4M
-//! triangles the builder and converter together peak at about 250 bytes per triangle and the
-//! conversion alone took 1.4 s of a 2.8 s build (this machine, `fastest`). Above
+//! triangles the builder and converter together peak at about 250 bytes per triangle. Above
 //! `SPLIT_ABOVE` triangles, `build` instead splits the triangles at the median of their
 //! centroids along the longest axis until every part holds at most `CHUNK`, builds each
-//! part's CWBVH on its own (in parallel, so the conversion uses every core and only the parts
+//! part's trees on its own (in parallel, so the conversion uses every core and only the parts
 //! in flight hold builder memory), and joins the parts' roots under 8-wide merge nodes. The
 //! top levels are then median splits rather than PLOC's clustering: a tree of the same depth,
-//! slightly different shape. The traversal, and so every hit, is unchanged.
+//! slightly different shape. The traversal, and so every hit, is the same either way.
 
 use glam::Vec3A;
 use obvhs::{
     aabb::Aabb,
-    cwbvh::{node::CwBvhNode, CwBvh},
+    bvh2::{reinsertion::ReinsertionOptimizer, Bvh2},
+    cwbvh::{bvh2_to_cwbvh::bvh2_to_cwbvh, node::CwBvhNode, CwBvh},
+    ploc::PlocBuilder,
     triangle::Triangle,
     BvhBuildParams,
 };
 use rayon::prelude::*;
 
-use crate::accel::bvh::build_trees;
 use crate::accel::packet::PacketBvh;
 
-/// Most triangles built as one part. 2^16: a part's builder holds about 25 MB. Peak RSS of a
-/// 1080p render of the 4M knot from Python (arrays, mesh, BVH, frame) was 1591 MiB in one
-/// part, 652 to 711 MiB (four runs) with parts of 2^16, 687 MiB with 2^17 and 765 MiB with
-/// 2^18 (the allocator keeps more of bigger parts' freed memory). Build 2.73 s -> 1.50 s,
-/// trace 0.151 s -> 0.145 s (`fast`, 2 threads, same run).
+/// Most triangles built as one part: 2^16, whose builder holds about 25 MB. Small parts also
+/// leave less freed builder memory resident (the allocator keeps more of bigger parts'): a
+/// 1080p render of the 4M-triangle knot from Python (arrays, mesh, BVH, frame) peaks at less
+/// than half the memory of building it whole.
 pub const CHUNK: usize = 1 << 16;
 
 /// Up to this many triangles the tree is built whole: their builder memory is small, and
-/// PLOC's top levels trace a little faster than median splits (the bunny's camera rays took
-/// about 5% longer in two parts).
+/// PLOC's top levels trace a little faster than median splits (the bunny's camera rays about
+/// 5% faster than in two parts).
 pub const SPLIT_ABOVE: usize = 1 << 18;
 
 /// The CWBVH and the binary packet tree over `tris[kept[i]]`, `i` in `0..kept.len()`, and
@@ -111,7 +115,7 @@ fn build_in_parts(
             }
             // obvhs reserves one node per triangle; a part keeps about one in six. The
             // allocator hands out memory the part's builder just touched, so unused capacity
-            // is resident: without this the parts of the 4M knot held 280 MB more.
+            // is resident: without this the parts of the 4M knot would hold 280 MB more.
             bvh.nodes.shrink_to_fit();
             (bvh, packet, leaves)
         })
@@ -128,21 +132,21 @@ fn build_in_parts(
     }
     // The parts' builders are freed by now, and the packet join frees each part as it copies
     // it: handing those pages back before each join allocates its whole tree keeps the two
-    // joins from stacking (4M knot, peak RSS of a render from Python: 907 MiB without the
-    // trims, 858 with the first only, see README for both).
+    // joins from stacking.
     release_free_memory();
     let packet = PacketBvh::join(packets);
     release_free_memory();
     (join(cwbvhs), packet, order)
 }
 
-/// Hands memory the build freed back to the operating system (called once a build is done).
+/// Hands memory the build freed back to the operating system (called before the joins of a
+/// build in parts and once a scene's trees are built).
 ///
 /// glibc raises its mmap threshold after large frees, so the builder's temporaries of a big
-/// mesh come from the heap arenas, and their freed pages stay resident: after building the 4M
-/// knot the process held 638 MiB, 48 MiB of them free. Trimming after every part as well
-/// lowered the build's peak from 650 to 615 MiB but cost about 0.5 s of a 2.5 s build (loaded
-/// machine), so it is done once. Elsewhere than Linux with glibc this does nothing.
+/// mesh come from the heap arenas, and their freed pages stay resident (48 MiB after building
+/// the 4M-triangle knot). It is not called after every part: a trim per part would cost
+/// about a fifth of the build's time for a slightly lower peak. Elsewhere than Linux with
+/// glibc this does nothing.
 pub fn release_free_memory() {
     #[cfg(all(target_os = "linux", target_env = "gnu"))]
     {
@@ -327,14 +331,48 @@ fn merge_node(children: &[Aabb]) -> (CwBvhNode, [usize; 8]) {
     (node, ranks)
 }
 
+/// obvhs's `build_cwbvh_from_tris` without its debug-build validation (which dominates test time
+/// on real meshes); tests call `CwBvh::validate` themselves on small inputs. Also returns the
+/// binary BVH it converted (for `PacketBvh`).
+fn build_trees(prims: &[Triangle], params: BvhBuildParams) -> (CwBvh, Bvh2) {
+    use obvhs::splits::split_aabbs_preset;
+    let mut bvh2 = if params.pre_split {
+        let mut aabbs: Vec<_> = prims.iter().map(|t| t.aabb()).collect();
+        let areas = aabbs.iter().map(|a| a.half_area());
+        let largest = areas.clone().fold(0.0f32, f32::max);
+        let avg = areas.sum::<f32>() / aabbs.len() as f32;
+        let mut indices: Vec<u32> = (0..prims.len() as u32).collect();
+        split_aabbs_preset(&mut aabbs, &mut indices, prims, avg, largest);
+        PlocBuilder::with_capacity(aabbs.len()).build(
+            params.ploc_search_distance,
+            &aabbs,
+            indices,
+            params.sort_precision,
+            params.search_depth_threshold,
+        )
+    } else {
+        PlocBuilder::with_capacity(prims.len()).build(
+            params.ploc_search_distance,
+            prims,
+            (0..prims.len() as u32).collect(),
+            params.sort_precision,
+            params.search_depth_threshold,
+        )
+    };
+    bvh2.uses_spatial_splits = params.pre_split;
+    ReinsertionOptimizer::default().run(&mut bvh2, params.reinsertion_batch_ratio, None);
+    let cwbvh = bvh2_to_cwbvh(&bvh2, params.max_prims_per_leaf.clamp(1, 3), true, false);
+    (cwbvh, bvh2)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
 
     use obvhs::ray::RayHit;
 
-    use crate::accel::bvh::new_ray;
-    use crate::accel::bvh::tests::Rng;
+    use crate::accel::triangle::new_ray;
+    use crate::accel::triangle::tests::Rng;
     use crate::num::simd::Simd;
 
     #[test]

@@ -1,48 +1,44 @@
-//! Thin wrapper over an obvhs compressed wide BVH (CWBVH) with a watertight triangle test.
+//! `Bvh`: the triangles of one build and the two trees over them, with the single-ray
+//! traversal of the CWBVH (obvhs's compressed wide BVH, 8 children per node).
 //!
-//! `Bvh::build` takes world-space triangles, builds with obvhs's PLOC builder and stores the
-//! triangles in the leaf order of the packet tree (`packet.rs`), so that each packet leaf reads
-//! consecutive triangles; the CWBVH's `primitive_indices` are rewritten to positions in that
-//! order (its leaves hold 1 to 3 triangles of one packet leaf, but the triangles of one CWBVH
-//! node's leaves are not consecutive there). Camera rays in packets, the tiles the renderer
-//! traces, 1 thread: 4M-triangle knot 0.127 -> 0.120 s, bunny 0.045 -> 0.043 s, against the
-//! CWBVH's leaf order with a slot list per packet leaf; single rays over the CWBVH, one more
-//! load per triangle: knot 0.274 -> 0.283 s, bunny unchanged at 0.20 s. `Hit::triangle` is
-//! always the index into the caller's input (the reorder stays hidden here). Triangles of
-//! exactly zero area are left out: they are never hit.
+//! Data flow: `geometry.rs` hands render-space triangles to `Bvh::build`; `build.rs` makes
+//! the CWBVH and the binary packet tree (`packet.rs`) from one PLOC build; the renderer then
+//! asks `closest_hit` and `occluded` (single rays: shadow and mirror rays, camera rays when
+//! packets are off) and `closest_hits` (the camera rays of a tile, in packets). `instanced.rs`
+//! walks its tree over instances, a CWBVH too, with `intersect_node` and `end_traversal`.
+//! Triangle tests and the tie-break come from `triangle.rs`.
 //!
-//! The triangle test is Woop, Benthin and Wald (2013), "Watertight Ray/Triangle Intersection"
-//! (JCGT 2(1)): vertices are translated to the ray origin and sheared so the ray runs along +z;
-//! the 2D edge functions U, V, W are recomputed in f64 when one is exactly 0, so a ray through a
-//! shared edge or vertex hits at least one of the triangles around it. Barycentrics come out of
-//! the same computation (`U, V, W / det`).
+//! The triangles are stored once, in the packet tree's leaf order, so each packet leaf reads
+//! consecutive triangles; the CWBVH's `primitive_indices` name positions in that order (its
+//! leaves hold 1 to 3 triangles of one packet leaf, but the triangles of one CWBVH node's
+//! leaves are not consecutive there). The layout favours the packets because they trace every
+//! camera tile: on the 4M-triangle knot they are about 5% faster than over the CWBVH's order
+//! with a slot list per leaf, while single rays pay one more load per triangle.
+//! `Hit::triangle` is always the index into the caller's input (the reorder stays hidden
+//! here). Triangles of exactly zero area are left out: they are never hit.
 //!
-//! The closest hit is deterministic: on an exact tie in `t` (a ray through an edge or vertex
-//! shared by several triangles) the smaller input index wins (`closer`), and nodes are culled at
-//! a conservative bound past the best hit (`cull_bound`, and a widened slab test) so that a tie
-//! is always found. The answer therefore depends neither on traversal order nor on the tree:
-//! every `BuildQuality` preset, and the packet traversal of `closest_hits` (`packet.rs`, over a
-//! binary tree from the same build), give the same hit bit for bit.
+//! Every `BuildQuality` preset, and the packet traversal of `closest_hits`, give the same hit
+//! bit for bit: both traversals cull at `cull_bound` past the best hit and break ties with
+//! `closer` (`triangle.rs`), and the CWBVH's quantized slab test is widened by
+//! `QUANTIZED_FAR` so that rounding never hides a tie.
 
 use std::time::{Duration, Instant};
 
-use glam::{DVec3, UVec2, Vec3A, Vec4};
+use glam::{UVec2, Vec3A, Vec4};
 use rayon::prelude::*;
 
 use obvhs::{
     aabb::Aabb,
-    bvh2::{reinsertion::ReinsertionOptimizer, Bvh2},
-    cwbvh::{
-        bvh2_to_cwbvh::bvh2_to_cwbvh, node::extract_byte64, node::CwBvhNode, CwBvh, Traversal,
-    },
+    cwbvh::{node::extract_byte64, node::CwBvhNode, CwBvh, Traversal},
     faststack::FastStack,
-    ploc::PlocBuilder,
     ray::Ray,
     triangle::Triangle,
     BvhBuildParams,
 };
 
+use crate::accel::build;
 use crate::accel::packet::PacketBvh;
+use crate::accel::triangle::{closer, intersect, is_degenerate, Hit, RayShear};
 use crate::num::simd::Simd;
 
 /// How much work the builder spends on tree quality (obvhs presets).
@@ -91,22 +87,6 @@ impl BuildQuality {
     }
 }
 
-/// A closest hit: distance along the unit ray and barycentrics of vertices 1 and 2.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Hit {
-    /// Distance along the ray (the ray direction is unit length, so this is metric).
-    pub t: f32,
-    /// Barycentric weight of vertex 1.
-    pub u: f32,
-    /// Barycentric weight of vertex 2.
-    pub v: f32,
-    /// Index of the triangle in the input of `Bvh::build`.
-    pub triangle: u32,
-    /// Position of the triangle in the BVH's leaf order (for `Bvh::vertices`). With spatial
-    /// splits a triangle is stored more than once, and either copy may be named.
-    pub(crate) slot: u32,
-}
-
 /// The BVH and its triangles in leaf order.
 pub struct Bvh {
     cwbvh: CwBvh,
@@ -119,41 +99,6 @@ pub struct Bvh {
     leaf_ids: Vec<u32>,
     /// Seconds spent building.
     pub build_time: Duration,
-}
-
-/// A ray for this BVH: use this, not `Ray::new`, for every ray that is traced.
-///
-/// obvhs inverts a `-0.0` direction component to `-1/eps` but picks the slab order with
-/// `d < 0.0` (false for `-0.0`), so such a ray misses every box that is flat along that axis
-/// (a single quad, a floor). Adding `+0.0` turns `-0.0` into `+0.0` and changes nothing else.
-#[inline(always)]
-pub fn new_ray(origin: Vec3A, direction: Vec3A, tmin: f32, tmax: f32) -> Ray {
-    Ray::new(origin, direction + Vec3A::ZERO, tmin, tmax)
-}
-
-/// Origin for a secondary ray leaving a surface at `p` on the side of the unit normal `n`.
-///
-/// Wachter and Binder, "A Fast and Robust Method for Avoiding Self-Intersection" (Ray Tracing
-/// Gems, ch. 6): each coordinate moves by `256 n_i` units in the last place of its float (so the
-/// offset grows with |p|, like the rounding error of `p`), and by `n_i / 65536` absolute near 0,
-/// where ulps are too small to cover the error of the hit point. At |p| = 1 the offset is about
-/// 3e-5; at 1e5 about 2; it scales with the magnitude of the coordinates, not the scene.
-#[inline(always)]
-pub fn offset_origin(p: Vec3A, n: Vec3A) -> Vec3A {
-    const ORIGIN: f32 = 1.0 / 32.0;
-    const FLOAT_SCALE: f32 = 1.0 / 65536.0;
-    const INT_SCALE: f32 = 256.0;
-    let bump = |p: f32, n: f32| {
-        if p.abs() < ORIGIN {
-            p + FLOAT_SCALE * n
-        } else {
-            let of = (INT_SCALE * n) as i32;
-            // Moving the bits of a negative float up makes it more negative: flip the step.
-            let of = if p < 0.0 { -of } else { of };
-            f32::from_bits((p.to_bits() as i32).wrapping_add(of) as u32)
-        }
-    };
-    Vec3A::new(bump(p.x, n.x), bump(p.y, n.y), bump(p.z, n.z))
 }
 
 /// Which children of a CWBVH node `ray` enters within `[ray.tmin, ray.tmax]`, as obvhs's
@@ -213,178 +158,12 @@ pub(crate) fn intersect_node(node: &CwBvhNode, ray: &Ray, oct_inv4: u32) -> u32 
     hit_mask
 }
 
-/// Per-ray constants of the watertight test: the axis permutation and the shear.
-#[derive(Clone, Copy, Debug)]
-pub(crate) struct RayShear {
-    pub(crate) kx: usize,
-    pub(crate) ky: usize,
-    pub(crate) kz: usize,
-    pub(crate) sx: f32,
-    pub(crate) sy: f32,
-    pub(crate) sz: f32,
-}
-
-impl RayShear {
-    #[inline(always)]
-    pub(crate) fn new(d: Vec3A) -> Self {
-        let [kx, ky, kz] = Self::axes(d);
-        RayShear {
-            kx,
-            ky,
-            kz,
-            sx: d[kx] / d[kz],
-            sy: d[ky] / d[kz],
-            sz: 1.0 / d[kz],
-        }
-    }
-
-    /// The permutation `[kx, ky, kz]` alone.
-    #[inline(always)]
-    pub(crate) fn axes(d: Vec3A) -> [usize; 3] {
-        // kz = dominant axis of the direction; swap kx, ky to keep the winding when d[kz] < 0.
-        let a = d.abs();
-        let kz = if a.x > a.y {
-            if a.x > a.z {
-                0
-            } else {
-                2
-            }
-        } else if a.y > a.z {
-            1
-        } else {
-            2
-        };
-        let mut kx = (kz + 1) % 3;
-        let mut ky = (kx + 1) % 3;
-        if d[kz] < 0.0 {
-            std::mem::swap(&mut kx, &mut ky);
-        }
-        [kx, ky, kz]
-    }
-}
-
-/// A triangle hit before it is resolved into a `Hit`.
-#[derive(Clone, Copy, Debug)]
-pub(crate) struct Candidate {
-    pub(crate) t: f32,
-    pub(crate) u: f32,
-    pub(crate) v: f32,
-    /// Upper bound on the exact distance of this hit, for culling nodes (see `cull_bound`).
-    pub(crate) cull: f32,
-}
-
-/// Multiplier of a slab test's far distance that makes it conservative under rounding: Ize
-/// (2013), "Robust BVH Ray Traversal" (JCGT 2(2)), `1 + 2 gamma(3)` with `gamma(n) = n eps / (1 -
-/// n eps)`, eps = 2^-24; rounded up.
-pub(crate) const ROBUST_FAR: f32 = 1.0 + 4.0 * f32::EPSILON;
-
 /// `ROBUST_FAR` for the CWBVH's quantized node test, whose slab distances are sums of two
 /// products (`q ext / d + (p - o) / d`) that can each be several times the result: 2^-14, about
 /// 40 times the largest error seen (a ray through a fan's shared vertex, touching the corner of
 /// one triangle's box), at the cost of entering boxes the ray passes within 6e-5 of its
 /// distance.
 const QUANTIZED_FAR: f32 = 1.0 + 1.0 / 16_384.0;
-
-/// The distance past which nodes may be culled once a hit at `t` is known, where `magnitude`
-/// is `|sz / det| (|U az| + |V bz| + |W cz|)`, the size of the terms that summed to `t`.
-///
-/// Culling at `t` itself is not enough for a deterministic closest hit: a second triangle hit at
-/// exactly the same computed `t` (a ray through a shared edge or vertex) must still be found, so
-/// the tie can go to the smaller input index whatever the traversal order. Its computed `t` can
-/// differ from the exact distance by rounding, and the node test rounds too; the bound adds a
-/// margin of `2^-18` of the magnitude of the terms (far above the few ulps each of the dozen
-/// operations can lose) and `2^-20` relative for the node test.
-#[inline(always)]
-pub(crate) fn cull_bound(t: f32, magnitude: f32) -> f32 {
-    (t + magnitude * (1.0 / 262_144.0)) * (1.0 + 1.0 / 1_048_576.0)
-}
-
-/// True when a hit at `t` on triangle `id` beats the best so far: the closer one, and on an
-/// exact tie in `t` the smaller input index, so the result never depends on traversal order
-/// (nor on the BVH the builder made).
-#[inline(always)]
-pub(crate) fn closer(t: f32, id: u32, best_t: f32, best_id: u32) -> bool {
-    t < best_t || (t == best_t && id < best_id)
-}
-
-/// Watertight ray/triangle test. Returns the hit for `t` in `(tmin, tmax]`.
-///
-/// The division-free range test uses the ray's own interval only, never the best hit so far:
-/// `T > tmax det` can round differently from `T / det > tmax` and so reject an exact tie; the
-/// caller compares computed distances with `closer` instead.
-#[inline(always)]
-pub(crate) fn intersect(ray: &Ray, s: &RayShear, tri: &[Vec3A; 3]) -> Option<Candidate> {
-    let a = tri[0] - ray.origin;
-    let b = tri[1] - ray.origin;
-    let c = tri[2] - ray.origin;
-    // Shear and scale the vertices so the ray runs along +z from the origin.
-    let ax = a[s.kx] - s.sx * a[s.kz];
-    let ay = a[s.ky] - s.sy * a[s.kz];
-    let bx = b[s.kx] - s.sx * b[s.kz];
-    let by = b[s.ky] - s.sy * b[s.kz];
-    let cx = c[s.kx] - s.sx * c[s.kz];
-    let cy = c[s.ky] - s.sy * c[s.kz];
-    // Scaled barycentrics: U = C x B, V = A x C, W = B x A (2D cross products).
-    let mut u = cx * by - cy * bx;
-    let mut v = ax * cy - ay * cx;
-    let mut w = bx * ay - by * ax;
-    if u == 0.0 || v == 0.0 || w == 0.0 {
-        // Exactly on an edge in f32: decide in f64, where these products are exact.
-        let (ax, ay, bx, by, cx, cy) = (
-            f64::from(ax),
-            f64::from(ay),
-            f64::from(bx),
-            f64::from(by),
-            f64::from(cx),
-            f64::from(cy),
-        );
-        u = (cx * by - cy * bx) as f32;
-        v = (ax * cy - ay * cx) as f32;
-        w = (bx * ay - by * ax) as f32;
-    }
-    if (u < 0.0 || v < 0.0 || w < 0.0) && (u > 0.0 || v > 0.0 || w > 0.0) {
-        return None;
-    }
-    let det = u + v + w;
-    if det == 0.0 {
-        return None;
-    }
-    // Scaled distance T = U Az + V Bz + W Cz; compare T/det against (tmin, tmax] without dividing.
-    let t_scaled = s.sz * (u * a[s.kz] + v * b[s.kz] + w * c[s.kz]);
-    let sign = det.signum();
-    let (t_abs, det_abs) = (t_scaled * sign, det * sign);
-    if t_abs <= ray.tmin * det_abs || t_abs > ray.tmax * det_abs {
-        return None;
-    }
-    let inv = 1.0 / det;
-    let t = t_scaled * inv;
-    let magnitude =
-        (s.sz * inv).abs() * ((u * a[s.kz]).abs() + (v * b[s.kz]).abs() + (w * c[s.kz]).abs());
-    Some(Candidate {
-        t,
-        u: v * inv,
-        v: w * inv,
-        cull: cull_bound(t, magnitude),
-    })
-}
-
-/// The watertight test of one triangle against `ray`: `(t, u, v)` for `t` in `(tmin, tmax]`.
-#[inline]
-pub fn intersect_triangle(ray: &Ray, tri: &[Vec3A; 3]) -> Option<(f32, f32, f32)> {
-    intersect(ray, &RayShear::new(ray.direction), tri).map(|c| (c.t, c.u, c.v))
-}
-
-/// True when the triangle has zero area (collinear or repeated vertices), or an area so small
-/// that its normal cannot be computed in f32 (the renderer's `normalize((v1 - v0) x (v2 - v0))`).
-///
-/// The first test takes the cross product in f64 from the f32 vertices: edge differences and
-/// products are exact there, so it is exact. The second catches cross products that underflow.
-fn is_degenerate(tri: &[Vec3A; 3]) -> bool {
-    let p = |v: Vec3A| DVec3::new(f64::from(v.x), f64::from(v.y), f64::from(v.z));
-    let (a, b, c) = (p(tri[0]), p(tri[1]), p(tri[2]));
-    let n = (tri[1] - tri[0]).cross(tri[2] - tri[0]);
-    (b - a).cross(c - a) == DVec3::ZERO || n.length_squared() == 0.0 || !n.normalize().is_finite()
-}
 
 impl Bvh {
     /// Builds over `tris` (world space). Zero-area triangles are left out.
@@ -403,7 +182,7 @@ impl Bvh {
         let (cwbvh, packet, order) = if kept.is_empty() {
             (CwBvh::default(), PacketBvh::default(), Vec::new())
         } else {
-            crate::accel::build::build(&tris, &kept, quality.params())
+            build::build(&tris, &kept, quality.params())
         };
         let leaf_ids: Vec<u32> = order.iter().map(|&p| kept[p as usize]).collect();
         drop(order);
@@ -611,88 +390,11 @@ fn gather_in_place<T: Copy>(v: &mut [T], ids: &[u32]) {
     }
 }
 
-/// obvhs's `build_cwbvh_from_tris` without its debug-build validation (which dominates test time
-/// on real meshes); tests call `CwBvh::validate` themselves on small inputs. Also returns the
-/// binary BVH it converted (for `PacketBvh`).
-pub(crate) fn build_trees(prims: &[Triangle], params: BvhBuildParams) -> (CwBvh, Bvh2) {
-    use obvhs::splits::split_aabbs_preset;
-    let mut bvh2 = if params.pre_split {
-        let mut aabbs: Vec<_> = prims.iter().map(|t| t.aabb()).collect();
-        let areas = aabbs.iter().map(|a| a.half_area());
-        let largest = areas.clone().fold(0.0f32, f32::max);
-        let avg = areas.sum::<f32>() / aabbs.len() as f32;
-        let mut indices: Vec<u32> = (0..prims.len() as u32).collect();
-        split_aabbs_preset(&mut aabbs, &mut indices, prims, avg, largest);
-        PlocBuilder::with_capacity(aabbs.len()).build(
-            params.ploc_search_distance,
-            &aabbs,
-            indices,
-            params.sort_precision,
-            params.search_depth_threshold,
-        )
-    } else {
-        PlocBuilder::with_capacity(prims.len()).build(
-            params.ploc_search_distance,
-            prims,
-            (0..prims.len() as u32).collect(),
-            params.sort_precision,
-            params.search_depth_threshold,
-        )
-    };
-    bvh2.uses_spatial_splits = params.pre_split;
-    ReinsertionOptimizer::default().run(&mut bvh2, params.reinsertion_batch_ratio, None);
-    let cwbvh = bvh2_to_cwbvh(&bvh2, params.max_prims_per_leaf.clamp(1, 3), true, false);
-    (cwbvh, bvh2)
-}
-
 #[cfg(test)]
-pub(crate) mod tests {
+mod tests {
     use super::*;
-
-    /// Deterministic xorshift for seeded rays.
-    pub(crate) struct Rng(pub(crate) u64);
-    impl Rng {
-        pub(crate) fn f32(&mut self) -> f32 {
-            self.0 ^= self.0 << 13;
-            self.0 ^= self.0 >> 7;
-            self.0 ^= self.0 << 17;
-            (self.0 >> 40) as f32 / (1u64 << 24) as f32
-        }
-    }
-
-    pub(crate) fn brute_force(tris: &[[Vec3A; 3]], ray: &Ray) -> Option<(f32, u32)> {
-        let shear = RayShear::new(ray.direction);
-        let mut best: Option<(f32, u32)> = None;
-        for (i, tri) in tris.iter().enumerate() {
-            if is_degenerate(tri) {
-                continue;
-            }
-            if let Some(c) = intersect(ray, &shear, tri) {
-                let (bt, bi) = best.unwrap_or((f32::INFINITY, u32::MAX));
-                if closer(c.t, i as u32, bt, bi) {
-                    best = Some((c.t, i as u32));
-                }
-            }
-        }
-        best
-    }
-
-    pub(crate) fn sphere_tris(n: usize) -> Vec<[Vec3A; 3]> {
-        // UV sphere of radius 1: n rings x 2n segments.
-        let p = |i: usize, j: usize| {
-            let th = std::f32::consts::PI * i as f32 / n as f32;
-            let ph = std::f32::consts::PI * j as f32 / n as f32;
-            Vec3A::new(th.sin() * ph.cos(), th.cos(), th.sin() * ph.sin())
-        };
-        let mut tris = Vec::new();
-        for i in 0..n {
-            for j in 0..2 * n {
-                tris.push([p(i, j), p(i + 1, j), p(i + 1, j + 1)]);
-                tris.push([p(i, j), p(i + 1, j + 1), p(i, j + 1)]);
-            }
-        }
-        tris
-    }
+    use crate::accel::triangle::new_ray;
+    use crate::accel::triangle::tests::{brute_force, sphere_tris, Rng};
 
     #[test]
     fn closest_hit_equals_brute_force() {
@@ -765,36 +467,6 @@ pub(crate) mod tests {
         assert!(bvh.occluded(&ray));
         let short = Ray::new(ray.origin, ray.direction, 0.0, 1.0);
         assert!(!bvh.occluded(&short));
-    }
-
-    #[test]
-    fn offset_origins_leave_the_surface_at_every_scale() {
-        // A tilted triangle at several distances from the origin; a ray from the offset
-        // origin along the normal must not hit the triangle it starts on.
-        let mut rng = Rng(77);
-        for scale in [1e-4f32, 1.0, 1e3, 1e5, 1e6] {
-            for _ in 0..200 {
-                let base = Vec3A::new(rng.f32(), rng.f32(), rng.f32()) * scale;
-                let tri = [
-                    base,
-                    base + Vec3A::new(1.0, 0.1, 0.2) * scale,
-                    base + Vec3A::new(0.2, 1.0, 0.7) * scale,
-                ];
-                let n = (tri[1] - tri[0]).cross(tri[2] - tri[0]).normalize();
-                let (u, v) = (rng.f32() * 0.5, rng.f32() * 0.5);
-                let p = (1.0 - u - v) * tri[0] + u * tri[1] + v * tri[2];
-                for dir in [n, (n + Vec3A::new(0.3, -0.2, 0.1)).normalize()] {
-                    let o = offset_origin(p, n);
-                    let ray = new_ray(o, dir, 0.0, f32::INFINITY);
-                    assert!(
-                        intersect(&ray, &RayShear::new(dir), &tri).is_none(),
-                        "self-hit at scale {scale}"
-                    );
-                }
-                // And the offset is small: within 1e-3 of the scale of the coordinates.
-                assert!((offset_origin(p, n) - p).length() <= 1e-3 * scale.max(1.0 / 32.0));
-            }
-        }
     }
 
     #[test]
@@ -917,6 +589,207 @@ pub(crate) mod tests {
                 None => reference = Some(single),
                 Some(r) => assert_eq!(&single, r, "{quality:?}"),
             }
+        }
+    }
+}
+
+#[cfg(test)]
+mod packet_tests {
+    //! The packet traversal (`closest_hits`, `packet.rs`) against `closest_hit`, bit for bit.
+
+    use super::*;
+    use crate::accel::triangle::new_ray;
+    use crate::accel::triangle::tests::{brute_force, sphere_tris, Rng};
+
+    /// Every compiled copy this CPU runs.
+    fn copies() -> Vec<Simd> {
+        [Simd::Portable, Simd::Avx2]
+            .into_iter()
+            .filter(|s| s.available())
+            .collect()
+    }
+
+    /// A hit bit for bit.
+    fn bits(h: &Option<Hit>) -> Option<[u32; 5]> {
+        h.map(|h| {
+            [
+                h.t.to_bits(),
+                h.u.to_bits(),
+                h.v.to_bits(),
+                h.triangle,
+                h.slot,
+            ]
+        })
+    }
+
+    /// Asserts that packets give exactly `closest_hit`'s answer for every ray, in every copy;
+    /// returns how many rays hit.
+    fn assert_packets_match(bvh: &Bvh, rays: &[Ray]) -> usize {
+        let single: Vec<_> = rays.iter().map(|r| bits(&bvh.closest_hit(r))).collect();
+        for simd in copies() {
+            let mut hits = vec![None; rays.len()];
+            bvh.closest_hits_with(simd, rays, &mut hits);
+            for (i, (h, s)) in hits.iter().zip(&single).enumerate() {
+                assert_eq!(bits(h), *s, "{simd:?} ray {i}: {:?}", rays[i]);
+            }
+        }
+        single.iter().filter(|s| s.is_some()).count()
+    }
+
+    fn point(rng: &mut Rng, half: f32) -> Vec3A {
+        Vec3A::new(rng.f32() - 0.5, rng.f32() - 0.5, rng.f32() - 0.5) * (2.0 * half)
+    }
+
+    /// The rays of a `side` x `side` pinhole tile from `eye` toward `at`, `spread` wide.
+    fn tile(eye: Vec3A, at: Vec3A, side: usize, spread: f32) -> Vec<Ray> {
+        let f = (at - eye).normalize();
+        let (u, v) = f.any_orthonormal_pair();
+        (0..side * side)
+            .map(|i| {
+                let (x, y) = (
+                    (i % side) as f32 / side as f32,
+                    (i / side) as f32 / side as f32,
+                );
+                let d = f + spread * ((x - 0.5) * u + (y - 0.5) * v);
+                new_ray(eye, d.normalize(), 0.0, f32::INFINITY)
+            })
+            .collect()
+    }
+
+    #[test]
+    fn coherent_tiles_match_single_rays() {
+        let tris = sphere_tris(40);
+        let bvh = Bvh::build(&tris, BuildQuality::Fast);
+        let mut rng = Rng(5);
+        let mut hit = 0;
+        for k in 0..150 {
+            let eye = point(&mut rng, 4.0);
+            let eye = if eye.length() < 1.5 { eye * 3.0 } else { eye };
+            let at = point(&mut rng, 0.8);
+            hit += assert_packets_match(&bvh, &tile(eye, at, 8, 0.02 + 0.3 * (k % 5) as f32));
+        }
+        assert!(hit > 3000, "{hit} hits");
+    }
+
+    #[test]
+    fn tiles_over_a_dense_mesh_match_single_rays() {
+        // 4 x 160 x 320 triangles, about 10 per ray's footprint: the packets diverge below the
+        // top levels, and most leaves are entered by one or two rays.
+        let tris = sphere_tris(160);
+        let bvh = Bvh::build(&tris, BuildQuality::Fast);
+        let mut rng = Rng(17);
+        for k in 0..12 {
+            let eye = point(&mut rng, 1.0).normalize() * 3.0;
+            let rays = tile(eye, point(&mut rng, 0.2), 8, 0.2 + 0.01 * k as f32);
+            assert_eq!(assert_packets_match(&bvh, &rays), 64, "tile {k}");
+            let mut hits = vec![None; rays.len()];
+            bvh.closest_hits(&rays, &mut hits);
+            let mut hit: Vec<u32> = hits.iter().flatten().map(|h| h.triangle).collect();
+            hit.sort_unstable();
+            hit.dedup();
+            assert!(hit.len() > 40, "tile {k}: {} distinct triangles", hit.len());
+        }
+    }
+
+    #[test]
+    fn incoherent_rays_match_single_rays() {
+        let tris = sphere_tris(24);
+        let bvh = Bvh::build(&tris, BuildQuality::Fast);
+        let mut rng = Rng(11);
+        // 64 random origins and directions per packet (mixed axis permutations), plus sizes
+        // that leave partial packets and partial chunks.
+        for n in [64, 1, 7, 8, 9, 63, 65, 130, 200] {
+            let rays: Vec<Ray> = (0..n)
+                .map(|_| {
+                    let o = point(&mut rng, 3.0);
+                    let d = (point(&mut rng, 0.6) - o).normalize();
+                    new_ray(o, d, 0.0, f32::INFINITY)
+                })
+                .collect();
+            assert_packets_match(&bvh, &rays);
+            // And the packet's answer is the brute-force closest hit.
+            let mut hits = vec![None; n];
+            bvh.closest_hits(&rays, &mut hits);
+            for (r, h) in rays.iter().zip(&hits) {
+                assert_eq!(h.map(|h| (h.t, h.triangle)), brute_force(&tris, r));
+            }
+        }
+    }
+
+    #[test]
+    fn rays_from_inside_grazing_and_ranged_match_single_rays() {
+        let tris = sphere_tris(32);
+        let bvh = Bvh::build(&tris, BuildQuality::Fast);
+        let mut rng = Rng(23);
+        // From inside the sphere: every ray hits.
+        let inside = tile(Vec3A::new(0.1, -0.2, 0.3), Vec3A::X, 8, 1.5);
+        assert_eq!(assert_packets_match(&bvh, &inside), 64);
+        // Grazing: tangent to the sphere, offsets around the silhouette.
+        let mut grazing = Vec::new();
+        for i in 0..256 {
+            let r = 1.0 + (i as f32 - 128.0) * 1e-4;
+            let a = rng.f32() * std::f32::consts::TAU;
+            let o = Vec3A::new(r * a.cos(), r * a.sin(), -3.0);
+            grazing.push(new_ray(o, Vec3A::Z, 0.0, f32::INFINITY));
+        }
+        assert!(assert_packets_match(&bvh, &grazing) > 50);
+        // tmin and tmax honoured: random intervals through the sphere.
+        let mut ranged = Vec::new();
+        for _ in 0..256 {
+            let tmin = rng.f32() * 3.0;
+            let tmax = tmin + rng.f32() * 3.0;
+            ranged.push(new_ray(
+                Vec3A::new(0.0, 0.0, -3.0),
+                (point(&mut rng, 0.4) + 3.0 * Vec3A::Z).normalize(),
+                tmin,
+                tmax,
+            ));
+        }
+        let hit = assert_packets_match(&bvh, &ranged);
+        assert!(hit > 20 && hit < 236, "{hit}");
+        for r in &ranged {
+            if let Some(h) = bvh.closest_hit(r) {
+                assert!(h.t > r.tmin && h.t <= r.tmax * (1.0 + 1e-6), "{h:?} {r:?}");
+            }
+        }
+    }
+
+    #[test]
+    fn rays_through_a_fans_shared_vertex_always_hit() {
+        // A fan of 12 triangles around (0.3, -0.2, 0.1), tilted, and rays aimed at the centre.
+        let c = Vec3A::new(0.3, -0.2, 0.1);
+        let ring = |k: usize| {
+            let a = k as f32 * std::f32::consts::TAU / 12.0;
+            c + Vec3A::new(a.cos(), a.sin(), 0.3 * a.cos())
+        };
+        let tris: Vec<_> = (0..12).map(|k| [c, ring(k), ring(k + 1)]).collect();
+        let bvh = Bvh::build(&tris, BuildQuality::Fast);
+        let mut rng = Rng(41);
+        let rays: Vec<Ray> = (0..200)
+            .map(|i| {
+                let side = if i % 2 == 0 { 2.0 } else { -2.0 };
+                let o = c + Vec3A::new(rng.f32() - 0.5, rng.f32() - 0.5, side);
+                new_ray(o, (c - o).normalize(), 0.0, f32::INFINITY)
+            })
+            .collect();
+        assert_eq!(assert_packets_match(&bvh, &rays), rays.len());
+    }
+
+    #[test]
+    fn empty_bvh_hits_nothing() {
+        let bvh = Bvh::build(&[], BuildQuality::Fast);
+        let rays = tile(Vec3A::Z, Vec3A::ZERO, 8, 0.5);
+        let mut hits = vec![None; rays.len()];
+        for simd in copies() {
+            hits.fill(Some(Hit {
+                t: 1.0,
+                u: 0.0,
+                v: 0.0,
+                triangle: 0,
+                slot: 0,
+            }));
+            bvh.closest_hits_with(simd, &rays, &mut hits);
+            assert!(hits.iter().all(Option::is_none));
         }
     }
 }

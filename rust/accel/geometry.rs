@@ -5,7 +5,7 @@
 //! relative to the centre of the geometry's bounds and scaled by a power of two ("render space",
 //! see `Geometry::to_render_space`), normals by the inverse transpose and renormalised, and one
 //! BVH over all of them; meshes placed several times stored once with a BVH each and a BVH over
-//! their instances (`instance.rs`). Triangles are numbered instance by instance
+//! their instances (`instanced.rs`). Triangles are numbered instance by instance
 //! (`first_triangle[i] + face`) in both layouts. A `Geometry` is built once and
 //! reused by every render until the meshes or transforms change; lights, materials and the
 //! camera are not part of it.
@@ -17,8 +17,10 @@ use glam::{DAffine3, DMat3, DMat4, DVec3, Vec3A};
 use obvhs::ray::Ray;
 use rayon::prelude::*;
 
-use crate::accel::bvh::{BuildQuality, Bvh, Hit};
+use crate::accel::build::release_free_memory;
+use crate::accel::bvh::{BuildQuality, Bvh};
 use crate::accel::instanced::{normalising_frame, Instanced, Placed};
+use crate::accel::triangle::{intersect_triangle, Hit};
 use crate::error::{Error, Result};
 use crate::scene::mesh::Mesh;
 
@@ -80,7 +82,7 @@ enum Storage {
 /// Meshes placed by one instance are flattened into render space under one BVH (`bvh`, the
 /// common case, and the path packet tracing takes); a mesh placed by several instances is
 /// stored once, in object space, under its own BVH, with a BVH over those instances on top
-/// (`instance.rs`). `closest_hit` and `occluded` search both.
+/// (`instanced.rs`). `closest_hit` and `occluded` search both.
 pub struct Geometry {
     /// The BVH over the flattened triangles (every triangle when `flat_bvh()` is `Some`).
     pub bvh: Bvh,
@@ -268,7 +270,7 @@ impl Geometry {
                 .collect();
             Instanced::build(&shared, &placed, quality)
         });
-        crate::accel::build::release_free_memory();
+        release_free_memory();
         Ok(Geometry {
             bvh,
             instanced,
@@ -322,7 +324,7 @@ impl Geometry {
                     tmax: f32::INFINITY,
                     ..*ray
                 };
-                if let Some((t, u, v)) = crate::accel::bvh::intersect_triangle(&whole, &tri) {
+                if let Some((t, u, v)) = intersect_triangle(&whole, &tri) {
                     (hit.t, hit.u, hit.v) = (t, u, v);
                 }
                 Some(hit)
@@ -464,8 +466,8 @@ impl Geometry {
 mod tests {
     use super::*;
 
-    use crate::accel::bvh::new_ray;
-    use crate::accel::bvh::tests::{brute_force, Rng};
+    use crate::accel::triangle::new_ray;
+    use crate::accel::triangle::tests::{brute_force, Rng};
 
     /// Seeded rays from around the bounds toward points inside them; BVH == brute force.
     fn check_against_brute_force(g: &Geometry, tris: &[[Vec3A; 3]], rays: usize) {
@@ -646,7 +648,7 @@ mod tests {
         assert_eq!(g.locate(0), (0, 0));
         assert_eq!(g.locate(1), (1, 0));
         let o = g.to_render_space([0.4, 0.2, 10.0]).map(|c| c as f32);
-        let ray = crate::accel::bvh::new_ray(Vec3A::from_array(o), -Vec3A::Z, 0.0, f32::INFINITY);
+        let ray = new_ray(Vec3A::from_array(o), -Vec3A::Z, 0.0, f32::INFINITY);
         let hit = g.closest_hit(&ray).unwrap();
         assert_eq!(g.locate(hit.triangle), (1, 0));
         assert!(

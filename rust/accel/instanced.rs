@@ -23,7 +23,8 @@ use obvhs::{
 };
 use rayon::prelude::*;
 
-use crate::accel::bvh::{end_traversal, intersect_node, new_ray, BuildQuality, Bvh, Hit};
+use crate::accel::bvh::{end_traversal, intersect_node, BuildQuality, Bvh};
+use crate::accel::triangle::{new_ray, Hit};
 use crate::scene::mesh::Mesh;
 
 /// A shared mesh's BVH, over its triangles in normalised object space.
@@ -501,7 +502,7 @@ mod tests {
             assert!(g.flat_bvh().is_none());
             let to_light = Vec3A::new(0.3, 1.0, 0.2).normalize();
             let (mut lit, mut blocked) = (0, 0);
-            let mut rng = crate::accel::bvh::tests::Rng(5);
+            let mut rng = crate::accel::triangle::tests::Rng(5);
             for _ in 0..3000 {
                 let target = g.to_render_space(
                     (DVec3::splat(offset)
@@ -529,7 +530,7 @@ mod tests {
                 }
                 lit += 1;
                 let shadow = new_ray(
-                    crate::accel::bvh::offset_origin(p, n),
+                    crate::accel::triangle::offset_origin(p, n),
                     to_light,
                     0.0,
                     f32::INFINITY,

@@ -1,9 +1,20 @@
-//! Acceleration structures and ray queries: the watertight triangle test, the CWBVH (single
-//! rays), the packet tree (camera tiles), the two-level tree over instances, their builds, and
-//! `Geometry`, the immutable traced scene that owns them.
+//! Acceleration structures and ray queries: `Geometry`, the immutable traced scene, and the
+//! trees it owns.
+//!
+//! Data flow: `scene/` descriptions -> `Geometry::build` (render space, one BVH over meshes
+//! placed once, a tree over instances for shared meshes) -> the renderer's rays and hits. The
+//! files depend on each other in one direction only, each on those listed before it:
+//!
+//! - `triangle`: `Hit`, ray constructors, the watertight test and the tie-break;
+//! - `packet`: the binary tree and the traversal of 8x8 packets of camera rays;
+//! - `build`: one PLOC build into both trees, large meshes in parallel parts;
+//! - `bvh`: `Bvh`, the triangles in leaf order, the CWBVH and its single-ray traversal;
+//! - `instanced`: meshes placed by several instances, stored once under a tree of instances;
+//! - `geometry`: `Geometry`, which places the instances and builds the trees.
 
 pub mod build;
 pub mod bvh;
 pub mod geometry;
 pub mod instanced;
 pub mod packet;
+pub mod triangle;

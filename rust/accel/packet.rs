@@ -1,5 +1,10 @@
 //! Packets of coherent rays (the camera rays of one 8x8 tile) traced together through a
-//! binary BVH: `Bvh::closest_hits`.
+//! binary BVH: the tree and traversal behind `Bvh::closest_hits`.
+//!
+//! Data flow: `build.rs` converts the PLOC tree of each build into a `PacketBvh` (`new`, and
+//! `join` for a build in parts); `bvh.rs` owns it beside the CWBVH and the triangles in its
+//! leaf order, and the renderer's tile loop (`render/tile.rs`) calls `Bvh::closest_hits` with
+//! the camera rays of a tile. The triangle test and tie-break are those of `triangle.rs`.
 //!
 //! Traversal is Wald, Boulos and Shirley's ranged packet traversal ("Ray Tracing Deformable
 //! Scenes Using Dynamic Bounding Volume Hierarchies", ACM TOG 26(1), 2007): a packet of up to 64
@@ -18,23 +23,18 @@
 //! Rays are stored as structure of arrays, 8 lanes per chunk (8 rays per slab test, 8
 //! triangles per triangle test); both tests are written once over `lanes::Lanes` and compiled
 //! twice: with AVX2 enabled over `Avx` (one ymm register per chunk; LLVM's auto-vectorisation
-//! of plain loops gave mostly 4-wide code there) and over `Portable` (array loops) for any CPU,
-//! chosen at run time (`Simd::detect`), never with `target-cpu=native`. Bunny at 1080p, 8x8
-//! tiles, 1 thread: one `closest_hit` per ray 231 ms, packets 64 ms (AVX2) and 88 ms
-//! (portable), before leaves were tested by ray.
+//! of plain loops gives mostly 4-wide code there) and over `Portable` (array loops) for any
+//! CPU, chosen at run time (`Simd::detect`), never with `target-cpu=native`. On the bunny at
+//! 1080p the same tiles traced one ray at a time over the CWBVH take 4.1x the time of the AVX2
+//! packets (README, criterion `render` group).
 //!
 //! Why one ray against a leaf's triangles rather than a chunk of rays against one triangle:
 //! near the leaves packets diverge. On the 4M-triangle knot (about 14 triangles per covered
-//! pixel, 59 distinct triangles hit per 8x8 tile) a chunk that reached a leaf had 1.4 of its 8
-//! lanes in the box on average, so 82% of the lanes of the 8-ray triangle tests were wasted;
+//! pixel, 59 distinct triangles hit per 8x8 tile) a chunk that reaches a leaf has 1.4 of its 8
+//! lanes in the box on average, so an 8-ray triangle test would leave 82% of its lanes idle;
 //! a leaf holds 6 triangles on average, so a ray's test of all of them fills 75% of its lanes.
-//! Camera-ray trace, 1 thread, AVX2, the tiles the renderer traces: knot 0.169 -> 0.131 s,
-//! bunny 0.049 -> 0.041 s. Choosing per leaf between the two (by lanes filled) was no faster
-//! than always testing by ray, on either mesh. Falling back to single rays where packets
-//! diverge did not pay on the knot: each ray alone through this tree was 2.3x slower than the
-//! packets, and below nodes entered by at most 1 to 8 of a packet's rays 0 to 6% slower
-//! (single rays over the CWBVH, `layout="cwbvh"`: 0.141 s per thread against the packets'
-//! 0.087 s, 2 threads, before this change).
+//! The packet is kept to the leaves: where only a few of its rays enter a node, tracing those
+//! rays alone is no faster.
 //!
 //! The result is exactly the single-ray `Bvh::closest_hit`: the same watertight test (Woop,
 //! Benthin and Wald 2013) with the same operations in the same order (Rust never contracts a
@@ -48,7 +48,7 @@
 use glam::Vec3A;
 use obvhs::{bvh2::Bvh2, faststack::FastStack, ray::Ray};
 
-use crate::accel::bvh::{closer, cull_bound, intersect, Hit, RayShear, ROBUST_FAR};
+use crate::accel::triangle::{closer, cull_bound, intersect, Hit, RayShear, ROBUST_FAR};
 #[cfg(target_arch = "x86_64")]
 use crate::num::lanes::Avx;
 use crate::num::lanes::{Lanes, Portable};
@@ -61,12 +61,10 @@ const LANES: usize = 8;
 const CHUNKS: usize = PACKET / LANES;
 /// Most triangles per leaf of the packet tree: every subtree of the PLOC tree with at most this
 /// many becomes one leaf. Packets amortise a node over many rays, so leaves can be larger than
-/// the CWBVH's 3 (packet trace of the bunny at 1080p, 1 thread, AVX2, with obvhs's SAH leaf
-/// collapse: 2 per leaf 84 ms, 4 per leaf 77 ms, 8 per leaf 82 ms). The collapse by size alone
-/// traces as fast and builds in a fraction of the time (4M-triangle knot: 590 ms for the SAH
-/// collapse, against one pass over the nodes here). 8 rather than 4 halves the tree: the 4M
-/// knot's peak RSS rendering from Python fell from 817 to 708 MiB and its trace from 0.096 to
-/// 0.089 s, and the bunny frame stayed at 0.048 s (2 threads, whole frames, same session).
+/// the CWBVH's 3, and 8 fills one chunk's lanes in the leaf test. The collapse is by size
+/// alone, one pass over the nodes: it traces as fast as obvhs's SAH leaf collapse, which costs
+/// 590 ms on the 4M-triangle knot. 8 rather than 4 halves the tree, which lowers the peak
+/// memory of the knot's render from Python by about 13%.
 const PACKET_LEAF_MAX: u32 = 8;
 // A leaf's triangles fill at most one chunk's lanes (`LeafLanes`).
 const _: () = assert!(PACKET_LEAF_MAX as usize <= LANES);
@@ -422,7 +420,7 @@ fn max(a: f32, b: f32) -> f32 {
 }
 
 /// Eight watertight ray/triangle tests (Woop, Benthin and Wald 2013) in lanes, in the packet's
-/// permuted axes, with the operations of `bvh::intersect` in its order, so each lane computes
+/// permuted axes, with the operations of `triangle::intersect` in its order, so each lane computes
 /// exactly what it computes.
 struct Watertight<V> {
     u: V,
@@ -522,8 +520,8 @@ impl<V: Lanes> LeafLanes<V> {
             &scene.tris[first..first + count],
             &scene.ids[first..first + count],
         );
-        // Plain loops and indexing: with `array::map` and `from_fn` closures here and in
-        // `intersect_leaf`, the knot's packet trace took 45% longer.
+        // Plain loops and indexing: `array::map` and `from_fn` closures here and in
+        // `intersect_leaf` make the knot's packet trace 45% slower.
         let mut points = [[Vec3A::ZERO; LANES]; 3];
         let mut lane_ids = [0; LANES];
         for j in 0..LANES {
@@ -596,7 +594,7 @@ impl<'a> Packet<'a> {
             p.tmax[c][l] = r.tmax;
             p.cull[c][l] = r.tmax;
             // Compared axis by axis: `==` on the arrays spills them and reloads them wider, a
-            // store-forwarding stall that cost 13% of the trace.
+            // store-forwarding stall that costs 13% of the trace.
             let axes = RayShear::axes(r.direction);
             let same = axes[0] == kx && axes[2] == kz;
             if i < n {
@@ -717,8 +715,8 @@ impl<'a> Packet<'a> {
                 // Start fetching what the children lead to: a leaf's triangles, an inner node's
                 // children. Deep nodes and leaves of a large mesh are rarely in cache, and the
                 // traversal otherwise waits for node, then triangles, one after the other
-                // (knot packet trace, 1 thread: 0.106 -> 0.101 s for the triangles, -> 0.098 s
-                // with the nodes; bunny unchanged at 0.038 s).
+                // (prefetching saves 8% of the knot's packet trace; the bunny, mostly in cache,
+                // gains nothing).
                 for child in &nodes[node.first as usize..node.first as usize + 2] {
                     if child.count != 0 {
                         let tris = &scene.tris[child.first as usize..][..child.count as usize];
@@ -746,8 +744,8 @@ impl<'a> Packet<'a> {
                 }
             }
             if let Some(f) = &self.frustum {
-                // The largest `cull`, 8 lanes at a time (knot packet trace, 1 thread: 0.109 ->
-                // 0.106 s against a scalar loop over the 64; bunny 0.039 -> 0.038 s).
+                // The largest `cull`, 8 lanes at a time: the knot's packet trace is 3% faster
+                // than with a scalar loop over the 64.
                 let mut chunks = V::splat(0.0);
                 for cull in &self.cull[..self.chunks] {
                     chunks = chunks.max(V::load(cull));
@@ -764,10 +762,11 @@ impl<'a> Packet<'a> {
     }
 
     /// The watertight test of lane `l` of chunk `c` against the triangles of `leaf`, one per
-    /// lane, exactly as `bvh::intersect` computes it; pairs that need the f64 edge recompute (an
-    /// edge function exactly 0) go through `intersect` itself, and so does every triangle for a
-    /// lane with its own axis permutation. Candidates (closer than the best hit, or tied with
-    /// it) are rare: they are offered one by one, so exact ties compare triangle indices.
+    /// lane, exactly as `triangle::intersect` computes it; pairs that need the f64 edge
+    /// recompute (an edge function exactly 0) go through `intersect` itself, and so does every
+    /// triangle for a lane with its own axis permutation. Candidates (closer than the best hit,
+    /// or tied with it) are rare: they are offered one by one, so exact ties compare triangle
+    /// indices.
     #[inline(always)]
     fn intersect_leaf<V: Lanes>(&mut self, c: usize, l: usize, leaf: &LeafLanes<V>, scene: &Scene) {
         if self.scalar[c] >> l & 1 != 0 {
@@ -846,205 +845,6 @@ impl<'a> Packet<'a> {
                 triangle: self.id[c][l],
                 slot: self.slot[c][l],
             });
-        }
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::accel::bvh::tests::{brute_force, sphere_tris, Rng};
-    use crate::accel::bvh::{new_ray, BuildQuality, Bvh};
-
-    /// Every compiled copy this CPU runs.
-    fn copies() -> Vec<Simd> {
-        [Simd::Portable, Simd::Avx2]
-            .into_iter()
-            .filter(|s| s.available())
-            .collect()
-    }
-
-    /// A hit bit for bit.
-    fn bits(h: &Option<Hit>) -> Option<[u32; 5]> {
-        h.map(|h| {
-            [
-                h.t.to_bits(),
-                h.u.to_bits(),
-                h.v.to_bits(),
-                h.triangle,
-                h.slot,
-            ]
-        })
-    }
-
-    /// Asserts that packets give exactly `closest_hit`'s answer for every ray, in every copy;
-    /// returns how many rays hit.
-    fn assert_packets_match(bvh: &Bvh, rays: &[Ray]) -> usize {
-        let single: Vec<_> = rays.iter().map(|r| bits(&bvh.closest_hit(r))).collect();
-        for simd in copies() {
-            let mut hits = vec![None; rays.len()];
-            bvh.closest_hits_with(simd, rays, &mut hits);
-            for (i, (h, s)) in hits.iter().zip(&single).enumerate() {
-                assert_eq!(bits(h), *s, "{simd:?} ray {i}: {:?}", rays[i]);
-            }
-        }
-        single.iter().filter(|s| s.is_some()).count()
-    }
-
-    fn point(rng: &mut Rng, half: f32) -> Vec3A {
-        Vec3A::new(rng.f32() - 0.5, rng.f32() - 0.5, rng.f32() - 0.5) * (2.0 * half)
-    }
-
-    /// The rays of a `side` x `side` pinhole tile from `eye` toward `at`, `spread` wide.
-    fn tile(eye: Vec3A, at: Vec3A, side: usize, spread: f32) -> Vec<Ray> {
-        let f = (at - eye).normalize();
-        let (u, v) = f.any_orthonormal_pair();
-        (0..side * side)
-            .map(|i| {
-                let (x, y) = (
-                    (i % side) as f32 / side as f32,
-                    (i / side) as f32 / side as f32,
-                );
-                let d = f + spread * ((x - 0.5) * u + (y - 0.5) * v);
-                new_ray(eye, d.normalize(), 0.0, f32::INFINITY)
-            })
-            .collect()
-    }
-
-    #[test]
-    fn coherent_tiles_match_single_rays() {
-        let tris = sphere_tris(40);
-        let bvh = Bvh::build(&tris, BuildQuality::Fast);
-        let mut rng = Rng(5);
-        let mut hit = 0;
-        for k in 0..150 {
-            let eye = point(&mut rng, 4.0);
-            let eye = if eye.length() < 1.5 { eye * 3.0 } else { eye };
-            let at = point(&mut rng, 0.8);
-            hit += assert_packets_match(&bvh, &tile(eye, at, 8, 0.02 + 0.3 * (k % 5) as f32));
-        }
-        assert!(hit > 3000, "{hit} hits");
-    }
-
-    #[test]
-    fn tiles_over_a_dense_mesh_match_single_rays() {
-        // 4 x 160 x 320 triangles, about 10 per ray's footprint: the packets diverge below the
-        // top levels, and most leaves are entered by one or two rays.
-        let tris = sphere_tris(160);
-        let bvh = Bvh::build(&tris, BuildQuality::Fast);
-        let mut rng = Rng(17);
-        for k in 0..12 {
-            let eye = point(&mut rng, 1.0).normalize() * 3.0;
-            let rays = tile(eye, point(&mut rng, 0.2), 8, 0.2 + 0.01 * k as f32);
-            assert_eq!(assert_packets_match(&bvh, &rays), 64, "tile {k}");
-            let mut hits = vec![None; rays.len()];
-            bvh.closest_hits(&rays, &mut hits);
-            let mut hit: Vec<u32> = hits.iter().flatten().map(|h| h.triangle).collect();
-            hit.sort_unstable();
-            hit.dedup();
-            assert!(hit.len() > 40, "tile {k}: {} distinct triangles", hit.len());
-        }
-    }
-
-    #[test]
-    fn incoherent_rays_match_single_rays() {
-        let tris = sphere_tris(24);
-        let bvh = Bvh::build(&tris, BuildQuality::Fast);
-        let mut rng = Rng(11);
-        // 64 random origins and directions per packet (mixed axis permutations), plus sizes
-        // that leave partial packets and partial chunks.
-        for n in [64, 1, 7, 8, 9, 63, 65, 130, 200] {
-            let rays: Vec<Ray> = (0..n)
-                .map(|_| {
-                    let o = point(&mut rng, 3.0);
-                    let d = (point(&mut rng, 0.6) - o).normalize();
-                    new_ray(o, d, 0.0, f32::INFINITY)
-                })
-                .collect();
-            assert_packets_match(&bvh, &rays);
-            // And the packet's answer is the brute-force closest hit.
-            let mut hits = vec![None; n];
-            bvh.closest_hits(&rays, &mut hits);
-            for (r, h) in rays.iter().zip(&hits) {
-                assert_eq!(h.map(|h| (h.t, h.triangle)), brute_force(&tris, r));
-            }
-        }
-    }
-
-    #[test]
-    fn rays_from_inside_grazing_and_ranged_match_single_rays() {
-        let tris = sphere_tris(32);
-        let bvh = Bvh::build(&tris, BuildQuality::Fast);
-        let mut rng = Rng(23);
-        // From inside the sphere: every ray hits.
-        let inside = tile(Vec3A::new(0.1, -0.2, 0.3), Vec3A::X, 8, 1.5);
-        assert_eq!(assert_packets_match(&bvh, &inside), 64);
-        // Grazing: tangent to the sphere, offsets around the silhouette.
-        let mut grazing = Vec::new();
-        for i in 0..256 {
-            let r = 1.0 + (i as f32 - 128.0) * 1e-4;
-            let a = rng.f32() * std::f32::consts::TAU;
-            let o = Vec3A::new(r * a.cos(), r * a.sin(), -3.0);
-            grazing.push(new_ray(o, Vec3A::Z, 0.0, f32::INFINITY));
-        }
-        assert!(assert_packets_match(&bvh, &grazing) > 50);
-        // tmin and tmax honoured: random intervals through the sphere.
-        let mut ranged = Vec::new();
-        for _ in 0..256 {
-            let tmin = rng.f32() * 3.0;
-            let tmax = tmin + rng.f32() * 3.0;
-            ranged.push(new_ray(
-                Vec3A::new(0.0, 0.0, -3.0),
-                (point(&mut rng, 0.4) + 3.0 * Vec3A::Z).normalize(),
-                tmin,
-                tmax,
-            ));
-        }
-        let hit = assert_packets_match(&bvh, &ranged);
-        assert!(hit > 20 && hit < 236, "{hit}");
-        for r in &ranged {
-            if let Some(h) = bvh.closest_hit(r) {
-                assert!(h.t > r.tmin && h.t <= r.tmax * (1.0 + 1e-6), "{h:?} {r:?}");
-            }
-        }
-    }
-
-    #[test]
-    fn rays_through_a_fans_shared_vertex_always_hit() {
-        // A fan of 12 triangles around (0.3, -0.2, 0.1), tilted, and rays aimed at the centre.
-        let c = Vec3A::new(0.3, -0.2, 0.1);
-        let ring = |k: usize| {
-            let a = k as f32 * std::f32::consts::TAU / 12.0;
-            c + Vec3A::new(a.cos(), a.sin(), 0.3 * a.cos())
-        };
-        let tris: Vec<_> = (0..12).map(|k| [c, ring(k), ring(k + 1)]).collect();
-        let bvh = Bvh::build(&tris, BuildQuality::Fast);
-        let mut rng = Rng(41);
-        let rays: Vec<Ray> = (0..200)
-            .map(|i| {
-                let side = if i % 2 == 0 { 2.0 } else { -2.0 };
-                let o = c + Vec3A::new(rng.f32() - 0.5, rng.f32() - 0.5, side);
-                new_ray(o, (c - o).normalize(), 0.0, f32::INFINITY)
-            })
-            .collect();
-        assert_eq!(assert_packets_match(&bvh, &rays), rays.len());
-    }
-
-    #[test]
-    fn empty_bvh_hits_nothing() {
-        let bvh = Bvh::build(&[], BuildQuality::Fast);
-        let rays = tile(Vec3A::Z, Vec3A::ZERO, 8, 0.5);
-        let mut hits = vec![None; rays.len()];
-        for simd in copies() {
-            hits.fill(Some(Hit {
-                t: 1.0,
-                u: 0.0,
-                v: 0.0,
-                triangle: 0,
-                slot: 0,
-            }));
-            bvh.closest_hits_with(simd, &rays, &mut hits);
-            assert!(hits.iter().all(Option::is_none));
         }
     }
 }

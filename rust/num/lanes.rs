@@ -1,5 +1,11 @@
-//! Eight f32 lanes: the vector type of the packet code (`packet.rs`), in two implementations
-//! with identical IEEE results: `Avx` (one AVX register) and `Portable` (plain Rust loops).
+//! Eight f32 lanes, the vector type of all eight-wide code, in two implementations with
+//! identical IEEE results: `Avx` (one AVX register) and `Portable` (plain Rust loops).
+//!
+//! Data flow: the camera makes its rays eight at a time over `Lanes` (`scene/camera.rs`), the
+//! packet traversal tests 8 rays or 8 triangles at once (`accel/packet.rs`), and the shading
+//! model runs on eight hits through `Real` (`num/real.rs`, `shade/batch.rs`). Each caller
+//! compiles its code twice, over `Avx` inside a `#[target_feature(enable = "avx2")]` function
+//! and over `Portable`, and `num/simd.rs` picks one at run time.
 //!
 //! Every operation is one correctly rounded IEEE operation per lane (no FMA, no approximate
 //! reciprocal), so code written once over `Lanes` computes bit for bit what the scalar code
@@ -12,7 +18,7 @@
 
 use glam::Vec3A;
 
-/// Eight lanes of f32 with the operations the packet traversal needs.
+/// Eight lanes of f32 with the operations the eight-wide code needs.
 pub(crate) trait Lanes: Copy {
     fn splat(x: f32) -> Self;
     fn load(a: &[f32; 8]) -> Self;
@@ -198,9 +204,10 @@ mod avx {
     pub(crate) struct Avx(__m256);
 
     // SAFETY (every method): the intrinsics need AVX; `Avx` values are only made in code that
-    // runs inside `packet::trace_avx2`, which is called only after `is_x86_feature_detected!
-    // ("avx2")` returned true. Loads and stores go through references to `[f32; 8]`
-    // (unaligned forms, 32 bytes in bounds).
+    // runs inside a `#[target_feature(enable = "avx2")]` function (`packet::trace_avx2` and
+    // its kind in `scene/camera.rs` and `shade/batch.rs`), which is called only after
+    // `is_x86_feature_detected!("avx2")` returned true. Loads and stores go through
+    // references to `[f32; 8]` (unaligned forms, 32 bytes in bounds).
     impl Lanes for Avx {
         #[inline(always)]
         fn splat(x: f32) -> Self {
@@ -313,8 +320,8 @@ mod avx {
         }
         /// Points `l` and `l + 4` side by side in one register per `l < 4`, then a 4x4
         /// transpose within each 128-bit half: 4 inserts and 7 shuffles instead of 24 scalar
-        /// stores read back as 3 vectors. Packet trace with a leaf's triangles transposed so,
-        /// 1 thread: 4M-triangle knot 0.120 -> 0.111 s, bunny 0.040 -> 0.039 s.
+        /// stores read back as 3 vectors, which makes the 4M-triangle knot's packet trace
+        /// (one leaf transposed per visit) about 8% faster.
         #[inline(always)]
         fn transpose(p: [Vec3A; 8]) -> [Self; 3] {
             let m = |l: usize| __m128::from(p[l]);

@@ -1,7 +1,12 @@
 //! The film: one buffer per requested output, and the disjoint row bands the workers fill.
 //!
-//! Buffers are plain row-major `Vec`s (row 0 at the top) so `python.rs` hands them to NumPy
-//! without a copy. An output that was not requested has an empty buffer and costs nothing.
+//! Data flow: `render::render` allocates a `Frame` for the plan's outputs and splits it into
+//! `Band`s one tile high, the unit of parallel work; the tile loop (`render/band.rs`,
+//! `render/tile.rs`) writes each tile's pixels into its band; the finished `Frame` goes back
+//! to the caller, and `python/` hands its buffers to NumPy.
+//!
+//! Buffers are plain row-major `Vec`s (row 0 at the top) so that hand-over needs no copy. An
+//! output that is not requested has an empty buffer and costs nothing.
 
 use crate::render::plan::Outputs;
 use rayon::prelude::*;
@@ -60,7 +65,7 @@ pub fn split<T>(buf: &mut [T], per: usize, n: usize) -> Vec<&mut [T]> {
 }
 
 /// `len` copies of `value`, written by the current rayon pool's threads: a 1080p colour buffer
-/// is 25 MB, and filling it on one thread took about 5% of a bunny frame at 2 threads.
+/// is 25 MB, and filling it on one thread would cost about 5% of a bunny frame at 2 threads.
 fn filled<T: Copy + Send + Sync>(value: T, len: usize) -> Vec<T> {
     let mut v = Vec::with_capacity(len);
     v.par_extend(rayon::iter::repeat_n(value, len));

@@ -8,6 +8,11 @@
 //!
 //! `Sampler::Random` (independent uniform positions, the baseline stratification is measured
 //! against) and the sample order of adaptive sampling (`adaptive_order`) live here too.
+//!
+//! Data flow: `python/` parses the user's sampler name (`Sampler::parse`) into the `Plan`
+//! (`render/plan.rs`, which also takes `adaptive_order` once per render); the tile loop
+//! (`render/tile.rs`) asks `sampled_offset` for each camera ray's position in its pixel, and
+//! `precise.rs` asks the same functions, so both precisions sample the same points.
 
 /// How sample positions are spread over a pixel.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]

@@ -9,7 +9,7 @@ use std::time::Instant;
 use glam::Vec3A;
 use obvhs::ray::Ray;
 
-use crate::accel::bvh::{new_ray, Hit};
+use crate::accel::triangle::{new_ray, Hit};
 use crate::accel::geometry::Geometry;
 use crate::num::real::V3;
 use crate::render::adaptive::PixelSum;

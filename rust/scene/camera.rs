@@ -10,7 +10,7 @@
 use glam::{DVec3, Vec3A};
 use obvhs::ray::Ray;
 
-use crate::accel::bvh::new_ray;
+use crate::accel::triangle::new_ray;
 #[cfg(target_arch = "x86_64")]
 use crate::num::lanes::Avx;
 use crate::num::lanes::{Lanes, Portable};

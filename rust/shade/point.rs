@@ -8,7 +8,7 @@
 use glam::Vec3A;
 use obvhs::ray::Ray;
 
-use crate::accel::bvh::{new_ray, offset_origin, Hit};
+use crate::accel::triangle::{new_ray, offset_origin, Hit};
 use crate::accel::geometry::Geometry;
 use crate::num::real::V3;
 use crate::num::simd::Simd;
