@@ -25,8 +25,8 @@ pub mod shade;
 mod python;
 
 pub use accel::bvh::{BuildQuality, Bvh};
-pub use accel::triangle::Hit;
 pub use accel::geometry::{check_transform, Geometry, Instance};
+pub use accel::triangle::Hit;
 pub use error::{Error, Result};
 pub use num::simd::Simd;
 pub use render::film::Frame;

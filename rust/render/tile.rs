@@ -9,8 +9,8 @@ use std::time::Instant;
 use glam::Vec3A;
 use obvhs::ray::Ray;
 
-use crate::accel::triangle::{new_ray, Hit};
 use crate::accel::geometry::Geometry;
+use crate::accel::triangle::{new_ray, Hit};
 use crate::num::real::V3;
 use crate::render::adaptive::PixelSum;
 use crate::render::film::Band;

@@ -8,8 +8,8 @@
 use glam::Vec3A;
 use obvhs::ray::Ray;
 
-use crate::accel::triangle::{new_ray, offset_origin, Hit};
 use crate::accel::geometry::Geometry;
+use crate::accel::triangle::{new_ray, offset_origin, Hit};
 use crate::num::real::V3;
 use crate::num::simd::Simd;
 use crate::render::plan::{
