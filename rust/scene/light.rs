@@ -67,7 +67,7 @@ fn check3(name: &str, v: [f64; 3], nonneg: bool) -> Result<DVec3> {
     }
 }
 
-fn unit(name: &str, v: [f64; 3]) -> Result<Vec3A> {
+fn unit_direction(name: &str, v: [f64; 3]) -> Result<Vec3A> {
     let d = check3(name, v, false)?;
     if d.length() == 0.0 {
         return Err(Error::value(name, "must not be the zero vector"));
@@ -103,7 +103,7 @@ impl Light {
     /// Validated directional light; `direction` is the way light travels.
     pub fn directional(direction: [f64; 3], intensity: [f64; 3]) -> Result<Self> {
         Ok(Light::Directional {
-            to_light: -unit("direction", direction)?,
+            to_light: -unit_direction("direction", direction)?,
             intensity: f32x3("intensity", check3("intensity", intensity, true)?)?,
         })
     }
@@ -141,7 +141,7 @@ impl Light {
         }
         Ok(Light::Spot {
             position: f32x3("position", check3("position", position, false)?)?,
-            axis: unit("direction", direction)?,
+            axis: unit_direction("direction", direction)?,
             intensity: f32x3("intensity", check3("intensity", intensity, true)?)?,
             attenuation: f32x3("attenuation", check3("attenuation", attenuation, true)?)?
                 .to_array(),

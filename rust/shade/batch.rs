@@ -321,7 +321,7 @@ mod tests {
             self.0 ^= self.0 << 17;
             (self.0 >> 40) as f32 / (1u64 << 24) as f32
         }
-        fn unit(&mut self) -> Vec3A {
+        fn direction(&mut self) -> Vec3A {
             loop {
                 let v = Vec3A::new(self.next(), self.next(), self.next()) * 2.0 - Vec3A::ONE;
                 if v.length_squared() > 0.01 {
@@ -419,8 +419,8 @@ mod tests {
             let len = 1 + round % WIDTH;
             for lane in 0..len {
                 let m = &materials[(round + lane) % materials.len()];
-                let normal = rng.unit();
-                let mut to_eye = rng.unit();
+                let normal = rng.direction();
+                let mut to_eye = rng.direction();
                 if normal.dot(to_eye) < 0.0 {
                     to_eye = -to_eye;
                 }
@@ -428,7 +428,7 @@ mod tests {
                 let point = if round % 4 == 0 && lane == 0 {
                     Vec3A::ZERO
                 } else {
-                    rng.unit() * 2.0
+                    rng.direction() * 2.0
                 };
                 batch.push(point, [normal, normal], to_eye, m, plan.ambient);
                 points.push((

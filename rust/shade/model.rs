@@ -127,6 +127,10 @@ pub fn spot_falloff<R: Real>(
 ) -> (R, R::Mask) {
     let cos = R::c(0.0).sub(to_light.dot(axis));
     let inside = R::and_not(valid, cos.lt(R::splat(cos_cutoff)));
+    if R::bits(inside) == 0 {
+        // No lane in the cone: the light is skipped, its power never needed.
+        return (R::c(0.0), inside);
+    }
     let fspot = R::pow01(cos.max(R::c(0.0)).min(R::c(1.0)), R::splat(exponent));
     (fspot, inside)
 }
@@ -354,10 +358,18 @@ pub fn shadow_ray<R: Real>(geometric: V3<R>, to_light: V3<R>, distance: R) -> (V
 #[inline(always)]
 pub fn mirror_ray<R: Real>(p: &ShadingPoint<R>) -> V3<R> {
     let d = p.to_eye.neg();
-    let mirror = |n: V3<R>| d.sub(n.scale(R::c(2.0).mul(d.dot(n))));
-    let r = mirror(p.normal);
+    let r = mirror(d, p.normal);
     let below = R::c(0.0).ge(r.dot(p.geometric));
-    V3::select(below, mirror(p.geometric), r).normalize()
+    if R::bits(below) == 0 {
+        return r.normalize();
+    }
+    V3::select(below, mirror(d, p.geometric), r).normalize()
+}
+
+/// `d - 2 (d.n) n`.
+#[inline(always)]
+fn mirror<R: Real>(d: V3<R>, n: V3<R>) -> V3<R> {
+    d.sub(n.scale(R::c(2.0).mul(d.dot(n))))
 }
 
 /// `ke + ka Ia`.

@@ -182,7 +182,7 @@ impl<K: Kernel> Ctx<'_, K> {
         // reflected ray counts as escaped (background).
         if self.k.reflections() && m.reflects() {
             let reflected = if depth < plan.max_depth {
-                self.reflect(&s, depth, counts)
+                self.mirror(&s, depth, counts)
             } else {
                 plan.background
             };
@@ -199,7 +199,7 @@ impl<K: Kernel> Ctx<'_, K> {
     }
 
     /// Traces the mirror ray and shades what it sees (background on a miss).
-    fn reflect(&self, s: &Surface, depth: u32, counts: &mut Secondary) -> Vec3A {
+    fn mirror(&self, s: &Surface, depth: u32, counts: &mut Secondary) -> Vec3A {
         counts.reflection += 1;
         let ray = new_ray(
             offset_origin(s.at.point.into(), s.at.geometric.into()),
