@@ -1,13 +1,13 @@
 //! `precision="f64"`: the exact reference mode, every step of a render in double precision.
 //!
 //! The fast path stores triangles, lights and materials in f32 and traces a compressed f32 BVH;
-//! this module is its independent double-precision twin, used to measure what f32 costs in
-//! accuracy (`pt.accuracy_report`). Everything is f64 from the user's numbers on: instance
-//! transforms applied to the (f32) mesh vertices in f64, the same render space (world minus the
-//! bounds centre, times a power of two, both exact), a plain BVH2 with f64 boxes (object-median
-//! splits; build speed and tree quality matter little here), the watertight Woop-Benthin-Wald
-//! test in f64, camera rays, lights and the Blinn-Phong sum in f64. The equation, the guards and
-//! the sample positions are the fast path's (README "Conventions", "Hard cases"), so the two
+//! this module holds the double-precision geometry and traversal used to measure what f32 costs
+//! in accuracy (`pt.accuracy_report`): instance transforms applied to the (f32) mesh vertices in
+//! f64, the same render space (world minus the bounds centre, times a power of two, both
+//! exact), a plain BVH2 with f64 boxes (object-median splits; build speed and tree quality
+//! matter little here) and the watertight Woop-Benthin-Wald test in f64. The traversal is its
+//! own, so an error in the fast trees cannot hide in the reference. Shading is the one model,
+//! `shade::model` over f64, with the fast path's guards and sample positions, so the two paths
 //! differ only by rounding. Per-term outputs and adaptive sampling are not part of this mode.
 
 use std::sync::atomic::Ordering;
@@ -24,6 +24,7 @@ use crate::render::sample::{self, Sampler};
 use crate::render::Progress;
 use crate::scene::mesh::Mesh;
 use crate::shade::model::{self, Coefficients, Occluder, Reach, ShadingPoint};
+use crate::shade::point::Surface;
 
 /// Triangles per BVH leaf, at most.
 const LEAF: usize = 4;
@@ -56,7 +57,7 @@ pub struct PreciseGeometry {
 
 /// A ray in f64 render space; `dir` is unit length.
 #[derive(Clone, Copy, Debug)]
-struct Ray {
+struct Ray64 {
     origin: DVec3,
     dir: DVec3,
     tmax: f64,
@@ -64,7 +65,7 @@ struct Ray {
 
 /// A closest hit: distance, barycentrics of vertices 1 and 2, leaf slot.
 #[derive(Clone, Copy, Debug)]
-struct Hit {
+struct Hit64 {
     t: f64,
     u: f64,
     v: f64,
@@ -142,22 +143,22 @@ impl PreciseGeometry {
     }
 
     /// The closest hit in `(0, ray.tmax)`; equal distances go to the smaller triangle index.
-    fn closest_hit(&self, ray: &Ray) -> Option<Hit> {
+    fn closest_hit(&self, ray: &Ray64) -> Option<Hit64> {
         self.traverse(ray, false)
     }
 
     /// True when anything lies along `ray` in `(0, ray.tmax)`.
-    fn occluded(&self, ray: &Ray) -> bool {
+    fn occluded(&self, ray: &Ray64) -> bool {
         self.traverse(ray, true).is_some()
     }
 
-    fn traverse(&self, ray: &Ray, any: bool) -> Option<Hit> {
+    fn traverse(&self, ray: &Ray64, any: bool) -> Option<Hit64> {
         if self.nodes.is_empty() {
             return None;
         }
         let shear = Shear::new(ray.dir);
         let inv = DVec3::ONE / ray.dir;
-        let mut best: Option<Hit> = None;
+        let mut best: Option<Hit64> = None;
         let mut tmax = ray.tmax;
         let mut stack = [0u32; 128];
         let mut top = 1;
@@ -182,7 +183,7 @@ impl PreciseGeometry {
                     Some(b) => t < b.t || (t == b.t && self.ids[slot] < self.ids[b.slot]),
                 };
                 if closer {
-                    best = Some(Hit { t, u, v, slot });
+                    best = Some(Hit64 { t, u, v, slot });
                     tmax = t;
                     if any {
                         return best;
@@ -295,7 +296,7 @@ impl Shear {
 }
 
 /// Watertight ray/triangle test in f64: `(t, u, v)` for `t` in `(0, tmax]`.
-fn intersect(ray: &Ray, sh: &Shear, tri: &[DVec3; 3]) -> Option<(f64, f64, f64)> {
+fn intersect(ray: &Ray64, sh: &Shear, tri: &[DVec3; 3]) -> Option<(f64, f64, f64)> {
     let [kx, ky, kz] = sh.k;
     let rel = tri.map(|p| p - ray.origin);
     let xy = rel.map(|p| (p[kx] - sh.s.x * p[kz], p[ky] - sh.s.y * p[kz]));
@@ -427,13 +428,6 @@ pub struct PreciseFrame {
     pub rays: [u64; 3],
 }
 
-/// A shading point and the face it lies on.
-struct Surface {
-    at: ShadingPoint<f64>,
-    instance: usize,
-    face: usize,
-}
-
 /// Per-thread counts of shadow and reflection rays.
 #[derive(Default)]
 struct Counts {
@@ -443,7 +437,7 @@ struct Counts {
 
 impl PreciseGeometry {
     /// Resolves a hit into a shading point (`model::shading_point`, the fast path's rule).
-    fn surface(&self, ray: &Ray, hit: &Hit) -> Surface {
+    fn surface(&self, ray: &Ray64, hit: &Hit64) -> Surface<f64> {
         let tri = self.tris[hit.slot].map(V3::from);
         let (instance, face) = self.locate(self.ids[hit.slot]);
         let smooth = self.normals[instance].as_ref().map(|ns| {
@@ -531,7 +525,7 @@ impl Occluder<f64> for Shadows<'_> {
     fn unoccluded(&mut self, p: &ShadingPoint<f64>, reach: &Reach<f64>, lit: u32) -> u32 {
         self.counts.shadow += 1;
         let (side, tmax) = model::shadow_ray(p.geometric, reach.to_light, reach.distance);
-        let shadow = Ray {
+        let shadow = Ray64 {
             origin: offset(p.point.into(), side.into()),
             dir: reach.to_light.into(),
             tmax,
@@ -545,7 +539,13 @@ impl Occluder<f64> for Shadows<'_> {
 }
 
 impl Shader<'_> {
-    fn shade(&self, ray: &Ray, hit: &Hit, depth: u32, counts: &mut Counts) -> (DVec3, Surface) {
+    fn shade(
+        &self,
+        ray: &Ray64,
+        hit: &Hit64,
+        depth: u32,
+        counts: &mut Counts,
+    ) -> (DVec3, Surface<f64>) {
         let s = self.geometry.surface(ray, hit);
         let plan = self.plan;
         let m = &plan.materials[s.instance];
@@ -574,7 +574,7 @@ impl Shader<'_> {
         if m.reflectivity.max_element() > 0.0 && plan.max_depth > 0 {
             let reflected = if depth < plan.max_depth {
                 counts.reflection += 1;
-                let mirror = Ray {
+                let mirror = Ray64 {
                     origin: offset(s.at.point.into(), s.at.geometric.into()),
                     dir: model::mirror_ray(&s.at).into(),
                     tmax: f64::INFINITY,
@@ -625,7 +625,7 @@ pub fn render(
     let ray = |x: f64, y: f64| {
         let sx = (2.0 * x / w as f64 - 1.0) * tw;
         let sy = (1.0 - 2.0 * y / h as f64) * th;
-        Ray {
+        Ray64 {
             origin: plan.eye,
             dir: (plan.forward + sx * plan.right + sy * plan.up).normalize(),
             tmax: f64::INFINITY,
@@ -746,7 +746,7 @@ mod tests {
                 DVec3::new(rng.f32().into(), rng.f32().into(), rng.f32().into()) - 0.5
             };
             let o = r3(&mut rng) * 4.0;
-            let ray = Ray {
+            let ray = Ray64 {
                 origin: o,
                 dir: (r3(&mut rng) - o).normalize(),
                 tmax: f64::INFINITY,
@@ -774,7 +774,7 @@ mod tests {
             world_from_object: DMat4::IDENTITY,
         };
         let g = PreciseGeometry::build(&[flat], DVec3::ZERO, 1.0);
-        let ray = Ray {
+        let ray = Ray64 {
             origin: DVec3::new(0.5, 0.0, 1.0),
             dir: -DVec3::Z,
             tmax: f64::INFINITY,

@@ -20,11 +20,11 @@ use crate::scene::light::Light;
 use crate::shade::kernel::Kernel;
 use crate::shade::model::{self, Occluder, Reach, ShadingPoint};
 
-/// A shading point and the face it lies on.
+/// A shading point and the face it lies on (f32 here; f64 in `precise.rs`).
 #[derive(Clone, Copy, Debug)]
-pub(crate) struct Surface {
+pub(crate) struct Surface<R = f32> {
     /// Position, normals and `V` in render space.
-    pub(crate) at: ShadingPoint<f32>,
+    pub(crate) at: ShadingPoint<R>,
     /// Instance index.
     pub(crate) instance: usize,
     /// Face index within the instance's mesh.
