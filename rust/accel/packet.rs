@@ -278,7 +278,7 @@ impl PacketBvh {
         } else {
             Simd::Portable
         };
-        let scene = Scene {
+        let scene = Traversed {
             bvh: self,
             tris,
             ids,
@@ -295,7 +295,7 @@ impl PacketBvh {
 }
 
 /// What a packet traverses: the tree and the triangles it names.
-struct Scene<'a> {
+struct Traversed<'a> {
     bvh: &'a PacketBvh,
     /// Triangles by leaf slot.
     tris: &'a [[Vec3A; 3]],
@@ -306,18 +306,18 @@ struct Scene<'a> {
 /// The AVX2 copy: `trace` over `Avx` lanes, compiled with AVX2 enabled.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-unsafe fn trace_avx2(scene: &Scene, rays: &[Ray], hits: &mut [Option<Hit>]) {
+unsafe fn trace_avx2(scene: &Traversed, rays: &[Ray], hits: &mut [Option<Hit>]) {
     trace::<Avx>(scene, rays, hits);
 }
 
 /// The portable copy.
-fn trace_portable(scene: &Scene, rays: &[Ray], hits: &mut [Option<Hit>]) {
+fn trace_portable(scene: &Traversed, rays: &[Ray], hits: &mut [Option<Hit>]) {
     trace::<Portable>(scene, rays, hits);
 }
 
 /// One packet, start to finish; inlined into each compiled copy.
 #[inline(always)]
-fn trace<V: Lanes>(scene: &Scene, rays: &[Ray], hits: &mut [Option<Hit>]) {
+fn trace<V: Lanes>(scene: &Traversed, rays: &[Ray], hits: &mut [Option<Hit>]) {
     let mut p = Packet::new::<V>(rays);
     obvhs::fast_stack!((u32, u32), (48, 96), scene.bvh.depth + 1, stack, {
         p.traverse::<V>(scene, &mut stack)
@@ -513,7 +513,7 @@ struct LeafLanes<V> {
 impl<V: Lanes> LeafLanes<V> {
     /// The triangles of `leaf` (1 to 8 consecutive slots).
     #[inline(always)]
-    fn new(scene: &Scene, leaf: &Node) -> Self {
+    fn new(scene: &Traversed, leaf: &Node) -> Self {
         let (first, count) = (leaf.first as usize, leaf.count as usize);
         debug_assert!((1..=LANES).contains(&count));
         let (tris, ids) = (
@@ -698,7 +698,7 @@ impl<'a> Packet<'a> {
 
     /// Ranged traversal of the whole tree.
     #[inline(always)]
-    fn traverse<V: Lanes>(&mut self, scene: &Scene, stack: &mut impl FastStack<(u32, u32)>) {
+    fn traverse<V: Lanes>(&mut self, scene: &Traversed, stack: &mut impl FastStack<(u32, u32)>) {
         let nodes = &scene.bvh.nodes;
         stack.push((0, 0));
         while let Some((index, from)) = stack.pop() {
@@ -768,7 +768,7 @@ impl<'a> Packet<'a> {
     /// or tied with it) are rare: they are offered one by one, so exact ties compare triangle
     /// indices.
     #[inline(always)]
-    fn intersect_leaf<V: Lanes>(&mut self, c: usize, l: usize, leaf: &LeafLanes<V>, scene: &Scene) {
+    fn intersect_leaf<V: Lanes>(&mut self, c: usize, l: usize, leaf: &LeafLanes<V>, scene: &Traversed) {
         if self.scalar[c] >> l & 1 != 0 {
             for j in 0..leaf.count {
                 self.intersect_exact(c, l, scene, leaf.first + j as u32);
@@ -810,7 +810,7 @@ impl<'a> Packet<'a> {
 
     /// The scalar `intersect` of lane `l` of chunk `c` against the triangle at `slot`.
     #[inline(never)]
-    fn intersect_exact(&mut self, c: usize, l: usize, scene: &Scene, slot: u32) {
+    fn intersect_exact(&mut self, c: usize, l: usize, scene: &Traversed, slot: u32) {
         let ray = &self.rays[c * LANES + l];
         let tri = &scene.tris[slot as usize];
         if let Some(h) = intersect(ray, &RayShear::new(ray.direction), tri) {
