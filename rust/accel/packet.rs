@@ -49,10 +49,9 @@ use glam::Vec3A;
 use obvhs::{bvh2::Bvh2, faststack::FastStack, ray::Ray};
 
 use crate::accel::triangle::{closer, cull_bound, intersect, Hit, RayShear, ROBUST_FAR};
-#[cfg(target_arch = "x86_64")]
-use crate::num::lanes::Avx;
-use crate::num::lanes::{Lanes, Portable};
-use crate::num::simd::Simd;
+use crate::num::lanes::Lanes;
+use crate::num::real::Wide;
+use crate::num::simd::{LaneFn, Simd};
 
 /// Rays per packet: one 8x8 tile.
 pub const PACKET: usize = 64;
@@ -284,12 +283,11 @@ impl PacketBvh {
             ids,
         };
         for (rays, hits) in rays.chunks(PACKET).zip(hits.chunks_mut(PACKET)) {
-            match simd {
-                #[cfg(target_arch = "x86_64")]
-                // SAFETY: `available` checked that this CPU has AVX2.
-                Simd::Avx2 => unsafe { trace_avx2(&scene, rays, hits) },
-                _ => trace_portable(&scene, rays, hits),
-            }
+            simd.run(TracePacket {
+                scene: &scene,
+                rays,
+                hits,
+            });
         }
     }
 }
@@ -303,16 +301,19 @@ struct Traversed<'a> {
     ids: &'a [u32],
 }
 
-/// The AVX2 copy: `trace` over `Avx` lanes, compiled with AVX2 enabled.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-unsafe fn trace_avx2(scene: &Traversed, rays: &[Ray], hits: &mut [Option<Hit>]) {
-    trace::<Avx>(scene, rays, hits);
+/// `trace` as code over the lanes.
+struct TracePacket<'a, 's> {
+    scene: &'a Traversed<'s>,
+    rays: &'a [Ray],
+    hits: &'a mut [Option<Hit>],
 }
 
-/// The portable copy.
-fn trace_portable(scene: &Traversed, rays: &[Ray], hits: &mut [Option<Hit>]) {
-    trace::<Portable>(scene, rays, hits);
+impl LaneFn for TracePacket<'_, '_> {
+    type Output = ();
+    #[inline(always)]
+    fn run<V: Wide>(self) {
+        trace::<V>(self.scene, self.rays, self.hits);
+    }
 }
 
 /// One packet, start to finish; inlined into each compiled copy.
@@ -768,7 +769,13 @@ impl<'a> Packet<'a> {
     /// or tied with it) are rare: they are offered one by one, so exact ties compare triangle
     /// indices.
     #[inline(always)]
-    fn intersect_leaf<V: Lanes>(&mut self, c: usize, l: usize, leaf: &LeafLanes<V>, scene: &Traversed) {
+    fn intersect_leaf<V: Lanes>(
+        &mut self,
+        c: usize,
+        l: usize,
+        leaf: &LeafLanes<V>,
+        scene: &Traversed,
+    ) {
         if self.scalar[c] >> l & 1 != 0 {
             for j in 0..leaf.count {
                 self.intersect_exact(c, l, scene, leaf.first + j as u32);

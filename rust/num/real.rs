@@ -80,6 +80,12 @@ pub trait Real: Copy {
     fn pow01(x: Self, y: Self) -> Self;
 }
 
+/// The lane types: `Lanes` that are also the model's `Real`.
+pub(crate) trait Wide: Lanes + Real<Mask = Self, Scalar = f32> {}
+impl Wide for Portable {}
+#[cfg(target_arch = "x86_64")]
+impl Wide for Avx {}
+
 macro_rules! scalar_real {
     ($t:ty, $tiny:expr, $shorten:expr) => {
         impl Real for $t {

@@ -1,12 +1,34 @@
 //! Which compiled copy of the lane code runs: AVX2 where the CPU has it, else the portable one.
 //!
 //! The packet traversal, the camera's ray generation and the eight-lane shading are each
-//! compiled twice over `Lanes` (`lanes.rs`): once for the target's baseline and once inside a
-//! `#[target_feature(enable = "avx2")]` function. `Simd::detect` picks one per process.
+//! written once over the lanes (a `LaneFn`) and compiled twice by `Simd::run`: for the target's
+//! baseline, and inside a `#[target_feature(enable = "avx2")]` function, into which the
+//! `#[inline(always)]` body and every lane operation it calls are inlined. `Simd::detect` picks
+//! one copy per process.
 
 use std::sync::OnceLock;
 
-/// Which compiled copy of the packet code runs.
+#[cfg(target_arch = "x86_64")]
+use crate::num::lanes::Avx;
+use crate::num::lanes::Portable;
+use crate::num::real::Wide;
+
+/// Code written once over the lanes, run in the copy a `Simd` names (`Simd::run`).
+pub(crate) trait LaneFn {
+    /// What the code returns.
+    type Output;
+    /// The body for lanes `V`; `#[inline(always)]` in every impl, so each copy gets its own.
+    fn run<V: Wide>(self) -> Self::Output;
+}
+
+/// The AVX2 copy of `f`.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn run_avx2<F: LaneFn>(f: F) -> F::Output {
+    f.run::<Avx>()
+}
+
+/// Which compiled copy of the lane code runs.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Simd {
     /// Baseline x86-64 (SSE2) or the target's default: runs everywhere.
@@ -28,6 +50,17 @@ impl Simd {
                 Simd::Portable
             }
         })
+    }
+
+    /// Runs `f` in this copy (the portable one where this CPU lacks AVX2).
+    #[inline]
+    pub(crate) fn run<F: LaneFn>(self, f: F) -> F::Output {
+        match self {
+            #[cfg(target_arch = "x86_64")]
+            // SAFETY: the CPU has AVX2 (checked by `available`, a cached feature bit).
+            Simd::Avx2 if self.available() => unsafe { run_avx2(f) },
+            _ => f.run::<Portable>(),
+        }
     }
 
     /// True when this CPU can run this copy.

@@ -13,11 +13,9 @@
 
 use glam::Vec3A;
 
-#[cfg(target_arch = "x86_64")]
-use crate::num::lanes::Avx;
-use crate::num::lanes::{Lanes, Portable};
-use crate::num::real::{Real, V3};
-use crate::num::simd::Simd;
+use crate::num::lanes::Lanes;
+use crate::num::real::{Wide, V3};
+use crate::num::simd::{LaneFn, Simd};
 use crate::render::plan::{Plan, SceneLight};
 use crate::scene::material::{Material, SpecularModel};
 use crate::shade::kernel::Kernel;
@@ -155,12 +153,6 @@ fn put(dst: &mut [F8; 3], l: usize, v: Vec3A) {
 /// the unit direction toward the light and the light's distance.
 pub(crate) type Occluded<'a> = dyn FnMut(Vec3A, Vec3A, Vec3A, f32) -> bool + 'a;
 
-/// The lane types: `Lanes` that are also the model's `Real`.
-pub(crate) trait Wide: Lanes + Real<Mask = Self, Scalar = f32> {}
-impl Wide for Portable {}
-#[cfg(target_arch = "x86_64")]
-impl Wide for Avx {}
-
 /// Three lanes vectors from structure-of-arrays storage.
 #[inline(always)]
 fn load<V: Wide>(a: &[F8; 3]) -> V3<V> {
@@ -177,9 +169,9 @@ fn store<V: Wide>(v: V3<V>) -> [F8; 3] {
     a
 }
 
-/// The local colour of each lane of `b`, per channel (lanes past `b.len` hold garbage).
-/// `occluded` traces one occlusion ray; it is called only for lit lanes of shadow-casting
-/// lights when the kernel has shadows.
+/// The local colour of each lane of `b`, per channel (lanes past `b.len` hold garbage), in
+/// `simd`'s copy. `occluded` traces one occlusion ray; it is called only for lit lanes of
+/// shadow-casting lights when the kernel has shadows.
 #[inline]
 pub(crate) fn shade<K: Kernel>(
     simd: Simd,
@@ -188,20 +180,28 @@ pub(crate) fn shade<K: Kernel>(
     b: &Batch,
     occluded: &mut Occluded,
 ) -> [F8; 3] {
-    match simd {
-        #[cfg(target_arch = "x86_64")]
-        // SAFETY: `Simd::Avx2` is only chosen (by `Simd::detect`, or by callers after
-        // `available`) where the CPU has AVX2.
-        Simd::Avx2 => unsafe { shade_avx2(k, plan, b, occluded) },
-        _ => shade_lanes::<Portable, K>(k, plan, b, occluded),
-    }
+    simd.run(ShadeBatch {
+        k,
+        plan,
+        b,
+        occluded,
+    })
 }
 
-/// The AVX2 copy of `shade_lanes`.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-unsafe fn shade_avx2<K: Kernel>(k: K, plan: &Plan, b: &Batch, occluded: &mut Occluded) -> [F8; 3] {
-    shade_lanes::<Avx, K>(k, plan, b, occluded)
+/// `shade_lanes` as code over the lanes.
+struct ShadeBatch<'a, 'o, K> {
+    k: K,
+    plan: &'a Plan,
+    b: &'a Batch,
+    occluded: &'a mut Occluded<'o>,
+}
+
+impl<K: Kernel> LaneFn for ShadeBatch<'_, '_, K> {
+    type Output = [F8; 3];
+    #[inline(always)]
+    fn run<V: Wide>(self) -> [F8; 3] {
+        shade_lanes::<V, K>(self.k, self.plan, self.b, self.occluded)
+    }
 }
 
 /// Shadow queries of a batch: the lit lanes' occlusion rays, one at a time through the
@@ -307,6 +307,9 @@ fn resolve<V: Wide, K: Kernel>(k: K, b: &Batch) -> ShadingPoint<V> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    #[cfg(target_arch = "x86_64")]
+    use crate::num::lanes::Avx;
+    use crate::num::lanes::Portable;
     use crate::num::real::pow01_lanes;
     use crate::render::plan::Options;
     use crate::scene::light::Light;
