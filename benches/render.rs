@@ -19,11 +19,11 @@ use rayon::prelude::*;
 use serde_json::Value;
 
 use phongtrace::scene::obj;
+use phongtrace::scene::place::{place, CameraSpec, LightKind, LightSpec, MaterialSpec, RenderSpec};
 
 use phongtrace::{
     check_transform, render, render_with, with_threads, BuildQuality, Camera, Frame, General,
-    Geometry, Hit, Instance, Light, Material, Options, Outputs, Plan, Progress, SceneLight, Simd,
-    Stats,
+    Geometry, Hit, Instance, Options, Outputs, Plan, Progress, Simd, Stats,
 };
 
 /// The benchmark scene, parsed from the peers' JSON.
@@ -68,98 +68,85 @@ fn load_bench() -> Bench {
     Bench { instances, spec }
 }
 
-/// The camera, lights and material of the benchmark, placed in the render space of `g`.
-fn place(bench: &Bench, g: &Geometry) -> Setup {
+/// The benchmark's camera, lights (in scene order: ambient, directional, point, spot), material
+/// and background, as described in world space; colour only, 1 spp.
+fn describe(bench: &Bench) -> RenderSpec {
     let spec = &bench.spec;
-    let at = |v: &Value| g.to_render_space(arr3(v));
     let c = &spec["camera"];
-    let camera = Camera::new(
-        at(&c["eye"]),
-        at(&c["look_at"]),
-        arr3(&c["up"]),
-        c["vfov_deg"].as_f64().unwrap(),
-        c["width"].as_u64().unwrap() as u32,
-        c["height"].as_u64().unwrap() as u32,
-    )
-    .unwrap();
-    let mut lights = vec![Light::ambient(arr3(&spec["ambient"])).unwrap()];
-    for l in spec["lights"].as_array().unwrap() {
-        lights.push(match l["type"].as_str().unwrap() {
-            "directional" => {
-                Light::directional(arr3(&l["direction"]), arr3(&l["intensity"])).unwrap()
-            }
-            "point" => Light::point(
-                at(&l["position"]),
-                arr3(&l["intensity"]),
-                g.attenuation_to_render_space(arr3(&l["attenuation"])),
-            )
-            .unwrap(),
-            _ => Light::spot(
-                at(&l["position"]),
-                arr3(&l["direction"]),
-                arr3(&l["intensity"]),
-                g.attenuation_to_render_space(arr3(&l["attenuation"])),
-                l["cutoff_deg"].as_f64().unwrap(),
-                l["exponent"].as_f64().unwrap(),
-            )
-            .unwrap(),
-        });
-    }
-    let lights = lights
-        .into_iter()
-        .enumerate()
-        .map(|(index, light)| SceneLight {
-            light,
-            cast_shadows: false,
-            index,
-        })
-        .collect();
-    let m = &spec["material"];
-    let f = |k: &str| glam::Vec3A::from_array(arr3(&m[k]).map(|x| x as f32));
-    let material = Material {
-        emissive: f("ke"),
-        ambient: f("ka"),
-        diffuse: f("kd"),
-        specular: f("ks"),
-        shininess: m["ns"].as_f64().unwrap() as f32,
-        ..Material::default()
+    let camera = CameraSpec {
+        eye: arr3(&c["eye"]),
+        target: arr3(&c["look_at"]),
+        up: arr3(&c["up"]),
+        fov_deg: c["vfov_deg"].as_f64().unwrap(),
+        width: c["width"].as_u64().unwrap() as u32,
+        height: c["height"].as_u64().unwrap() as u32,
     };
-    Setup {
+    let light = |kind, intensity| LightSpec {
+        kind,
+        intensity,
+        cast_shadows: false,
+    };
+    let mut lights = vec![light(LightKind::Ambient, arr3(&spec["ambient"]))];
+    for l in spec["lights"].as_array().unwrap() {
+        let kind = match l["type"].as_str().unwrap() {
+            "directional" => LightKind::Directional {
+                direction: arr3(&l["direction"]),
+            },
+            "point" => LightKind::Point {
+                position: arr3(&l["position"]),
+                attenuation: arr3(&l["attenuation"]),
+            },
+            _ => LightKind::Spot {
+                position: arr3(&l["position"]),
+                direction: arr3(&l["direction"]),
+                attenuation: arr3(&l["attenuation"]),
+                cutoff_deg: l["cutoff_deg"].as_f64().unwrap(),
+                exponent: l["exponent"].as_f64().unwrap(),
+            },
+        };
+        lights.push(light(kind, arr3(&l["intensity"])));
+    }
+    let m = &spec["material"];
+    let material = MaterialSpec {
+        emissive: arr3(&m["ke"]),
+        ambient: arr3(&m["ka"]),
+        diffuse: arr3(&m["kd"]),
+        specular: arr3(&m["ks"]),
+        shininess: m["ns"].as_f64().unwrap(),
+        ..MaterialSpec::default()
+    };
+    RenderSpec {
         camera,
         lights,
-        material,
-        background: arr3(&spec["background"]),
-    }
-}
-
-/// The benchmark's camera, lights (in scene order: ambient, directional, point, spot), material.
-struct Setup {
-    camera: Camera,
-    lights: Vec<SceneLight>,
-    material: Material,
-    background: [f64; 3],
-}
-
-impl Setup {
-    /// The plan for the given lights and material over `g`, colour only at `spp`.
-    fn plan(
-        &self,
-        g: &Geometry,
-        lights: &[SceneLight],
-        material: Material,
-        spp: u32,
-        smooth: bool,
-    ) -> Plan {
-        let options = Options {
-            spp,
-            background: self.background,
+        materials: vec![material; bench.instances.len()],
+        options: Options {
+            background: arr3(&spec["background"]),
             ..Options::default()
-        };
-        let mut plan =
-            Plan::new(options, lights, vec![material; g.instance_count()], smooth).unwrap();
-        plan.depth_scale = (1.0 / g.scale()) as f32;
-        plan
+        },
     }
+}
+
+/// The plan of `spec` with `lights`, `material` on every instance, `spp` samples and
+/// `outputs`, placed in the render space of `g`.
+fn plan_for(
+    spec: &RenderSpec,
+    g: &Geometry,
+    lights: &[LightSpec],
+    material: MaterialSpec,
+    spp: u32,
+    outputs: &[&str],
+) -> Plan {
+    let spec = RenderSpec {
+        lights: lights.to_vec(),
+        materials: vec![material; g.instance_count()],
+        options: Options {
+            spp,
+            outputs: Outputs::parse(outputs, lights.len()).unwrap(),
+            ..spec.options.clone()
+        },
+        ..spec.clone()
+    };
+    place(&spec, g).unwrap().1
 }
 
 /// Traces every pixel-centre ray with `hits` (rows in parallel); returns how many hit.
@@ -253,9 +240,9 @@ fn benches(c: &mut Criterion) {
         Geometry::build(&bench.instances, BuildQuality::Fast)
     })
     .unwrap();
-    let setup = place(&bench, &geometry);
-    let camera = &setup.camera;
-    let plan = setup.plan(&geometry, &setup.lights, setup.material, 1, true);
+    let spec = describe(&bench);
+    let (camera, plan) = place(&spec, &geometry).unwrap();
+    let camera = &camera;
     let progress = Progress::default();
 
     // Correctness first: the peers report 20.42% of the 1920x1080 rays hit the bunny.
@@ -329,37 +316,38 @@ fn benches(c: &mut Criterion) {
         Geometry::build(&flat_instances, BuildQuality::Fast)
     })
     .unwrap();
-    let l = &setup.lights;
-    let matte = Material {
-        specular: glam::Vec3A::ZERO,
-        ..setup.material
+    let l = &spec.lights;
+    let material = spec.materials[0];
+    let matte = MaterialSpec {
+        specular: [0.0; 3],
+        ..material
     };
-    let shadowed: Vec<SceneLight> = l
+    let shadowed: Vec<LightSpec> = l
         .iter()
-        .map(|x| SceneLight {
+        .map(|x| LightSpec {
             cast_shadows: true,
             ..*x
         })
         .collect();
-    let mirror = Material {
-        reflectivity: glam::Vec3A::splat(0.3),
-        ..setup.material
+    let mirror = MaterialSpec {
+        reflectivity: [0.3; 3],
+        ..material
     };
-    type Row<'a> = (&'static str, &'a Geometry, Vec<SceneLight>, Material, u32);
+    type Row<'a> = (
+        &'static str,
+        &'a Geometry,
+        Vec<LightSpec>,
+        MaterialSpec,
+        u32,
+    );
     let rows: Vec<Row> = vec![
         ("ambient only", &flat, l[..1].to_vec(), matte, 1),
         ("+ directional", &flat, l[..2].to_vec(), matte, 1),
         ("+ point", &flat, l[..3].to_vec(), matte, 1),
         ("+ spot", &flat, l[..4].to_vec(), matte, 1),
-        ("+ specular", &flat, l[..4].to_vec(), setup.material, 1),
-        (
-            "+ smooth normals",
-            &geometry,
-            l[..4].to_vec(),
-            setup.material,
-            1,
-        ),
-        ("+ shadows", &geometry, shadowed.clone(), setup.material, 1),
+        ("+ specular", &flat, l[..4].to_vec(), material, 1),
+        ("+ smooth normals", &geometry, l[..4].to_vec(), material, 1),
+        ("+ shadows", &geometry, shadowed.clone(), material, 1),
         ("+ reflections", &geometry, shadowed.clone(), mirror, 1),
         ("+ spp 4", &geometry, shadowed, mirror, 4),
     ];
@@ -370,7 +358,7 @@ fn benches(c: &mut Criterion) {
         .warm_up_time(Duration::from_secs(1));
     let plans: Vec<Plan> = rows
         .iter()
-        .map(|(_, g, lights, m, spp)| setup.plan(g, lights, *m, *spp, g.has_normals()))
+        .map(|(_, g, lights, m, spp)| plan_for(&spec, g, lights, *m, *spp, &["color"]))
         .collect();
     for (k, ((name, g, ..), plan)) in rows.iter().zip(&plans).enumerate() {
         time_render(&mut group, &format!("{k}_{name}"), threads, || {
@@ -385,19 +373,10 @@ fn benches(c: &mut Criterion) {
     group.finish();
 
     // Specialised kernels against the one general kernel with run-time branches.
-    let dir_only = setup.plan(&flat, &l[1..2], matte, 1, false);
-    let every = setup.plan(&geometry, &rows[8].2, mirror, 1, true);
-    let every = Plan {
-        outputs: Outputs::parse(&["color", "diffuse", "specular", "light:1"], 4).unwrap(),
-        ..every
-    };
-    let every = Plan {
-        effects: phongtrace::Effects {
-            terms: true,
-            ..every.effects
-        },
-        ..every
-    };
+    let dir_only = plan_for(&spec, &flat, &l[1..2], matte, 1, &["color"]);
+    let every_output = ["color", "diffuse", "specular", "light:1"];
+    let every = plan_for(&spec, &geometry, &rows[8].2, mirror, 1, &every_output);
+    assert!(every.effects.terms);
     let mut group = c.benchmark_group(format!("kernels_bunny_1080p_t{threads}"));
     group
         .sample_size(10)

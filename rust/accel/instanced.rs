@@ -276,11 +276,9 @@ mod tests {
 
     use crate::accel::geometry::{Geometry, Instance};
     use crate::render::film::Frame;
-    use crate::render::plan::{Options, Outputs, Plan, SceneLight};
+    use crate::render::plan::{Options, Outputs};
     use crate::render::{render, Progress, Stats};
-    use crate::scene::camera::Camera;
-    use crate::scene::light::Light;
-    use crate::scene::material::Material;
+    use crate::scene::place::{place, CameraSpec, LightKind, LightSpec, MaterialSpec, RenderSpec};
 
     fn spot() -> Arc<Mesh> {
         let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
@@ -302,52 +300,65 @@ mod tests {
         g: &Geometry,
         eye: DVec3,
         target: DVec3,
-        materials: &[Material],
+        materials: &[MaterialSpec],
     ) -> (Frame, Stats) {
-        let at = |p: DVec3| g.to_render_space(p.to_array());
-        let camera = Camera::new(at(eye), at(target), [0.0, 1.0, 0.0], 40.0, 96, 72).unwrap();
         let size = (eye - target).length();
-        let lights = [
-            Light::ambient([0.1; 3]).unwrap(),
-            Light::directional([-0.4, -1.0, -0.3], [0.6; 3]).unwrap(),
-            Light::point(
-                at(target + DVec3::new(0.5, 1.0, 0.8) * size),
+        let light = |kind, intensity, cast_shadows| LightSpec {
+            kind,
+            intensity,
+            cast_shadows,
+        };
+        let lights = vec![
+            light(LightKind::Ambient, [0.1; 3], false),
+            light(
+                LightKind::Directional {
+                    direction: [-0.4, -1.0, -0.3],
+                },
+                [0.6; 3],
+                true,
+            ),
+            light(
+                LightKind::Point {
+                    position: (target + DVec3::new(0.5, 1.0, 0.8) * size).to_array(),
+                    attenuation: [1.0, 0.0, 0.0],
+                },
                 [0.8; 3],
-                g.attenuation_to_render_space([1.0, 0.0, 0.0]),
-            )
-            .unwrap(),
+                true,
+            ),
         ];
-        let lights: Vec<SceneLight> = lights
-            .into_iter()
-            .enumerate()
-            .map(|(index, light)| SceneLight {
-                light,
-                cast_shadows: index > 0,
-                index,
-            })
-            .collect();
         let outputs = Outputs::parse(
             &["color", "depth", "normal", "instance_id", "primitive_id"],
             3,
         )
         .unwrap();
-        let options = Options {
-            outputs,
-            spp: 1,
-            seed: 0,
-            max_depth: 2,
-            background: [0.05, 0.05, 0.08],
-            ..Options::default()
+        let spec = RenderSpec {
+            camera: CameraSpec {
+                eye: eye.to_array(),
+                target: target.to_array(),
+                up: [0.0, 1.0, 0.0],
+                fov_deg: 40.0,
+                width: 96,
+                height: 72,
+            },
+            lights,
+            materials: materials.to_vec(),
+            options: Options {
+                outputs,
+                spp: 1,
+                seed: 0,
+                max_depth: 2,
+                background: [0.05, 0.05, 0.08],
+                ..Options::default()
+            },
         };
-        let mut plan = Plan::new(options, &lights, materials.to_vec(), g.has_normals()).unwrap();
-        plan.depth_scale = (1.0 / g.scale()) as f32;
+        let (camera, plan) = place(&spec, g).unwrap();
         render(g, &camera, &plan, &Progress::default()).unwrap()
     }
 
     /// A herd of cows on two floor tiles, `offset` from the world origin and `size` across:
     /// plain, mirrored, non-uniformly scaled and rotated instances of one mesh, one of them a
     /// mirror, shadows falling between instances.
-    fn herd(offset: DVec3, size: f64) -> (Vec<Instance>, Vec<Material>, DVec3, DVec3) {
+    fn herd(offset: DVec3, size: f64) -> (Vec<Instance>, Vec<MaterialSpec>, DVec3, DVec3) {
         let (cow, floor) = (spot(), quad());
         let place =
             |m: DMat4| DMat4::from_translation(offset) * DMat4::from_scale(DVec3::splat(size)) * m;
@@ -394,9 +405,9 @@ mod tests {
             // Beside the first tile and a little lower: no coplanar overlap, no shared edge.
             DMat4::from_translation(DVec3::new(1.01, -0.77, 0.0)),
         );
-        let mut materials = vec![Material::default(); instances.len()];
-        materials[2].reflectivity = Vec3A::splat(0.6);
-        materials[6].reflectivity = Vec3A::splat(0.3);
+        let mut materials = vec![MaterialSpec::default(); instances.len()];
+        materials[2].reflectivity = [0.6; 3];
+        materials[6].reflectivity = [0.3; 3];
         let eye = offset + DVec3::new(0.8, 1.6, 4.0) * size;
         (instances, materials, eye, offset)
     }
