@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+import types
+
 import numpy as np
 import pytest
 
 import phongtrace as pt
 from conftest import quad
+from phongtrace.render import _native_args
 
 TRI = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
 
@@ -118,3 +121,24 @@ def test_empty_scene_renders_background():
     f = pt.render(scene, pt.Camera(width=5, height=3), outputs=["color", "depth", "instance_id"])
     np.testing.assert_array_equal(f.color, np.broadcast_to((0.5, 0.25, 0.0), (3, 5, 3)).astype(np.float32))
     assert np.all(np.isinf(f.depth)) and np.all(f.instance_id == -1)
+
+
+def test_a_camera_float32_cannot_place_beside_far_geometry_is_refused_with_the_reason():
+    scene = pt.Scene()
+    scene.add_mesh(quad(), transform=np.diag([1.0, 1.0, 1.0, 1.0]) + np.eye(4, k=3) * 1e6)
+    camera = pt.Camera(eye=(1e-9, 0, 0), target=(0, 0, 0), width=4, height=4)
+    with pytest.raises(ValueError, match="eye must be farther from target: they are 1.000e-9 apart, but float32"):
+        pt.render(scene, camera)
+
+
+def test_values_of_the_wrong_type_at_the_native_boundary_raise_type_error():
+    # The package checks first; the native layer's own conversions raise TypeError, not ValueError.
+    with pytest.raises(TypeError):
+        pt._core.brdf("shiny", *[np.zeros((1, 3))] * 3)
+    scene = pt.Scene()
+    scene.add_mesh(quad())
+    args = _native_args(scene, pt.Camera(width=4, height=4), 1, ["color"], 0, 1, None)
+    with pytest.raises(TypeError, match="camera"):
+        scene._native.render({**args, "camera": types.SimpleNamespace(**{**vars(args["camera"]), "fov": "wide"})})
+    with pytest.raises(ValueError, match='light: unknown kind "laser"'):
+        scene._native.render({**args, "lights": [types.SimpleNamespace(_kind="laser", intensity=(1, 1, 1))]})

@@ -1,14 +1,14 @@
 """The native core of phongtrace (Rust, PyO3): validated meshes, the scene with its BVH, the
 renderer, OBJ loading and the BRDF.
 
-This is the private layer under the public package: it takes plain tuples that the Python
-classes have already checked (``Camera._args()``, ``Material._args()``, ``light._args()``) and
-checks them again. Use :mod:`phongtrace` instead.
+This is the private layer under the public package: it takes the package's own objects, already
+checked (``Camera``, the lights, ``Material``), reads their attributes, and checks the values again.
+Use :mod:`phongtrace` instead.
 """
 
 from collections.abc import Callable, Sequence
 from os import PathLike
-from typing import Any, TypedDict, final
+from typing import Any, Protocol, TypedDict, final
 
 import numpy as np
 import numpy.typing as npt
@@ -16,19 +16,68 @@ import numpy.typing as npt
 __all__ = ["MAX_DEPTH", "MAX_SPP", "OUTPUTS", "Mesh", "Scene", "brdf", "load_obj"]
 
 _Rgb = tuple[float, float, float]
-#: ``(emissive, ambient, diffuse, specular, shininess, specular_model, reflectivity)``.
-_MaterialArgs = tuple[_Rgb, _Rgb, _Rgb, _Rgb, float, str, _Rgb]
-#: ``(kind, intensity, position, direction, attenuation, cutoff_deg, exponent, cast_shadows)``.
-_LightArgs = tuple[str, _Rgb, _Rgb, _Rgb, _Rgb, float, float, bool]
-#: ``(eye, target, up, fov_deg, width, height)``.
-_CameraArgs = tuple[_Rgb, _Rgb, _Rgb, float, int, int]
+
+class _Camera(Protocol):
+    """What is read of a ``phongtrace.Camera``."""
+
+    @property
+    def eye(self) -> _Rgb: ...
+    @property
+    def target(self) -> _Rgb: ...
+    @property
+    def up(self) -> _Rgb: ...
+    @property
+    def fov(self) -> float: ...
+    @property
+    def width(self) -> int: ...
+    @property
+    def height(self) -> int: ...
+
+class _Light(Protocol):
+    """What is read of a phongtrace light: ``_kind`` (``"ambient"``, ``"directional"``,
+    ``"point"`` or ``"spot"``), ``intensity``, and those of ``position``, ``direction``,
+    ``attenuation``, ``cutoff``, ``exponent`` and ``cast_shadows`` its kind has."""
+
+    @property
+    def _kind(self) -> str: ...
+    @property
+    def intensity(self) -> _Rgb: ...
+
+class _Material(Protocol):
+    """What is read of a ``phongtrace.Material``."""
+
+    @property
+    def emissive(self) -> _Rgb: ...
+    @property
+    def ambient(self) -> _Rgb: ...
+    @property
+    def diffuse(self) -> _Rgb: ...
+    @property
+    def specular(self) -> _Rgb: ...
+    @property
+    def shininess(self) -> float: ...
+    @property
+    def specular_model(self) -> str: ...
+    @property
+    def reflectivity(self) -> _Rgb: ...
+
+class _MaterialDict(TypedDict):
+    """An OBJ object's material, as ``phongtrace.Material(**d)`` takes it."""
+
+    emissive: _Rgb
+    ambient: _Rgb
+    diffuse: _Rgb
+    specular: _Rgb
+    shininess: float
+    specular_model: str
+    reflectivity: _Rgb
 
 class _RenderArgs(TypedDict):
     """A render's validated arguments, one key each (built by ``phongtrace.render``)."""
 
-    camera: _CameraArgs
-    lights: Sequence[_LightArgs]
-    materials: Sequence[_MaterialArgs]
+    camera: _Camera
+    lights: Sequence[_Light]
+    materials: Sequence[_Material]
     background: _Rgb
     outputs: Sequence[str]
     spp: int
@@ -40,14 +89,15 @@ class _RenderArgs(TypedDict):
     bvh: str
     precision: str
     layout: str
-#: One OBJ object: ``(name, vertices, faces, normals or None, material tuple or None)``.
-_Loaded = tuple[
-    str,
-    npt.NDArray[np.float32],
-    npt.NDArray[np.int64],
-    npt.NDArray[np.float32] | None,
-    _MaterialArgs | None,
-]
+
+class _Loaded(TypedDict):
+    """One OBJ object."""
+
+    name: str
+    vertices: npt.NDArray[np.float32]
+    faces: npt.NDArray[np.int64]
+    normals: npt.NDArray[np.float32] | None
+    material: _MaterialDict | None
 
 #: The largest samples-per-pixel count a render accepts.
 MAX_SPP: int
@@ -77,7 +127,11 @@ class Mesh:
 
 @final
 class Scene:
-    """The scene's geometry: instances of meshes, and the BVH built over them on demand."""
+    """The scene's geometry: instances of meshes, and the BVH built over them on demand.
+
+    Safe to use from many threads: renders share the built BVH read-only; an instance added
+    while renders run is in the next render's geometry, not theirs.
+    """
 
     def __new__(cls) -> Scene:
         """An empty scene."""
@@ -110,7 +164,7 @@ def load_obj(path: str | PathLike[str]) -> tuple[list[_Loaded], list[str]]:
     """Loads an OBJ file (and its MTL); returns the objects and a list of warnings."""
 
 def brdf(
-    material: _MaterialArgs,
+    material: _Material,
     w_in: npt.NDArray[np.float64],
     w_out: npt.NDArray[np.float64],
     normal: npt.NDArray[np.float64],

@@ -70,6 +70,3 @@ class Camera:
         ys = (1 - 2 * (np.arange(self.height) + 0.5) / self.height) * th
         d = forward + xs[None, :, None] * right + ys[:, None, None] * true_up
         return d / np.linalg.norm(d, axis=-1, keepdims=True)
-
-    def _args(self) -> tuple:
-        return (self.eye, self.target, self.up, self.fov, self.width, self.height)

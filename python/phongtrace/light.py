@@ -2,11 +2,14 @@
 
 ``cast_shadows=True`` (off by default, as in the local illumination model) traces an occlusion
 ray from each lit point toward the light: to infinity for directional lights, to the light's
-position for point and spot lights."""
+position for point and spot lights.
+
+The native core reads a light's attributes directly; the class attribute ``_kind`` names its kind."""
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 
@@ -40,18 +43,19 @@ def _direction(value: object) -> RGB:
 class AmbientLight:
     """Uniform light from everywhere; every ambient intensity adds to ``Ia``."""
 
+    _kind: ClassVar[str] = "ambient"
+
     intensity: RGB
 
     def __init__(self, intensity: object = 0.1) -> None:
         object.__setattr__(self, "intensity", rgb("intensity", intensity))
 
-    def _args(self) -> tuple:
-        return ("ambient", self.intensity, _ZERO, _ZERO, _ZERO, 0.0, 0.0, False)
-
 
 @dataclass(frozen=True, init=False)
 class DirectionalLight:
     """Parallel light travelling along ``direction`` (so ``L = -normalize(direction)``)."""
+
+    _kind: ClassVar[str] = "directional"
 
     direction: RGB
     intensity: RGB
@@ -64,9 +68,6 @@ class DirectionalLight:
         object.__setattr__(self, "intensity", rgb("intensity", intensity))
         object.__setattr__(self, "cast_shadows", _flag("cast_shadows", cast_shadows))
 
-    def _args(self) -> tuple:
-        return ("directional", self.intensity, _ZERO, self.direction, _ZERO, 0.0, 0.0, self.cast_shadows)
-
 
 @dataclass(frozen=True, init=False)
 class PointLight:
@@ -74,6 +75,8 @@ class PointLight:
 
     ``attenuation=(0, 0, 0)`` means no attenuation.
     """
+
+    _kind: ClassVar[str] = "point"
 
     position: RGB
     intensity: RGB
@@ -88,14 +91,13 @@ class PointLight:
         object.__setattr__(self, "attenuation", _attenuation(attenuation))
         object.__setattr__(self, "cast_shadows", _flag("cast_shadows", cast_shadows))
 
-    def _args(self) -> tuple:
-        return ("point", self.intensity, self.position, _ZERO, self.attenuation, 0.0, 0.0, self.cast_shadows)
-
 
 @dataclass(frozen=True, init=False)
 class SpotLight:
     """A point light limited to a cone around ``direction``: ``fspot = ((-L).S)^exponent``
     where ``(-L).S >= cos(cutoff)``, else no light. ``cutoff`` is the half-angle in degrees."""
+
+    _kind: ClassVar[str] = "spot"
 
     position: RGB
     direction: RGB
@@ -129,10 +131,6 @@ class SpotLight:
         set_(self, "exponent", exp)
         set_(self, "attenuation", _attenuation(attenuation))
         set_(self, "cast_shadows", _flag("cast_shadows", cast_shadows))
-
-    def _args(self) -> tuple:
-        return ("spot", self.intensity, self.position, self.direction, self.attenuation, self.cutoff, self.exponent,
-                self.cast_shadows)
 
 
 Light = (AmbientLight, DirectionalLight, PointLight, SpotLight)

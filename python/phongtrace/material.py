@@ -97,10 +97,6 @@ class Material:
         fields.update(overrides)
         return cls(**fields)  # type: ignore[arg-type]
 
-    def _args(self) -> tuple:
-        return (self.emissive, self.ambient, self.diffuse, self.specular, self.shininess, self.specular_model,
-                self.reflectivity)
-
 
 def _directions(name: str, value: object) -> np.ndarray:
     arr = float_array(name, value)
@@ -131,5 +127,5 @@ def brdf(material: Material, w_in: object, w_out: object, normal: object = (0.0,
         raise ValueError(f"w_in, w_out and normal must broadcast together, got shapes {shapes}") from None
     shape = wi.shape
     flat = [np.ascontiguousarray(a.reshape(-1, 3)) for a in (wi, wo, n)]
-    out = _core.brdf(material._args(), *flat)
+    out = _core.brdf(material, *flat)
     return out.reshape(shape)

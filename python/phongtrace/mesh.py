@@ -115,7 +115,8 @@ def load_obj(path: str | os.PathLike) -> list[tuple[Mesh, Material]]:
     for problem in problems:
         warnings.warn(problem, stacklevel=2)
     result = []
-    for _name, v, f, n, mat in objects:
-        material = Material() if mat is None else Material(*mat)
-        result.append((Mesh(v, f, n), material))
+    for obj in objects:
+        mat = obj["material"]
+        material = Material() if mat is None else Material(**mat)
+        result.append((Mesh(obj["vertices"], obj["faces"], obj["normals"]), material))
     return result

@@ -188,7 +188,8 @@ def _progress(progress: object) -> object:
 def _native_args(scene: object, camera: object, spp: object, outputs: object, seed: object, max_depth: object,
                  threads: object, sampler: object = "stratified", tolerance: object = None,
                  precision: object = "f32", layout: object = "bvh2") -> dict:
-    """Validates render arguments and returns the native call's keyword arguments."""
+    """Validates render arguments and returns the native call's argument dict (the camera, lights
+    and materials as they are: the native core reads their attributes)."""
     if not isinstance(scene, Scene):
         raise TypeError(f"scene must be a phongtrace.Scene, got {type(scene).__name__}")
     if not isinstance(camera, Camera):
@@ -230,9 +231,9 @@ def _native_args(scene: object, camera: object, spp: object, outputs: object, se
         if spp < 2:
             raise ValueError(f"tolerance needs a sample budget spp >= 2 to adapt, got spp={spp}")
     return {
-        "camera": camera._args(),
-        "lights": [light._args() for light in scene.lights],
-        "materials": [m._args() for m in scene._materials],
+        "camera": camera,
+        "lights": list(scene.lights),
+        "materials": list(scene._materials),
         "background": scene.background,
         "outputs": names,
         "spp": spp,

@@ -393,7 +393,7 @@ def save_scene(
         "version": VERSION,
         "background": list(scene.background),
         "bvh": scene.bvh,
-        "camera": {k: list(v) if isinstance(v, tuple) else v for k, v in zip(_CAMERA_KEYS, camera._args())},
+        "camera": _camera_entry(camera),
         "render": {"spp": int(spp), "seed": int(seed)},
         "materials": materials,
         "meshes": meshes,
@@ -425,6 +425,11 @@ def _mesh_entry(mesh: Mesh, spec: dict, folder: Path) -> dict:
     if mesh.normals is not None:
         entry["normals"] = mesh.normals.astype(np.float64).tolist()
     return entry
+
+
+def _camera_entry(camera: Camera) -> dict:
+    values = {k: getattr(camera, k) for k in _CAMERA_KEYS}
+    return {k: list(v) if isinstance(v, tuple) else v for k, v in values.items()}
 
 
 def _material_entry(material: Material) -> dict:

@@ -1,0 +1,298 @@
+//! Python values in, core descriptions out: typed `FromPyObject` views of the package's objects.
+//!
+//! The package hands over its own objects, already validated: a `phongtrace.Camera`, lights and
+//! `phongtrace.Material`s are read by attribute (each light class names its kind in the class
+//! attribute `_kind`), a render's other arguments come as one dict with a key each. A value of
+//! the wrong Python type, or an object without the attributes read, raises TypeError here,
+//! naming the field; names of kinds, samplers, presets and layouts become core enums or raise
+//! ValueError; the core then checks the values again (`scene/place.rs`).
+
+use pyo3::exceptions::{PyAttributeError, PyKeyError, PyTypeError};
+use pyo3::prelude::*;
+
+use crate::accel::bvh::BuildQuality;
+use crate::error::{Error, Result};
+use crate::render::plan::{Options, Outputs};
+use crate::render::sample::Sampler;
+use crate::scene::material::{Material, SpecularModel};
+use crate::scene::place::{CameraSpec, LightKind, LightSpec, MaterialSpec, RenderSpec};
+
+type Rgb = [f64; 3];
+
+/// A `phongtrace.Camera`, read from its attributes.
+#[derive(FromPyObject)]
+pub(crate) struct CameraArg {
+    eye: Rgb,
+    target: Rgb,
+    up: Rgb,
+    fov: f64,
+    width: u32,
+    height: u32,
+}
+
+/// A phongtrace light, read from its attributes: `_kind` (`"ambient"`, `"directional"`,
+/// `"point"` or `"spot"`) and those of the kind; a kind's class lacks the others.
+#[derive(FromPyObject)]
+pub(crate) struct LightArg {
+    #[pyo3(attribute("_kind"))]
+    kind: String,
+    intensity: Rgb,
+    #[pyo3(default)]
+    position: Option<Rgb>,
+    #[pyo3(default)]
+    direction: Option<Rgb>,
+    #[pyo3(default)]
+    attenuation: Option<Rgb>,
+    #[pyo3(default)]
+    cutoff: Option<f64>,
+    #[pyo3(default)]
+    exponent: Option<f64>,
+    #[pyo3(default)]
+    cast_shadows: bool,
+}
+
+/// A `phongtrace.Material`, read from its attributes; written back (`load_obj`) as a dict of
+/// the same names, `Material(**d)`.
+#[derive(FromPyObject, IntoPyObject)]
+pub(crate) struct MaterialArg {
+    emissive: Rgb,
+    ambient: Rgb,
+    diffuse: Rgb,
+    specular: Rgb,
+    shininess: f64,
+    specular_model: String,
+    reflectivity: Rgb,
+}
+
+/// A render's arguments, as the dict `phongtrace.render` validated and built (one key each).
+#[derive(FromPyObject)]
+#[pyo3(from_item_all)]
+pub(crate) struct RenderArgs {
+    camera: CameraArg,
+    lights: Vec<LightArg>,
+    materials: Vec<MaterialArg>,
+    background: Rgb,
+    outputs: Vec<String>,
+    spp: u32,
+    seed: u64,
+    sampler: String,
+    tolerance: Option<f64>,
+    max_depth: u32,
+    threads: usize,
+    bvh: String,
+    precision: String,
+    layout: String,
+}
+
+/// A render request in core terms.
+pub(crate) struct Request {
+    /// The world-space description.
+    pub spec: RenderSpec,
+    /// The BVH preset.
+    pub quality: BuildQuality,
+    /// Its name, for the stats.
+    pub bvh: String,
+    /// Worker threads (0 = one per core).
+    pub threads: usize,
+    /// `precision="f64"`: the reference path.
+    pub f64: bool,
+}
+
+impl From<CameraArg> for CameraSpec {
+    fn from(c: CameraArg) -> Self {
+        CameraSpec {
+            eye: c.eye,
+            target: c.target,
+            up: c.up,
+            fov_deg: c.fov,
+            width: c.width,
+            height: c.height,
+        }
+    }
+}
+
+/// `value`, which a light of `kind` must have.
+fn need<T>(kind: &str, name: &str, value: Option<T>) -> Result<T> {
+    value.ok_or_else(|| Error::value("light", format!("a {kind} light needs a {name}")))
+}
+
+impl TryFrom<LightArg> for LightSpec {
+    type Error = Error;
+
+    fn try_from(l: LightArg) -> Result<Self> {
+        let k = l.kind.as_str();
+        let kind = match k {
+            "ambient" => LightKind::Ambient,
+            "directional" => LightKind::Directional {
+                direction: need(k, "direction", l.direction)?,
+            },
+            "point" => LightKind::Point {
+                position: need(k, "position", l.position)?,
+                attenuation: need(k, "attenuation", l.attenuation)?,
+            },
+            "spot" => LightKind::Spot {
+                position: need(k, "position", l.position)?,
+                direction: need(k, "direction", l.direction)?,
+                attenuation: need(k, "attenuation", l.attenuation)?,
+                cutoff_deg: need(k, "cutoff", l.cutoff)?,
+                exponent: need(k, "exponent", l.exponent)?,
+            },
+            other => {
+                return Err(Error::value(
+                    "light",
+                    format!("unknown kind {other:?}; expected ambient, directional, point or spot"),
+                ))
+            }
+        };
+        Ok(LightSpec {
+            kind,
+            intensity: l.intensity,
+            cast_shadows: l.cast_shadows,
+        })
+    }
+}
+
+impl TryFrom<MaterialArg> for MaterialSpec {
+    type Error = Error;
+
+    fn try_from(m: MaterialArg) -> Result<Self> {
+        let model = match m.specular_model.as_str() {
+            "blinn" => SpecularModel::Blinn,
+            "phong" => SpecularModel::Phong,
+            other => {
+                return Err(Error::value(
+                    "specular_model",
+                    format!("must be \"blinn\" or \"phong\", got {other:?}"),
+                ))
+            }
+        };
+        Ok(MaterialSpec {
+            emissive: m.emissive,
+            ambient: m.ambient,
+            diffuse: m.diffuse,
+            specular: m.specular,
+            shininess: m.shininess,
+            model,
+            reflectivity: m.reflectivity,
+        })
+    }
+}
+
+impl From<&Material> for MaterialArg {
+    fn from(m: &Material) -> Self {
+        let s = MaterialSpec::from(m);
+        let model = match s.model {
+            SpecularModel::Blinn => "blinn",
+            SpecularModel::Phong => "phong",
+        };
+        MaterialArg {
+            emissive: s.emissive,
+            ambient: s.ambient,
+            diffuse: s.diffuse,
+            specular: s.specular,
+            shininess: s.shininess,
+            specular_model: model.to_string(),
+            reflectivity: s.reflectivity,
+        }
+    }
+}
+
+/// `e` of reading an object the package passes: an attribute or key the object lacks means it
+/// is of another type, so TypeError (with the same message).
+fn wrong_type(py: Python<'_>, e: PyErr) -> PyErr {
+    if e.is_instance_of::<PyAttributeError>(py) || e.is_instance_of::<PyKeyError>(py) {
+        let error = PyTypeError::new_err(e.value(py).to_string());
+        error.set_cause(py, Some(e));
+        error
+    } else {
+        e
+    }
+}
+
+/// A `phongtrace.Material` argument (`from_py_with`).
+pub(crate) fn material(ob: &Bound<'_, PyAny>) -> PyResult<MaterialArg> {
+    ob.extract().map_err(|e| wrong_type(ob.py(), e))
+}
+
+/// `Scene.render`'s and `Scene.explain`'s argument dict (`from_py_with`).
+pub(crate) fn render_args(ob: &Bound<'_, PyAny>) -> PyResult<RenderArgs> {
+    ob.extract().map_err(|e| wrong_type(ob.py(), e))
+}
+
+/// The BVH preset named `name`.
+pub(crate) fn quality(name: &str) -> Result<BuildQuality> {
+    BuildQuality::parse(name).ok_or_else(|| {
+        Error::value(
+            "bvh",
+            format!(
+                "unknown preset {name:?}; expected fastest, very_fast, fast, medium, slow or very_slow"
+            ),
+        )
+    })
+}
+
+impl TryFrom<RenderArgs> for Request {
+    type Error = Error;
+
+    fn try_from(a: RenderArgs) -> Result<Self> {
+        let packets = match a.layout.as_str() {
+            "bvh2" => true,
+            "cwbvh" => false,
+            other => {
+                return Err(Error::value(
+                    "layout",
+                    format!("must be \"bvh2\" or \"cwbvh\", got {other:?}"),
+                ))
+            }
+        };
+        let f64 = match a.precision.as_str() {
+            "f32" => false,
+            "f64" => true,
+            other => {
+                return Err(Error::value(
+                    "precision",
+                    format!("must be \"f32\" or \"f64\", got {other:?}"),
+                ))
+            }
+        };
+        let lights = a
+            .lights
+            .into_iter()
+            .map(LightSpec::try_from)
+            .collect::<Result<Vec<_>>>()?;
+        let materials = a
+            .materials
+            .into_iter()
+            .map(MaterialSpec::try_from)
+            .collect::<Result<Vec<_>>>()?;
+        let outputs = Outputs::parse(&a.outputs, lights.len())?;
+        let sampler = Sampler::parse(&a.sampler).ok_or_else(|| {
+            Error::value(
+                "sampler",
+                format!("must be \"stratified\" or \"random\", got {:?}", a.sampler),
+            )
+        })?;
+        let options = Options {
+            outputs,
+            spp: a.spp,
+            seed: a.seed,
+            sampler,
+            tolerance: a.tolerance,
+            max_depth: a.max_depth,
+            background: a.background,
+            packets,
+        };
+        Ok(Request {
+            spec: RenderSpec {
+                camera: a.camera.into(),
+                lights,
+                materials,
+                options,
+            },
+            quality: quality(&a.bvh)?,
+            bvh: a.bvh,
+            threads: a.threads,
+            f64,
+        })
+    }
+}
