@@ -28,9 +28,9 @@ from .material import Material
 from .render import Frame, render
 from .scene import Scene
 
-# One render at a time per process: the native scene is borrowed mutably while it renders (a
-# second thread would get "Already borrowed"), and a View is applied by swapping the scene's
-# lights and materials for the frame. Each render already uses every core, so this costs nothing.
+# One view at a time per process: a View is applied by swapping the scene's lights, materials and
+# background for the frame, so two views rendering at once would see each other's. Each render
+# already uses every core, so this costs nothing.
 _RENDER_LOCK = threading.Lock()
 
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 from collections.abc import Callable, Iterable
+from contextlib import AbstractContextManager
 
 import numpy as np
 
@@ -174,9 +175,17 @@ def render(
     computed only when requested; ``frame.stats["effects"]`` lists what was simulated and
     :func:`explain` says why.
     """
-    args = _native_args(scene, camera, spp, outputs, seed, max_depth, threads, sampler, tolerance, precision,
-                        layout)
-    return Frame(scene._native.render(args, progress=_progress(progress)))
+    with _rendering(scene):
+        args = _native_args(scene, camera, spp, outputs, seed, max_depth, threads, sampler, tolerance, precision,
+                            layout)
+        return Frame(scene._native.render(args, progress=_progress(progress)))
+
+
+def _rendering(scene: object) -> AbstractContextManager[None]:
+    """``scene._rendering()``: a mesh added meanwhile waits until the render has finished."""
+    if not isinstance(scene, Scene):
+        raise TypeError(f"scene must be a phongtrace.Scene, got {type(scene).__name__}")
+    return scene._rendering()
 
 
 def _progress(progress: object) -> object:
@@ -254,5 +263,6 @@ def explain(scene: Scene, camera: Camera, spp: int = 1, outputs: Iterable[str] =
     """What a :func:`render` with these arguments would simulate: ``(effect, on, why)`` per effect,
     e.g. ``("spot lights", False, "the scene has 0 spot lights (cone test)")``. Renders nothing
     (the BVH is built if it was not)."""
-    args = _native_args(scene, camera, spp, outputs, seed, max_depth, threads, sampler, tolerance)
-    return scene._native.explain(args)
+    with _rendering(scene):
+        args = _native_args(scene, camera, spp, outputs, seed, max_depth, threads, sampler, tolerance)
+        return scene._native.explain(args)

@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+import contextlib
+import threading
+from collections.abc import Iterator
+
 import numpy as np
 
 from . import _core
@@ -34,6 +38,13 @@ class Scene:
 
     The BVH is built on the first render and reused until meshes are added; lights, materials,
     the background and the camera can change freely without a rebuild.
+
+    Any number of threads may render one scene at once (the GIL is released while rendering),
+    each getting the image a render alone gives. A render reads the lights, materials and
+    background as they are when it starts; :meth:`add_mesh` called while renders of the scene
+    run waits until they have finished (renders asked for meanwhile start after it), and raises
+    RuntimeError if called from inside one of them (a ``progress`` callback), which would wait
+    for itself.
     """
 
     def __init__(self, bvh: str = "fast") -> None:
@@ -44,6 +55,30 @@ class Scene:
         self._transforms: list[np.ndarray] = []
         self.lights: list = []
         self._background = (0.0, 0.0, 0.0)
+        self._init_guard()
+
+    def _init_guard(self) -> None:
+        # Renders running, per thread id, and meshes waiting to be added (they go first).
+        self._changes = threading.Condition()
+        self._renders: dict[int, int] = {}
+        self._waiting = 0
+
+    @contextlib.contextmanager
+    def _rendering(self) -> Iterator[None]:
+        """Counts a render of this scene as running for the ``with`` block (see the class doc)."""
+        me = threading.get_ident()
+        with self._changes:
+            # A nested render (from a progress callback) must not wait for a mesh that waits for it.
+            self._changes.wait_for(lambda: not self._waiting or me in self._renders)
+            self._renders[me] = self._renders.get(me, 0) + 1
+        try:
+            yield
+        finally:
+            with self._changes:
+                self._renders[me] -= 1
+                if not self._renders[me]:
+                    del self._renders[me]
+                self._changes.notify_all()
 
     @property
     def bvh(self) -> str:
@@ -77,10 +112,20 @@ class Scene:
         if not isinstance(material, Material):
             raise TypeError(f"material must be a phongtrace.Material, got {type(material).__name__}")
         m = _transform(transform)
-        iid = self._native.add_instance(mesh._native, m.tolist())
-        self._meshes.append(mesh)
-        self._materials.append(material)
-        self._transforms.append(m)
+        with self._changes:
+            if threading.get_ident() in self._renders:
+                raise RuntimeError("add_mesh cannot be called while this thread renders the scene (from a progress "
+                                   "callback): it waits for the scene's renders to finish, so it would wait for itself")
+            self._waiting += 1
+            try:
+                self._changes.wait_for(lambda: not self._renders)
+            finally:
+                self._waiting -= 1
+                self._changes.notify_all()
+            iid = self._native.add_instance(mesh._native, m.tolist())
+            self._meshes.append(mesh)
+            self._materials.append(material)
+            self._transforms.append(m)
         return iid
 
     def add_light(self, light: object) -> int:
@@ -125,10 +170,13 @@ class Scene:
     def __getstate__(self) -> dict:
         # The native handle (and its BVH) does not pickle: keep the Python-side description and
         # rebuild the native instances from it; the BVH is then built lazily on the first render.
-        return {k: v for k, v in self.__dict__.items() if k != "_native"}
+        # The render bookkeeping (a lock) stays behind too.
+        skip = ("_native", "_changes", "_renders", "_waiting")
+        return {k: v for k, v in self.__dict__.items() if k not in skip}
 
     def __setstate__(self, state: dict) -> None:
         self.__dict__.update(state)
+        self._init_guard()
         self._native = _core.Scene()
         for mesh, transform in zip(self._meshes, self._transforms):
             self._native.add_instance(mesh._native, transform.tolist())
