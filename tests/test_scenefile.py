@@ -194,6 +194,26 @@ def test_invalid_json_and_missing_files(tmp_path):
         pt.load_scene(path)
 
 
+@pytest.mark.parametrize("depth", [100_000, 960])
+def test_deeply_nested_files_are_malformed_not_a_crash(tmp_path, depth):
+    # json reads nesting by recursion: too deep fails in json itself, just under its limit where
+    # the value is checked.
+    path = tmp_path / "deep.json"
+    doc = small_doc()
+    doc["lights"][1]["position"] = "NESTED"
+    path.write_text(json.dumps(doc).replace('"NESTED"', "[" * depth + "]" * depth))
+    with pytest.raises(ValueError) as info:
+        pt.load_scene(path)
+    assert str(info.value).startswith(f"{path}: ")
+
+
+def test_a_file_that_is_not_text_is_malformed(tmp_path):
+    path = tmp_path / "binary.json"
+    path.write_bytes(b'{"format": "\xff\xfe"}')
+    with pytest.raises(ValueError, match=r"binary\.json: not a scene file: not UTF-8 text"):
+        pt.load_scene(path)
+
+
 def test_obj_meshes_take_their_mtl_material_unless_given(tmp_path):
     (tmp_path / "m.mtl").write_text("newmtl red\nKd 0.9 0.1 0.1\nKs 0 0 0\n")
     (tmp_path / "m.obj").write_text("mtllib m.mtl\nv -1 -1 0\nv 1 -1 0\nv 0 1 0\nusemtl red\nf 1 2 3\n")

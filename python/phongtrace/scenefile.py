@@ -142,12 +142,17 @@ def load_scene(path: str | os.PathLike) -> SceneFile:
     read and ValueError, naming the file and the key, when the content is wrong.
     """
     path = Path(os.fspath(path))
-    text = path.read_text(encoding="utf-8")
     r = _Reader(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError as exc:
+        raise ValueError(f"{r.name}: not a scene file: not UTF-8 text ({exc})") from None
     try:
         doc = json.loads(text)
     except json.JSONDecodeError as exc:
         raise ValueError(f"{r.name}: not valid JSON: {exc}") from None
+    except RecursionError:  # json nests by recursion: a file nested deeper than it goes is malformed
+        raise ValueError(f"{r.name}: not a scene file: JSON nested too deeply to read") from None
     top = ("format", "version", "background", "bvh", "camera", "render", "materials", "meshes", "instances", "lights")
     r.table(doc, "", top, required=("format", "version"))
     if doc["format"] != FORMAT:
