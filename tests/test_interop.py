@@ -87,6 +87,15 @@ def test_to_pil_and_repr_png_are_the_srgb8_image():
         no_color.to_pil()
 
 
+def test_frame_and_its_exports_are_one_module_still_importable_by_their_old_names():
+    from phongtrace import export, frame
+    from phongtrace.render import Frame
+
+    assert pt.Frame is Frame is frame.Frame
+    for name in ("to_pil", "png_bytes", "arrays", "save_npz", "save_npy", "save_exr"):
+        assert getattr(export, name) is getattr(frame, name)
+
+
 def test_npz_and_npy_keep_float_outputs_exactly(tmp_path):
     f = frame()
     f.save_npz(tmp_path / "f.npz")

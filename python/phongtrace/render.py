@@ -1,8 +1,7 @@
-"""``render()`` and the ``Frame`` it returns."""
+"""``render()`` and ``explain()``; the :class:`Frame` a render returns is in ``frame.py``."""
 
 from __future__ import annotations
 
-import os
 from collections.abc import Callable, Iterable
 from contextlib import AbstractContextManager
 
@@ -11,14 +10,13 @@ import numpy as np
 from . import _core
 from ._validate import integer, number
 from .camera import Camera
+from .frame import Frame
 from .scene import Scene
 
 #: Output names ``render`` accepts, besides ``"light:<index>"`` (one light's contribution).
 OUTPUTS = tuple(_core.OUTPUTS)
 #: The most worker threads a render accepts.
 MAX_THREADS = 1024
-#: The outputs a Frame holds as attributes (the terms are in ``Frame.terms``).
-_FIXED = ("color", "depth", "normal", "instance_id", "primitive_id", "sample_count")
 #: How ``render(layout=...)`` traces camera rays: packets over a binary BVH, or single rays over
 #: the compressed 8-wide BVH (the same hits either way).
 LAYOUTS = ("bvh2", "cwbvh")
@@ -28,105 +26,6 @@ PRECISIONS = ("f32", "f64")
 SAMPLERS = ("stratified", "random")
 #: The per-term outputs among them: with ``"light:<index>"`` they sum exactly to ``color``.
 TERMS = ("emissive", "ambient", "diffuse", "specular", "reflected")
-
-
-def _srgb_encode(linear: np.ndarray) -> np.ndarray:
-    """IEC 61966-2-1 sRGB transfer function on values already clamped to [0, 1]."""
-    return np.where(linear <= 0.0031308, 12.92 * linear, 1.055 * np.power(linear, 1 / 2.4) - 0.055)
-
-
-class Frame:
-    """The arrays of one render; outputs that were not requested are ``None``.
-
-    - ``color``: (H, W, 3) float32 linear RGB, not clamped (float64, as depth and normal, when
-      rendered with ``precision="f64"``)
-    - ``depth``: (H, W) float32 distance from the eye along the unit ray, ``inf`` on a miss
-    - ``normal``: (H, W, 3) float32 world-space unit shading normal facing the viewer, zeros on a miss
-    - ``instance_id``: (H, W) int32 instance id, -1 on a miss
-    - ``primitive_id``: (H, W) int32 face index within its mesh, -1 on a miss
-    - ``sample_count``: (H, W) int32 colour samples taken per pixel (``spp`` unless adaptive)
-    - ``terms``: the requested per-term outputs by name (``"emissive"``, ``"ambient"``,
-      ``"diffuse"``, ``"specular"``, ``"reflected"``, ``"light:<index>"``), (H, W, 3) float32 each;
-      ``frame["diffuse"]`` reads any output by name. The terms sum to ``color`` at every pixel
-      (where a ray escapes, the background counts as ``emissive``)
-    - ``stats``: seconds per phase (``build_s``, ``trace_s``, ``shade_s`` summed over threads,
-      ``render_s`` wall clock), rays by kind (``camera_rays``, ``shadow_rays``,
-      ``reflection_rays``), ``samples`` (colour samples taken), triangles, threads, and ``effects``: what was simulated
-    """
-
-    def __init__(self, arrays: dict) -> None:
-        self.stats: dict = arrays.pop("stats")
-        self.terms: dict[str, np.ndarray] = {k: v for k, v in arrays.items() if k not in _FIXED}
-        self.color: np.ndarray | None = arrays.get("color")
-        self.depth: np.ndarray | None = arrays.get("depth")
-        self.normal: np.ndarray | None = arrays.get("normal")
-        self.instance_id: np.ndarray | None = arrays.get("instance_id")
-        self.primitive_id: np.ndarray | None = arrays.get("primitive_id")
-        self.sample_count: np.ndarray | None = arrays.get("sample_count")
-
-    def to_srgb8(self) -> np.ndarray:
-        """Colour clamped to [0, 1], sRGB-encoded, as (H, W, 3) uint8."""
-        if self.color is None:
-            raise ValueError('this frame has no color output; render with outputs=["color", ...]')
-        c = np.clip(np.nan_to_num(self.color, nan=0.0), 0.0, 1.0)
-        return np.round(_srgb_encode(c) * 255.0).astype(np.uint8)
-
-    def save(self, path: str | os.PathLike) -> None:
-        """Writes the colour as an 8-bit sRGB PNG (clamped to [0, 1])."""
-        from PIL import Image
-
-        Image.fromarray(self.to_srgb8(), mode="RGB").save(os.fspath(path), format="PNG")
-
-    # Exports to other tools live in export.py; these are their entry points.
-    def to_pil(self):  # -> PIL.Image.Image (Pillow is imported only when called)
-        """Colour as an 8-bit sRGB ``PIL.Image`` (clamped to [0, 1])."""
-        from .export import to_pil
-
-        return to_pil(self)
-
-    def _repr_png_(self) -> bytes | None:
-        """PNG bytes of the colour, so a frame shows as an image in Jupyter (None without colour)."""
-        from .export import png_bytes
-
-        return None if self.color is None else png_bytes(self)
-
-    def save_npz(self, path: str | os.PathLike, compressed: bool = True) -> None:
-        """Writes every output this frame holds, float and id, to one ``.npz`` file."""
-        from .export import save_npz
-
-        save_npz(self, path, compressed)
-
-    def save_npy(self, path: str | os.PathLike, output: str = "color") -> None:
-        """Writes one output (``"color"``, ``"depth"``...) as a ``.npy`` array."""
-        from .export import save_npy
-
-        save_npy(self, path, output)
-
-    def save_exr(self, path: str | os.PathLike) -> None:
-        """Writes colour, depth and normal as float32 OpenEXR channels (needs the ``exr`` extra)."""
-        from .export import save_exr
-
-        save_exr(self, path)
-
-    def __getitem__(self, name: str) -> np.ndarray:
-        """Any requested output by name, e.g. ``frame["depth"]`` or ``frame["light:0"]``."""
-        if name in self.terms:
-            return self.terms[name]
-        value = getattr(self, name) if name in _FIXED else None
-        if value is None:
-            raise KeyError(f"{name!r} was not rendered; this frame has {self.outputs}")
-        return value
-
-    @property
-    def outputs(self) -> list[str]:
-        """The names of the outputs this frame holds."""
-        fixed = [n for n in _FIXED if getattr(self, n) is not None]
-        return fixed + list(self.terms)
-
-    def __repr__(self) -> str:
-        present = self.outputs
-        shape = self[present[0]].shape[:2]
-        return f"Frame({shape[1]}x{shape[0]}, outputs={present})"
 
 
 def render(
