@@ -13,7 +13,6 @@ import pytest
 from PIL import Image
 
 import phongtrace as pt
-from phongtrace import accuracy
 from phongtrace.accuracy import errors, translated
 from phongtrace.report import pareto
 
@@ -144,20 +143,6 @@ def test_without_matplotlib_the_table_is_written_and_the_plot_skipped(tmp_path, 
     assert "plot" not in report.paths and not (tmp_path / "accuracy.png").exists()
     assert "matplotlib" in report.plot_skipped and "Plot skipped: matplotlib" in report.markdown
     assert report.paths["csv"].exists() and "| spp 4 |" in report.markdown
-
-
-def test_rows_this_build_cannot_render_are_listed_with_the_reason(tmp_path, monkeypatch):
-    monkeypatch.setattr(accuracy, "supported_knobs", lambda: frozenset({"tolerance"}))
-    scene, camera = thin_bars(16, 12)
-    settings = [pt.Setting("spp 1"), pt.Setting("random spp 4", 4, sampler="random"),
-                pt.Setting("f64 spp 1", precision="f64")]
-    report = pt.accuracy_report(scene, camera, settings, out_dir=tmp_path, reference_spp=16, repeat=1, plot=False)
-    assert [r["label"] for r in report.rows] == ["spp 1"]
-    assert report.skipped == [("random spp 4", "render() of this build has no sampler argument"),
-                              ("f64 spp 1", "render() of this build has no precision argument")]
-    assert "- random spp 4: render() of this build has no sampler argument" in report.markdown
-    assert report.reference["precision"] == "f32" and "f32 spp 16" in report.reference["label"]
-    assert "this build has no precision='f64'" in report.markdown
 
 
 def test_bad_arguments_are_refused(tmp_path):

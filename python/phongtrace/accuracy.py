@@ -12,7 +12,6 @@ already built; the build is timed apart (median of ``repeat`` fresh builds).
 from __future__ import annotations
 
 import dataclasses
-import inspect
 import math
 import os
 import pickle
@@ -90,17 +89,12 @@ ACCURACY_SETTINGS: tuple[Setting, ...] = (
 )
 
 
-def supported_knobs() -> frozenset[str]:
-    """The accuracy keyword arguments this build's :func:`render` takes (of sampler, tolerance, precision)."""
-    return frozenset(inspect.signature(render).parameters) & {"sampler", "tolerance", "precision", "layout"}
-
-
 @dataclass
 class AccuracyReport:
     """What :func:`accuracy_report` measured and wrote.
 
     ``rows`` holds one dict per setting rendered (the :data:`COLUMNS`); ``reference`` describes the
-    reference image; ``skipped`` lists ``(label, reason)`` of settings this build cannot render;
+    reference image; ``skipped`` is empty (every setting renders; kept for old callers);
     ``paths`` maps ``"markdown"``, ``"csv"``, ``"plot"``, ``"error:<label>"`` and (adaptive rows)
     ``"samples:<label>"`` to the files written; ``plot_skipped`` says why there is no plot, if there is none.
     """
@@ -234,10 +228,8 @@ def accuracy_report(
     returns an :class:`AccuracyReport`. Each row's time is the median of ``repeat`` renders, taken
     in rounds over all rows; ``scene`` is left as it was (the BVH presets are tried on copies).
 
-    The reference is ``reference_spp`` stratified samples in float64 (``precision="f64"``); a build
-    without float64 uses float32 and the report labels the reference so. Settings that need a
-    render argument this build lacks are skipped, and the report says which and why. ``progress``
-    is called with one line of text per rendered row (the CLI prints it).
+    The reference is ``reference_spp`` stratified samples in float64 (``precision="f64"``).
+    ``progress`` is called with one line of text per rendered row (the CLI prints it).
     """
     given = ACCURACY_SETTINGS if settings is None else settings
     rows_in = [s if isinstance(s, Setting) else Setting(**s) for s in given]
@@ -251,34 +243,23 @@ def accuracy_report(
     say = progress or (lambda line: None)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    knobs = supported_knobs()
-    todo, skipped = [], []
-    for s in rows_in:
-        missing = sorted(set(s.knobs()) - knobs)
-        if missing:
-            skipped.append((s.label, f"render() of this build has no {', '.join(missing)} argument"))
-        else:
-            todo.append(s)
-
     r = _Renderer(scene, camera, seed, threads, repeat, far_offset)
-    precision = "f64" if "precision" in knobs else "f32"
-    ref_setting = Setting(f"reference: {precision} spp {reference_spp}", reference_spp, precision=precision)
+    ref_setting = Setting(f"reference: f64 spp {reference_spp}", reference_spp, precision="f64")
     t0 = time.perf_counter()
     # A seed apart from the rows' so the reference's samples are not the rows' own samples.
     ref_frame, ref_s = r.render(ref_setting, seed=seed + 1)
     reference_image = ref_frame.color.astype(np.float64)
     reference = {
-        "label": ref_setting.label, "spp": reference_spp, "precision": precision, "time_s": ref_s,
-        "note": "" if precision == "f64" else "float32: this build has no precision='f64'",
+        "label": ref_setting.label, "spp": reference_spp, "precision": "f64", "time_s": ref_s,
+        "note": "",
     }
-    note = f"  ({reference['note']})" if reference["note"] else ""
-    say(f"reference   {ref_setting.label:28} {ref_s:8.3f} s{note}")
+    say(f"reference   {ref_setting.label:28} {ref_s:8.3f} s")
 
     # The first round renders every row (its image, and its first time); the later rounds time
     # the rows again in the same order, so a change in the machine's load falls on all rows alike.
     images, counts, times, samples, identical = {}, {}, {}, {}, {}
     own_preset: dict[tuple, np.ndarray] = {}  # images with the scene's own preset, by the other options
-    for i, s in enumerate(todo):
+    for i, s in enumerate(rows_in):
         frame, seconds = r.render(s)
         images[s.label], times[s.label], samples[s.label] = frame.color, [seconds], frame.stats["samples"]
         if frame.sample_count is not None:
@@ -295,14 +276,14 @@ def accuracy_report(
             identical[s.label] = bool(np.array_equal(frame.color, own_preset[options]))
             check = f"  image {'identical' if identical[s.label] else 'DIFFERS'} to {r.preset}'s"
         rmse = errors(frame.color, reference_image, threshold)["rmse"]
-        say(f"row {i + 1:2}/{len(todo):<2} {s.label:28} {seconds:8.3f} s  RMSE {rmse:.3e}{check}")
+        say(f"row {i + 1:2}/{len(rows_in):<2} {s.label:28} {seconds:8.3f} s  RMSE {rmse:.3e}{check}")
     for round_ in range(2, repeat + 1):
         say(f"timing round {round_}/{repeat} of all rows")
-        for s in todo:
+        for s in rows_in:
             times[s.label].append(r.render(s)[1])
 
     rows = []
-    for s in todo:
+    for s in rows_in:
         seconds = statistics.median(times[s.label])
         build_s = r.build_s(s.far, s.bvh or r.preset)
         rows.append({
@@ -319,7 +300,7 @@ def accuracy_report(
     files.write_csv(paths["csv"], rows)
     for label, path in files.error_images(out, rows, images, reference_image, worst).items():
         paths[f"error:{label}"] = path
-    for label, path in files.sample_images(out, counts, todo).items():
+    for label, path in files.sample_images(out, counts, rows_in).items():
         paths[f"samples:{label}"] = path
     plot_skipped = None
     if plot:
@@ -334,7 +315,7 @@ def accuracy_report(
     paths["markdown"] = out / "accuracy.md"
     info = machine()
     h, w = reference_image.shape[:2]
-    report = AccuracyReport(rows, reference, skipped, paths, "", plot_skipped, info, pairs, far_offset)
+    report = AccuracyReport(rows, reference, [], paths, "", plot_skipped, info, pairs, far_offset)
     report.markdown = files.markdown(report, scene, w, h, threshold, repeat, command, time.perf_counter() - t0, out)
     paths["markdown"].write_text(report.markdown)
     return report
@@ -361,4 +342,4 @@ def _precision_pairs(rows: list[dict], images: dict[str, np.ndarray]) -> list[di
 
 
 __all__ = ["COLUMNS", "ACCURACY_SETTINGS", "FAR_OFFSET", "AccuracyReport", "Setting", "accuracy_report", "errors",
-           "machine", "pareto", "supported_knobs", "translated"]
+           "machine", "pareto", "translated"]
