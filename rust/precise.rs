@@ -22,6 +22,7 @@ use crate::num::real::V3;
 use crate::render::plan::Outputs;
 use crate::render::sample::{self, Sampler};
 use crate::render::Progress;
+use crate::scene::camera::{plane_point, Pinhole};
 use crate::scene::mesh::Mesh;
 use crate::shade::model::{self, Coefficients, Occluder, Reach, ShadingPoint};
 use crate::shade::point::Surface;
@@ -379,20 +380,8 @@ pub enum LightF64 {
 pub struct PrecisePlan {
     /// Requested outputs (no per-term outputs).
     pub outputs: Outputs,
-    /// Render-space eye, and the unit camera basis.
-    pub eye: DVec3,
-    /// Unit view direction.
-    pub forward: DVec3,
-    /// Unit right vector.
-    pub right: DVec3,
-    /// Unit up vector of the image.
-    pub up: DVec3,
-    /// `tan(fov / 2)`.
-    pub tan_half_fov: f64,
-    /// Image size.
-    pub width: u32,
-    /// Image height.
-    pub height: u32,
+    /// The camera in render space (the fast path's basis, unrounded).
+    pub camera: Pinhole,
     /// Samples per pixel, their placement and seed.
     pub spp: u32,
     /// Sample placement.
@@ -599,7 +588,7 @@ pub fn render(
     plan: &PrecisePlan,
     progress: &Progress,
 ) -> Result<PreciseFrame> {
-    let (w, h) = (plan.width as usize, plan.height as usize);
+    let (w, h) = (plan.camera.width as usize, plan.camera.height as usize);
     let o = &plan.outputs;
     let take = |on: bool, len: usize| if on { len } else { 0 };
     let mut frame = PreciseFrame {
@@ -621,15 +610,13 @@ pub fn render(
         ambient,
     };
     let aux = o.any_auxiliary();
-    let (th, tw) = (plan.tan_half_fov, plan.tan_half_fov * w as f64 / h as f64);
-    let ray = |x: f64, y: f64| {
-        let sx = (2.0 * x / w as f64 - 1.0) * tw;
-        let sy = (1.0 - 2.0 * y / h as f64) * th;
-        Ray64 {
-            origin: plan.eye,
-            dir: (plan.forward + sx * plan.right + sy * plan.up).normalize(),
-            tmax: f64::INFINITY,
-        }
+    let c = &plan.camera;
+    let ray = |x: f64, y: f64| Ray64 {
+        origin: c.eye,
+        dir: plane_point(c.top_left.into(), c.du.into(), c.dv.into(), x, y)
+            .normalize()
+            .into(),
+        tmax: f64::INFINITY,
     };
     let rows: Vec<[u64; 3]> = (0..h)
         .into_par_iter()

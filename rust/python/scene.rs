@@ -116,7 +116,7 @@ impl PyScene {
         let precise = precise.ok_or_else(|| Error::internal("render", "no f64 geometry"))?;
         let (pplan, plan) = place::place_f64(&request.spec, &geometry)?;
         let outputs = pplan.outputs.clone();
-        let (width, height) = (pplan.width as usize, pplan.height as usize);
+        let (width, height) = (pplan.camera.width as usize, pplan.camera.height as usize);
         let threads = request.threads;
         let start = Instant::now();
         let job = move |state: &Progress| {

@@ -11,10 +11,9 @@ use glam::{DVec3, Vec3A};
 use obvhs::ray::Ray;
 
 use crate::accel::triangle::new_ray;
-#[cfg(target_arch = "x86_64")]
-use crate::num::lanes::Avx;
-use crate::num::lanes::{Lanes, Portable};
-use crate::num::simd::Simd;
+use crate::num::lanes::Lanes;
+use crate::num::real::{Real, Wide, V3};
+use crate::num::simd::{LaneFn, Simd};
 
 use crate::error::{Error, Result};
 
@@ -23,7 +22,32 @@ pub const MAX_SIDE: u32 = 1 << 15;
 /// Largest pixel count accepted (W * H): 2^28 pixels is about 3 GiB of colour alone.
 pub const MAX_PIXELS: u64 = 1 << 28;
 
-/// A validated pinhole camera with its precomputed image-plane basis.
+/// A pinhole camera's image plane in f64: the eye, and the unnormalised direction through the
+/// top-left corner of the image with its steps per pixel (`plane_point`).
+#[derive(Clone, Copy, Debug)]
+pub struct Pinhole {
+    /// Eye position.
+    pub eye: DVec3,
+    /// Direction through the top-left corner of the image, at distance 1 along the view.
+    pub top_left: DVec3,
+    /// Step per pixel to the right.
+    pub du: DVec3,
+    /// Step per pixel down.
+    pub dv: DVec3,
+    /// Image width in pixels.
+    pub width: u32,
+    /// Image height in pixels.
+    pub height: u32,
+}
+
+/// The unnormalised direction through pixel position `(x, y)`: `top_left + x du + y dv`, the
+/// image-plane point at distance 1 along the view (for one ray, eight lanes or f64).
+#[inline(always)]
+pub fn plane_point<R: Real>(top_left: V3<R>, du: V3<R>, dv: V3<R>, x: R, y: R) -> V3<R> {
+    top_left.add(du.scale(x)).add(dv.scale(y))
+}
+
+/// A validated pinhole camera with its image-plane basis in f32.
 #[derive(Clone, Debug)]
 pub struct Camera {
     /// Eye position in world space.
@@ -51,8 +75,8 @@ fn finite3(name: &str, v: [f64; 3]) -> Result<DVec3> {
     }
 }
 
-impl Camera {
-    /// Validates the description and precomputes the basis.
+impl Pinhole {
+    /// Validates the description and computes the basis.
     pub fn new(
         eye: [f64; 3],
         target: [f64; 3],
@@ -109,18 +133,40 @@ impl Camera {
         let true_up = right.cross(forward);
         let th = (fov_deg.to_radians() * 0.5).tan();
         let tw = th * f64::from(width) / f64::from(height);
+        Ok(Pinhole {
+            eye,
+            top_left: forward - tw * right + th * true_up,
+            du: right * (2.0 * tw / f64::from(width)),
+            dv: true_up * (-2.0 * th / f64::from(height)),
+            width,
+            height,
+        })
+    }
+}
+
+impl Camera {
+    /// Validates the description and stores its basis (`Pinhole`) in f32.
+    pub fn new(
+        eye: [f64; 3],
+        target: [f64; 3],
+        up: [f64; 3],
+        fov_deg: f64,
+        width: u32,
+        height: u32,
+    ) -> Result<Self> {
+        let p = Pinhole::new(eye, target, up, fov_deg, width, height)?;
         let f = |v: DVec3| Vec3A::new(v.x as f32, v.y as f32, v.z as f32);
-        if !f(eye).is_finite() {
+        if !f(p.eye).is_finite() {
             return Err(Error::value(
                 "eye",
-                format!("must fit float32 (within about 3.4e38 of the geometry, in its units), got {:?}", eye.to_array()),
+                format!("must fit float32 (within about 3.4e38 of the geometry, in its units), got {:?}", p.eye.to_array()),
             ));
         }
         Ok(Camera {
-            eye: f(eye),
-            top_left: f(forward - tw * right + th * true_up),
-            du: f(right * (2.0 * tw / f64::from(width))),
-            dv: f(true_up * (-2.0 * th / f64::from(height))),
+            eye: f(p.eye),
+            top_left: f(p.top_left),
+            du: f(p.du),
+            dv: f(p.dv),
             width,
             height,
         })
@@ -130,7 +176,7 @@ impl Camera {
     /// distance 1 along the view direction.
     #[inline(always)]
     pub fn plane_point(&self, x: f32, y: f32) -> Vec3A {
-        self.top_left + x * self.du + y * self.dv
+        plane_point(self.top_left.into(), self.du.into(), self.dv.into(), x, y).into()
     }
 
     /// The unit direction through pixel position `(x, y)` (pixels from the top-left corner).
@@ -153,12 +199,11 @@ impl Camera {
             let (mut xa, mut ya) = ([0.5; 8], [0.5; 8]);
             xa[..x.len()].copy_from_slice(x);
             ya[..y.len()].copy_from_slice(y);
-            let [dx, dy, dz, ix, iy, iz] = match simd {
-                #[cfg(target_arch = "x86_64")]
-                // SAFETY: `Simd::Avx2` is only chosen where the CPU has AVX2.
-                Simd::Avx2 => unsafe { directions_avx2(self, &xa, &ya) },
-                _ => directions::<Portable>(self, &xa, &ya),
-            };
+            let [dx, dy, dz, ix, iy, iz] = simd.run(Directions {
+                cam: self,
+                x: &xa,
+                y: &ya,
+            });
             for (l, ray) in out.iter_mut().enumerate() {
                 *ray = Ray {
                     origin: self.eye,
@@ -172,11 +217,19 @@ impl Camera {
     }
 }
 
-/// The AVX2 copy of `directions`.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-unsafe fn directions_avx2(cam: &Camera, x: &[f32; 8], y: &[f32; 8]) -> [[f32; 8]; 6] {
-    directions::<Avx>(cam, x, y)
+/// `directions` as code over the lanes.
+struct Directions<'a> {
+    cam: &'a Camera,
+    x: &'a [f32; 8],
+    y: &'a [f32; 8],
+}
+
+impl LaneFn for Directions<'_> {
+    type Output = [[f32; 8]; 6];
+    #[inline(always)]
+    fn run<V: Wide>(self) -> [[f32; 8]; 6] {
+        directions::<V>(self.cam, self.x, self.y)
+    }
 }
 
 /// Unit directions through eight pixel positions and their inverses, as `Camera::ray` makes
@@ -184,20 +237,29 @@ unsafe fn directions_avx2(cam: &Camera, x: &[f32; 8], y: &[f32; 8]) -> [[f32; 8]
 /// into `+0`), then obvhs's `safe_inverse` per component (`sign / EPSILON` where
 /// `|d| <= EPSILON`, else `1 / d`).
 #[inline(always)]
-fn directions<V: Lanes>(cam: &Camera, x: &[f32; 8], y: &[f32; 8]) -> [[f32; 8]; 6] {
-    let (x, y) = (V::load(x), V::load(y));
-    // No closure: it would not get the caller's target feature (the intrinsics not inlined).
-    let p = [
-        axis(x, y, cam.top_left.x, cam.du.x, cam.dv.x),
-        axis(x, y, cam.top_left.y, cam.du.y, cam.dv.y),
-        axis(x, y, cam.top_left.z, cam.du.z, cam.dv.z),
-    ];
-    let len = p[0]
-        .mul(p[0])
-        .add(p[1].mul(p[1]))
-        .add(p[2].mul(p[2]))
-        .sqrt();
+fn directions<V: Wide>(cam: &Camera, x: &[f32; 8], y: &[f32; 8]) -> [[f32; 8]; 6] {
+    let (x, y) = (<V as Lanes>::load(x), <V as Lanes>::load(y));
+    let (p, len) = unnormalised::<V>(cam, x, y);
+    invert(p, len)
+}
 
+/// `plane_point` for eight positions, and its length.
+#[inline(always)]
+fn unnormalised<R: Real<Scalar = f32>>(cam: &Camera, x: R, y: R) -> ([R; 3], R) {
+    let (tl, du, dv) = (cam.top_left, cam.du, cam.dv);
+    let p = plane_point(
+        V3::new(tl.x, tl.y, tl.z),
+        V3::new(du.x, du.y, du.z),
+        V3::new(dv.x, dv.y, dv.z),
+        x,
+        y,
+    );
+    (p.0, p.dot(p).sqrt())
+}
+
+/// The unit directions `p / len` (plus 0) and their safe inverses, stored.
+#[inline(always)]
+fn invert<V: Lanes>(p: [V; 3], len: V) -> [[f32; 8]; 6] {
     let mut out = [[0.0; 8]; 6];
     let eps = V::splat(f32::EPSILON);
     for (i, c) in p.into_iter().enumerate() {
@@ -208,14 +270,6 @@ fn directions<V: Lanes>(cam: &Camera, x: &[f32; 8], y: &[f32; 8]) -> [[f32; 8]; 
         inv.store(&mut out[3 + i]);
     }
     out
-}
-
-/// One component of `top_left + x du + y dv`.
-#[inline(always)]
-fn axis<V: Lanes>(x: V, y: V, tl: f32, du: f32, dv: f32) -> V {
-    V::splat(tl)
-        .add(x.mul(V::splat(du)))
-        .add(y.mul(V::splat(dv)))
 }
 
 #[cfg(test)]

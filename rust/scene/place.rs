@@ -19,7 +19,7 @@ use crate::accel::geometry::Geometry;
 use crate::error::{Error, Result};
 use crate::precise::{LightF64, MaterialF64, PrecisePlan};
 use crate::render::plan::{Options, Plan, SceneLight};
-use crate::scene::camera::Camera;
+use crate::scene::camera::{Camera, Pinhole};
 use crate::scene::light::Light;
 use crate::scene::material::{Material, SpecularModel};
 
@@ -355,18 +355,18 @@ pub fn place_f64(spec: &RenderSpec, geometry: &Geometry) -> Result<(PrecisePlan,
     let (_, plan) = place(spec, geometry)?;
     let c = &spec.camera;
     let d = DVec3::from_array;
-    // The basis of `Camera::new` (README "Conventions"), kept in f64.
-    let forward = (d(c.target) - d(c.eye)).normalize();
-    let right = forward.cross(d(c.up)).normalize();
+    // The camera of `place`, from the same render-space eye and target, kept in f64.
+    let camera = Pinhole::new(
+        geometry.to_render_space(c.eye),
+        geometry.to_render_space(c.target),
+        c.up,
+        c.fov_deg,
+        c.width,
+        c.height,
+    )?;
     let precise = PrecisePlan {
         outputs: plan.outputs.clone(),
-        eye: d(geometry.to_render_space(c.eye)),
-        forward,
-        right,
-        up: right.cross(forward),
-        tan_half_fov: (c.fov_deg.to_radians() * 0.5).tan(),
-        width: c.width,
-        height: c.height,
+        camera,
         spp: plan.spp,
         sampler: plan.sampler,
         seed: plan.seed,
@@ -545,9 +545,11 @@ mod tests {
         let (camera, plan) = place(&spec, &g).unwrap();
         let (precise, checked) = place_f64(&spec, &g).unwrap();
         assert_eq!(checked.explain(), plan.explain());
-        assert_eq!(precise.eye.as_vec3a(), camera.eye);
-        assert!((precise.forward - DVec3::NEG_Z).length() < 1e-12);
-        assert_eq!((precise.width, precise.height), (9, 9));
+        let c = &precise.camera;
+        assert_eq!(c.eye.as_vec3a(), camera.eye);
+        let axis = (c.top_left + 4.5 * c.du + 4.5 * c.dv).normalize();
+        assert!((axis - DVec3::NEG_Z).length() < 1e-12);
+        assert_eq!((c.width, c.height), (9, 9));
         assert!(precise.materials[0].phong && precise.lights.len() == 3);
         match precise.lights[1] {
             LightF64::Local {
