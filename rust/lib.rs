@@ -1,13 +1,17 @@
 //! phongtrace: Blinn-Phong ray tracing of triangle meshes.
 //!
 //! ```text
-//!  scene/   Mesh, Instance, Camera, Light, Material ── validated descriptions (world space)
+//!  scene/   Mesh, Instance, Camera, Light, Material: validated descriptions in world space;
+//!           place.rs puts camera and lights into the render space of a built Geometry
 //!             │
-//!  accel/   Geometry: world triangles in render space, BVHs ── built once, shared read-only
+//!  accel/   Geometry: triangles in render space and their BVHs, built once, shared read-only
 //!             │
-//!  render/  Plan (effects, outputs, samples) ─> bands of 8x8 tiles in parallel:
-//!             generate camera rays -> trace (accel/) -> shade (shade/) -> film
+//!  render/  Plan (effects, outputs, samples) -> bands of 8x8 tiles in parallel:
+//!           camera rays -> trace (accel/) -> shade (shade/) -> film
 //!             │
+//!  shade/   the model (model.rs, once, generic over num::Real), one hit or eight lanes
+//!  num/     Real (f32, f64, 8 lanes), the lane types, the AVX2/portable dispatch
+//!  precise/ precision="f64": its own f64 geometry and BVH, shaded by the same model
 //!  python/  NumPy arrays and Python exceptions (feature "python")
 //! ```
 //! Everything that validates, allocates or builds happens before `render::render`; the loop

@@ -1,0 +1,412 @@
+//! `precision="f64"`: the exact reference mode, every step of a render in double precision.
+//!
+//! The fast path stores triangles, lights and materials in f32; this mode measures what that
+//! costs in accuracy (`pt.accuracy_report`). `geometry.rs` holds the f64 triangles and BVH;
+//! this file the f64 plan (camera `Pinhole`, lights and materials as the user gave them, placed
+//! by `scene::place::place_f64`) and the render loop: rows in parallel, the fast path's sample
+//! positions, and shading by the one model, `shade::model` over f64, with its f64 guards. The
+//! two paths differ only by rounding. Per-term outputs and adaptive sampling are not part of
+//! this mode.
+
+use std::sync::atomic::Ordering;
+
+use glam::DVec3;
+use rayon::prelude::*;
+
+use crate::error::{Error, Result};
+use crate::num::real::V3;
+use crate::render::plan::Outputs;
+use crate::render::sample::{self, Sampler};
+use crate::render::Progress;
+use crate::scene::camera::{plane_point, Pinhole};
+use crate::shade::model::{self, Coefficients, Occluder, Reach, ShadingPoint};
+use crate::shade::point::Surface;
+
+mod geometry;
+
+pub use geometry::PreciseGeometry;
+use geometry::{Hit64, Ray64};
+
+/// A material in f64 (as the user gave it).
+#[derive(Clone, Copy, Debug)]
+pub struct MaterialF64 {
+    /// `ke`.
+    pub emissive: DVec3,
+    /// `ka`.
+    pub ambient: DVec3,
+    /// `kd`.
+    pub diffuse: DVec3,
+    /// `ks`.
+    pub specular: DVec3,
+    /// `ns`.
+    pub shininess: f64,
+    /// Phong `(R.V)^ns` instead of Blinn `(N.H)^ns`.
+    pub phong: bool,
+    /// `kr`.
+    pub reflectivity: DVec3,
+}
+
+/// A light in f64 render space (validated by the fast path's `Light` constructors first).
+#[derive(Clone, Copy, Debug)]
+pub enum LightF64 {
+    /// `Ia` contribution.
+    Ambient {
+        /// Intensity.
+        intensity: DVec3,
+    },
+    /// Light from `-to_light` at infinity.
+    Directional {
+        /// Unit vector toward the light.
+        to_light: DVec3,
+        /// Intensity.
+        intensity: DVec3,
+        /// Trace occlusion rays.
+        shadows: bool,
+    },
+    /// Point or spot light (`cos_cutoff` -1 and `exponent` 0 for a point light).
+    Local {
+        /// Render-space position.
+        position: DVec3,
+        /// Unit spot axis (the way light travels).
+        axis: DVec3,
+        /// Intensity.
+        intensity: DVec3,
+        /// Render-space `(a, b, c)`.
+        attenuation: DVec3,
+        /// Cosine of the cutoff angle.
+        cos_cutoff: f64,
+        /// Spot exponent.
+        exponent: f64,
+        /// Is a spot light.
+        spot: bool,
+        /// Trace occlusion rays.
+        shadows: bool,
+    },
+}
+
+/// Everything a double-precision render needs besides the geometry.
+pub struct PrecisePlan {
+    /// Requested outputs (no per-term outputs).
+    pub outputs: Outputs,
+    /// The camera in render space (the fast path's basis, unrounded).
+    pub camera: Pinhole,
+    /// Samples per pixel, their placement and seed.
+    pub spp: u32,
+    /// Sample placement.
+    pub sampler: Sampler,
+    /// Seed.
+    pub seed: u64,
+    /// Mirror bounces.
+    pub max_depth: u32,
+    /// Lights in scene order.
+    pub lights: Vec<LightF64>,
+    /// Material per instance.
+    pub materials: Vec<MaterialF64>,
+    /// Background colour.
+    pub background: DVec3,
+}
+
+/// Outputs of a double-precision render (unrequested ones empty).
+#[derive(Debug, Default)]
+pub struct PreciseFrame {
+    /// `3 W H` linear RGB.
+    pub color: Vec<f64>,
+    /// `W H` world distances, infinite on a miss.
+    pub depth: Vec<f64>,
+    /// `3 W H` unit shading normals, zero on a miss.
+    pub normal: Vec<f64>,
+    /// `W H` instance ids, -1 on a miss.
+    pub instance_id: Vec<i32>,
+    /// `W H` face indices, -1 on a miss.
+    pub primitive_id: Vec<i32>,
+    /// `W H` samples per pixel.
+    pub sample_count: Vec<i32>,
+    /// Camera, shadow and reflection rays traced.
+    pub rays: [u64; 3],
+}
+
+/// Per-thread counts of shadow and reflection rays.
+#[derive(Default)]
+struct Counts {
+    shadow: u64,
+    reflection: u64,
+}
+
+impl PreciseGeometry {
+    /// Resolves a hit into a shading point (`model::shading_point`, the fast path's rule).
+    fn surface(&self, ray: &Ray64, hit: &Hit64) -> Surface<f64> {
+        let tri = self.tris[hit.slot].map(V3::from);
+        let (instance, face) = self.locate(self.ids[hit.slot]);
+        let smooth = self.normals[instance].as_ref().map(|ns| {
+            let f = self.meshes[instance].faces[face];
+            (f.map(|i| V3::from(ns[i as usize])), true)
+        });
+        Surface {
+            at: model::shading_point(tri, hit.u, hit.v, ray.dir.into(), smooth),
+            instance,
+            face,
+        }
+    }
+}
+
+/// Moves `p` off its surface along `n`: 2^-32 of the render space's unit radius (about 250x the
+/// f64 rounding of a hit point there; the fast path's f32 offset is the same idea at 2^-16).
+fn offset(p: DVec3, n: DVec3) -> DVec3 {
+    p + n * (p.abs().max_element().max(1.0) * (1.0 / 4_294_967_296.0))
+}
+
+/// What `point` receives from `light` (`None` for ambient lights), and whether the light casts
+/// shadows: `model::reach` for the f64 light descriptions.
+fn reach(light: &LightF64, point: V3<f64>) -> Option<(Reach<f64>, bool)> {
+    match *light {
+        LightF64::Ambient { .. } => None,
+        LightF64::Directional {
+            to_light,
+            intensity,
+            shadows,
+        } => Some((
+            Reach {
+                to_light: to_light.into(),
+                intensity: intensity.into(),
+                distance: f64::INFINITY,
+                valid: true,
+            },
+            shadows,
+        )),
+        LightF64::Local {
+            position,
+            axis,
+            intensity,
+            attenuation,
+            cos_cutoff,
+            exponent,
+            spot,
+            shadows,
+        } => {
+            let (to_light, r, mut f, mut valid) =
+                model::toward(position.into(), point, attenuation.to_array(), true);
+            if spot {
+                let (fspot, inside) =
+                    model::spot_falloff(to_light, axis.into(), cos_cutoff, exponent, valid);
+                f *= fspot;
+                valid = inside;
+            }
+            let intensity = V3::from(intensity).scale(f).min(f64::MAX);
+            Some((
+                Reach {
+                    to_light,
+                    intensity,
+                    distance: r,
+                    valid,
+                },
+                shadows,
+            ))
+        }
+    }
+}
+
+struct Shader<'a> {
+    geometry: &'a PreciseGeometry,
+    plan: &'a PrecisePlan,
+    /// `Ia`, the sum of the ambient lights.
+    ambient: V3<f64>,
+}
+
+/// Shadow queries in f64: one occlusion ray per lit point.
+struct Shadows<'a> {
+    geometry: &'a PreciseGeometry,
+    counts: &'a mut Counts,
+}
+
+impl Occluder<f64> for Shadows<'_> {
+    fn unoccluded(&mut self, p: &ShadingPoint<f64>, reach: &Reach<f64>, lit: u32) -> u32 {
+        self.counts.shadow += 1;
+        let (side, tmax) = model::shadow_ray(p.geometric, reach.to_light, reach.distance);
+        let shadow = Ray64 {
+            origin: offset(p.point.into(), side.into()),
+            dir: reach.to_light.into(),
+            tmax,
+        };
+        if self.geometry.occluded(&shadow) {
+            0
+        } else {
+            lit
+        }
+    }
+}
+
+impl Shader<'_> {
+    fn shade(
+        &self,
+        ray: &Ray64,
+        hit: &Hit64,
+        depth: u32,
+        counts: &mut Counts,
+    ) -> (DVec3, Surface<f64>) {
+        let s = self.geometry.surface(ray, hit);
+        let plan = self.plan;
+        let m = &plan.materials[s.instance];
+        let c = Coefficients {
+            diffuse: m.diffuse.into(),
+            specular: m.specular.into(),
+            shininess: m.shininess,
+            phong: u32::from(m.phong),
+            glossy: u32::from(m.specular.max_element() > 0.0),
+        };
+        let mut color = model::base(m.emissive.into(), m.ambient.into(), self.ambient);
+        let mut shadows = Shadows {
+            geometry: self.geometry,
+            counts,
+        };
+        for light in &plan.lights {
+            let Some((reach, cast)) = reach(light, s.at.point) else {
+                continue;
+            };
+            if let Some(t) = model::light_term(true, cast, &s.at, &c, &reach, &mut shadows) {
+                color = color.add(t.sum());
+            }
+        }
+        let counts = shadows.counts;
+        let mut color = model::saturate(color);
+        if m.reflectivity.max_element() > 0.0 && plan.max_depth > 0 {
+            let reflected = if depth < plan.max_depth {
+                counts.reflection += 1;
+                let mirror = Ray64 {
+                    origin: offset(s.at.point.into(), s.at.geometric.into()),
+                    dir: model::mirror_ray(&s.at).into(),
+                    tmax: f64::INFINITY,
+                };
+                match self.geometry.closest_hit(&mirror) {
+                    Some(h) => self.shade(&mirror, &h, depth + 1, counts).0,
+                    None => plan.background,
+                }
+            } else {
+                plan.background
+            };
+            color = model::mirror_blend(color, reflected.into(), m.reflectivity.into());
+        }
+        (color.into(), s)
+    }
+}
+
+/// Renders in double precision, rows in parallel on the current rayon pool;
+/// `Err(Cancelled)` if `progress.cancel` was set.
+pub fn render(
+    geometry: &PreciseGeometry,
+    plan: &PrecisePlan,
+    progress: &Progress,
+) -> Result<PreciseFrame> {
+    let (w, h) = (plan.camera.width as usize, plan.camera.height as usize);
+    let o = &plan.outputs;
+    let take = |on: bool, len: usize| if on { len } else { 0 };
+    let mut frame = PreciseFrame {
+        color: vec![0.0; take(o.color, 3 * w * h)],
+        depth: vec![f64::INFINITY; take(o.depth, w * h)],
+        normal: vec![0.0; take(o.normal, 3 * w * h)],
+        instance_id: vec![-1; take(o.instance_id, w * h)],
+        primitive_id: vec![-1; take(o.primitive_id, w * h)],
+        sample_count: vec![plan.spp as i32; take(o.sample_count, w * h)],
+        rays: [0; 3],
+    };
+    let ambient = plan.lights.iter().fold(V3([0.0; 3]), |ia, l| match l {
+        LightF64::Ambient { intensity } => ia.add((*intensity).into()),
+        _ => ia,
+    });
+    let shader = Shader {
+        geometry,
+        plan,
+        ambient,
+    };
+    let aux = o.any_auxiliary();
+    let c = &plan.camera;
+    let ray = |x: f64, y: f64| Ray64 {
+        origin: c.eye,
+        dir: plane_point(c.top_left.into(), c.du.into(), c.dv.into(), x, y)
+            .normalize()
+            .into(),
+        tmax: f64::INFINITY,
+    };
+    let rows: Vec<[u64; 3]> = (0..h)
+        .into_par_iter()
+        .map(|row| {
+            let mut counts = Counts::default();
+            let mut out = Vec::with_capacity(if o.color { 3 * w } else { 0 });
+            let mut auxes = Vec::with_capacity(if aux { w } else { 0 });
+            if progress.cancel.load(Ordering::Relaxed) {
+                return ([0; 3], out, auxes);
+            }
+            for col in 0..w {
+                if o.color {
+                    let mut sum = DVec3::ZERO;
+                    for s in 0..plan.spp {
+                        let p = sample::pattern(plan.seed, (row * w + col) as u64);
+                        let (dx, dy) = sample::sampled_offset(plan.sampler, s, plan.spp, p);
+                        let r = ray(col as f64 + f64::from(dx), row as f64 + f64::from(dy));
+                        sum += match geometry.closest_hit(&r) {
+                            Some(hit) => shader.shade(&r, &hit, 0, &mut counts).0,
+                            None => plan.background,
+                        };
+                    }
+                    out.extend((sum / f64::from(plan.spp)).to_array());
+                }
+                if aux {
+                    let r = ray(col as f64 + 0.5, row as f64 + 0.5);
+                    auxes.push(
+                        geometry
+                            .closest_hit(&r)
+                            .map(|hit| (hit, geometry.surface(&r, &hit))),
+                    );
+                }
+            }
+            progress.rows_done.fetch_add(1, Ordering::Relaxed);
+            let camera = u64::from(o.color) * w as u64 * u64::from(plan.spp) + auxes.len() as u64;
+            ([camera, counts.shadow, counts.reflection], out, auxes)
+        })
+        .collect::<Vec<_>>()
+        .into_iter()
+        .enumerate()
+        .map(|(row, (rays, out, auxes))| {
+            if o.color && !out.is_empty() {
+                frame.color[3 * row * w..3 * (row + 1) * w].copy_from_slice(&out);
+            }
+            for (col, found) in auxes.into_iter().enumerate() {
+                let Some((hit, s)) = found else { continue };
+                let p = row * w + col;
+                if o.depth {
+                    frame.depth[p] = hit.t / geometry.scale;
+                }
+                if o.normal {
+                    frame.normal[3 * p..3 * p + 3].copy_from_slice(&s.at.normal.0);
+                }
+                if o.instance_id {
+                    frame.instance_id[p] = s.instance as i32;
+                }
+                if o.primitive_id {
+                    frame.primitive_id[p] = s.face as i32;
+                }
+            }
+            rays
+        })
+        .collect();
+    if progress.cancel.load(Ordering::Relaxed) {
+        return Err(Error::Cancelled);
+    }
+    for r in rows {
+        for (total, n) in frame.rays.iter_mut().zip(r) {
+            *total += n;
+        }
+    }
+    Ok(frame)
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn lobe_power_guards_in_f64() {
+        use crate::shade::model::lobe_power;
+        assert_eq!(lobe_power(0.0, 0.0), 1.0);
+        assert_eq!(lobe_power(-1e-7, 2.5), 0.0);
+        assert_eq!(lobe_power(f64::NAN.max(0.3), 1.0), 0.3);
+        assert_eq!(lobe_power(1e-200, 3.0), 0.0);
+    }
+}
