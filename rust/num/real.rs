@@ -1,5 +1,5 @@
-//! `Real`: the one number type the shading model (`shade/model.rs`) is written over, with
-//! `V3`, its three-component vector.
+//! `Real`: the number type the shading model (`shade/model.rs`) is written over, and `Vector`,
+//! its three-component vector (`V3<R>` for any `Real`, `glam::Vec3A` for one f32 hit).
 //!
 //! Implemented by `f32` (the fast path's one-hit shading: per-term outputs, mirrors), `f64`
 //! (`precision="f64"`) and the eight-lane types of `lanes.rs` (`Portable`, `Avx`: eight hits
@@ -28,7 +28,7 @@ use super::lanes::{Lanes, Portable};
 /// A number the model runs on: a scalar (`f32`, `f64`) or eight f32 lanes.
 pub trait Real: Copy {
     /// The result of a comparison: `bool`, or a lane mask.
-    type Mask: Copy;
+    type Mask: Copy + std::fmt::Debug;
     /// The scalar of one lane: the type of constants and light parameters.
     type Scalar: Copy;
     /// Squared lengths below this have no usable direction (see the module table).
@@ -321,85 +321,107 @@ pub(crate) fn pow01_lanes<V: Lanes>(x: V, y: V) -> V {
     V::select(y.eq(splat(0.0)), splat(1.0), r)
 }
 
-/// A three-component vector of `R` (a point, a direction or an RGB colour); for lanes, eight
-/// vectors in structure-of-arrays form.
+/// A three-component vector over a `Real` (a point, a direction or an RGB colour): what the
+/// model's formulas are written over. `V3<R>` is the vector of any `Real` (eight vectors in
+/// structure-of-arrays form for lanes); `glam::Vec3A` is the f32 one, so one hit is shaded with
+/// SSE operations. Both give the same IEEE results: each method is one correctly rounded
+/// operation per component, `dot` is `(x x' + y y') + z z'` and `normalize` is `a / |a|`.
+pub trait Vector: Copy {
+    /// The number type of the components.
+    type R: Real;
+    /// From three scalars.
+    fn new(
+        x: <Self::R as Real>::Scalar,
+        y: <Self::R as Real>::Scalar,
+        z: <Self::R as Real>::Scalar,
+    ) -> Self;
+    /// Every component the f32 constant `s` (exact in every type).
+    fn c(s: f32) -> Self;
+    /// Component-wise `self + o`.
+    fn add(self, o: Self) -> Self;
+    /// Component-wise `self - o`.
+    fn sub(self, o: Self) -> Self;
+    /// Component-wise `self * o`.
+    fn mul(self, o: Self) -> Self;
+    /// `self * s`.
+    fn scale(self, s: Self::R) -> Self;
+    /// `self / s`.
+    fn div(self, s: Self::R) -> Self;
+    /// Component-wise `min(self, s)`.
+    fn min(self, s: Self::R) -> Self;
+    /// `(x x' + y y') + z z'`.
+    fn dot(self, o: Self) -> Self::R;
+    /// `(a.y b.z - a.z b.y, a.z b.x - a.x b.z, a.x b.y - a.y b.x)`.
+    fn cross(self, o: Self) -> Self;
+    /// `self / |self|`.
+    fn normalize(self) -> Self;
+    /// `-self`.
+    fn neg(self) -> Self;
+    /// Per lane `if mask { a } else { b }`.
+    fn select(mask: <Self::R as Real>::Mask, a: Self, b: Self) -> Self;
+}
+
+/// A three-component vector of `R`; for lanes, eight vectors in structure-of-arrays form.
 #[derive(Clone, Copy, Debug)]
 pub struct V3<R>(pub [R; 3]);
 
-// Methods, not operator traits: the same names as `Real`'s, and each call is visibly one IEEE
-// operation per component, in the order the formula reads.
-#[allow(clippy::should_implement_trait)]
-impl<R: Real> V3<R> {
-    /// Every component `s`.
+impl<R: Real> Vector for V3<R> {
+    type R = R;
     #[inline(always)]
-    pub fn splat(s: R::Scalar) -> Self {
-        V3([R::splat(s); 3])
-    }
-    /// From three scalars.
-    #[inline(always)]
-    pub fn new(x: R::Scalar, y: R::Scalar, z: R::Scalar) -> Self {
+    fn new(x: R::Scalar, y: R::Scalar, z: R::Scalar) -> Self {
         V3([R::splat(x), R::splat(y), R::splat(z)])
     }
-    /// `(x x' + y y') + z z'`, the order of glam's `dot`.
     #[inline(always)]
-    pub fn dot(self, o: Self) -> R {
-        self.0[0]
-            .mul(o.0[0])
-            .add(self.0[1].mul(o.0[1]))
-            .add(self.0[2].mul(o.0[2]))
+    fn c(s: f32) -> Self {
+        V3([R::c(s); 3])
     }
     // No closures in these: a closure does not get an AVX2 caller's target feature, and the
     // intrinsics would not be inlined into it.
-    /// Component-wise `self + o`.
     #[inline(always)]
-    pub fn add(self, o: Self) -> Self {
+    fn add(self, o: Self) -> Self {
         V3([
             self.0[0].add(o.0[0]),
             self.0[1].add(o.0[1]),
             self.0[2].add(o.0[2]),
         ])
     }
-    /// Component-wise `self - o`.
     #[inline(always)]
-    pub fn sub(self, o: Self) -> Self {
+    fn sub(self, o: Self) -> Self {
         V3([
             self.0[0].sub(o.0[0]),
             self.0[1].sub(o.0[1]),
             self.0[2].sub(o.0[2]),
         ])
     }
-    /// Component-wise `self * o`.
     #[inline(always)]
-    pub fn mul(self, o: Self) -> Self {
+    fn mul(self, o: Self) -> Self {
         V3([
             self.0[0].mul(o.0[0]),
             self.0[1].mul(o.0[1]),
             self.0[2].mul(o.0[2]),
         ])
     }
-    /// `self * s`.
     #[inline(always)]
-    pub fn scale(self, s: R) -> Self {
+    fn scale(self, s: R) -> Self {
         V3([self.0[0].mul(s), self.0[1].mul(s), self.0[2].mul(s)])
     }
-    /// `self / s`.
     #[inline(always)]
-    pub fn div(self, s: R) -> Self {
+    fn div(self, s: R) -> Self {
         V3([self.0[0].div(s), self.0[1].div(s), self.0[2].div(s)])
     }
-    /// Component-wise `min(self, s)`.
     #[inline(always)]
-    pub fn min(self, s: R) -> Self {
+    fn min(self, s: R) -> Self {
         V3([self.0[0].min(s), self.0[1].min(s), self.0[2].min(s)])
     }
-    /// `-self`, as `self * -1`.
     #[inline(always)]
-    pub fn neg(self) -> Self {
-        self.scale(R::c(-1.0))
+    fn dot(self, o: Self) -> R {
+        self.0[0]
+            .mul(o.0[0])
+            .add(self.0[1].mul(o.0[1]))
+            .add(self.0[2].mul(o.0[2]))
     }
-    /// `a x b` in glam's order: `(a.y b.z - a.z b.y, a.z b.x - a.x b.z, a.x b.y - a.y b.x)`.
     #[inline(always)]
-    pub fn cross(self, b: Self) -> Self {
+    fn cross(self, b: Self) -> Self {
         let [ax, ay, az] = self.0;
         let [bx, by, bz] = b.0;
         V3([
@@ -408,19 +430,83 @@ impl<R: Real> V3<R> {
             ax.mul(by).sub(ay.mul(bx)),
         ])
     }
-    /// glam's `normalize` of `Vec3A`: `a / |a|`.
     #[inline(always)]
-    pub fn normalize(self) -> Self {
+    fn normalize(self) -> Self {
         self.div(self.dot(self).sqrt())
     }
-    /// Per lane `if mask { a } else { b }`, for each component.
     #[inline(always)]
-    pub fn select(mask: R::Mask, a: Self, b: Self) -> Self {
+    fn neg(self) -> Self {
+        self.scale(R::c(-1.0))
+    }
+    #[inline(always)]
+    fn select(mask: R::Mask, a: Self, b: Self) -> Self {
         V3([
             R::select(mask, a.0[0], b.0[0]),
             R::select(mask, a.0[1], b.0[1]),
             R::select(mask, a.0[2], b.0[2]),
         ])
+    }
+}
+
+/// glam's f32 vector (SSE): the same operations as `V3<f32>`, four lanes at a time.
+impl Vector for glam::Vec3A {
+    type R = f32;
+    #[inline(always)]
+    fn new(x: f32, y: f32, z: f32) -> Self {
+        glam::Vec3A::new(x, y, z)
+    }
+    #[inline(always)]
+    fn c(s: f32) -> Self {
+        glam::Vec3A::splat(s)
+    }
+    #[inline(always)]
+    fn add(self, o: Self) -> Self {
+        self + o
+    }
+    #[inline(always)]
+    fn sub(self, o: Self) -> Self {
+        self - o
+    }
+    #[inline(always)]
+    fn mul(self, o: Self) -> Self {
+        self * o
+    }
+    #[inline(always)]
+    fn scale(self, s: f32) -> Self {
+        self * s
+    }
+    #[inline(always)]
+    fn div(self, s: f32) -> Self {
+        self / s
+    }
+    #[inline(always)]
+    fn min(self, s: f32) -> Self {
+        // minps: `a < b ? a : b` per component, as `Real::min`.
+        glam::Vec3A::min(self, glam::Vec3A::splat(s))
+    }
+    #[inline(always)]
+    fn dot(self, o: Self) -> f32 {
+        glam::Vec3A::dot(self, o)
+    }
+    #[inline(always)]
+    fn cross(self, o: Self) -> Self {
+        glam::Vec3A::cross(self, o)
+    }
+    #[inline(always)]
+    fn normalize(self) -> Self {
+        glam::Vec3A::normalize(self)
+    }
+    #[inline(always)]
+    fn neg(self) -> Self {
+        -self
+    }
+    #[inline(always)]
+    fn select(mask: bool, a: Self, b: Self) -> Self {
+        if mask {
+            a
+        } else {
+            b
+        }
     }
 }
 

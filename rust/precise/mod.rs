@@ -14,7 +14,7 @@ use glam::DVec3;
 use rayon::prelude::*;
 
 use crate::error::{Error, Result};
-use crate::num::real::V3;
+use crate::num::real::{Vector, V3};
 use crate::render::plan::Outputs;
 use crate::render::sample::{self, Sampler};
 use crate::render::Progress;
@@ -134,7 +134,7 @@ struct Counts {
 
 impl PreciseGeometry {
     /// Resolves a hit into a shading point (`model::shading_point`, the fast path's rule).
-    fn surface(&self, ray: &Ray64, hit: &Hit64) -> Surface<f64> {
+    fn surface(&self, ray: &Ray64, hit: &Hit64) -> Surface<V3<f64>> {
         let tri = self.tris[hit.slot].map(V3::from);
         let (instance, face) = self.locate(self.ids[hit.slot]);
         let smooth = self.normals[instance].as_ref().map(|ns| {
@@ -157,7 +157,7 @@ fn offset(p: DVec3, n: DVec3) -> DVec3 {
 
 /// What `point` receives from `light` (`None` for ambient lights), and whether the light casts
 /// shadows: `model::reach` for the f64 light descriptions.
-fn reach(light: &LightF64, point: V3<f64>) -> Option<(Reach<f64>, bool)> {
+fn reach(light: &LightF64, point: V3<f64>) -> Option<(Reach<V3<f64>>, bool)> {
     match *light {
         LightF64::Ambient { .. } => None,
         LightF64::Directional {
@@ -218,8 +218,8 @@ struct Shadows<'a> {
     counts: &'a mut Counts,
 }
 
-impl Occluder<f64> for Shadows<'_> {
-    fn unoccluded(&mut self, p: &ShadingPoint<f64>, reach: &Reach<f64>, lit: u32) -> u32 {
+impl Occluder<V3<f64>> for Shadows<'_> {
+    fn unoccluded(&mut self, p: &ShadingPoint<V3<f64>>, reach: &Reach<V3<f64>>, lit: u32) -> u32 {
         self.counts.shadow += 1;
         let (side, tmax) = model::shadow_ray(p.geometric, reach.to_light, reach.distance);
         let shadow = Ray64 {
@@ -242,7 +242,7 @@ impl Shader<'_> {
         hit: &Hit64,
         depth: u32,
         counts: &mut Counts,
-    ) -> (DVec3, Surface<f64>) {
+    ) -> (DVec3, Surface<V3<f64>>) {
         let s = self.geometry.surface(ray, hit);
         let plan = self.plan;
         let m = &plan.materials[s.instance];
@@ -321,7 +321,7 @@ pub fn render(
     let c = &plan.camera;
     let ray = |x: f64, y: f64| Ray64 {
         origin: c.eye,
-        dir: plane_point(c.top_left.into(), c.du.into(), c.dv.into(), x, y)
+        dir: plane_point::<f64, V3<f64>>(c.top_left.into(), c.du.into(), c.dv.into(), x, y)
             .normalize()
             .into(),
         tmax: f64::INFINITY,

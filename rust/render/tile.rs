@@ -375,9 +375,9 @@ fn shade_batched<K: Kernel>(
             let m = &plan.materials[surf.instance];
             let at = &surf.at;
             batch.push(
-                at.point.into(),
-                [at.normal.into(), at.geometric.into()],
-                at.to_eye.into(),
+                at.point,
+                [at.normal, at.geometric],
+                at.to_eye,
                 m,
                 plan.ambient,
             );

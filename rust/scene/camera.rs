@@ -12,7 +12,7 @@ use obvhs::ray::Ray;
 
 use crate::accel::triangle::new_ray;
 use crate::num::lanes::Lanes;
-use crate::num::real::{Real, Wide, V3};
+use crate::num::real::{Real, Vector, Wide, V3};
 use crate::num::simd::{LaneFn, Simd};
 
 use crate::error::{Error, Result};
@@ -43,7 +43,7 @@ pub struct Pinhole {
 /// The unnormalised direction through pixel position `(x, y)`: `top_left + x du + y dv`, the
 /// image-plane point at distance 1 along the view (for one ray, eight lanes or f64).
 #[inline(always)]
-pub fn plane_point<R: Real>(top_left: V3<R>, du: V3<R>, dv: V3<R>, x: R, y: R) -> V3<R> {
+pub fn plane_point<R: Real, V: Vector<R = R>>(top_left: V, du: V, dv: V, x: R, y: R) -> V {
     top_left.add(du.scale(x)).add(dv.scale(y))
 }
 
@@ -176,7 +176,7 @@ impl Camera {
     /// distance 1 along the view direction.
     #[inline(always)]
     pub fn plane_point(&self, x: f32, y: f32) -> Vec3A {
-        plane_point(self.top_left.into(), self.du.into(), self.dv.into(), x, y).into()
+        plane_point(self.top_left, self.du, self.dv, x, y)
     }
 
     /// The unit direction through pixel position `(x, y)` (pixels from the top-left corner).
@@ -248,7 +248,7 @@ fn directions<V: Wide>(cam: &Camera, x: &[f32; 8], y: &[f32; 8]) -> [[f32; 8]; 6
 fn unnormalised<R: Real<Scalar = f32>>(cam: &Camera, x: R, y: R) -> ([R; 3], R) {
     let (tl, du, dv) = (cam.top_left, cam.du, cam.dv);
     let p = plane_point(
-        V3::new(tl.x, tl.y, tl.z),
+        V3::<R>::new(tl.x, tl.y, tl.z),
         V3::new(du.x, du.y, du.z),
         V3::new(dv.x, dv.y, dv.z),
         x,

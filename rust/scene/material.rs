@@ -7,7 +7,6 @@
 use glam::Vec3A;
 
 use crate::error::{Error, Result};
-use crate::num::real::V3;
 use crate::shade::model::{self, Coefficients, Occluder, Reach, ShadingPoint};
 
 /// Which specular lobe a material uses.
@@ -92,10 +91,10 @@ impl Material {
 
     /// The coefficients the model reads, in f32.
     #[inline(always)]
-    pub fn coefficients(&self) -> Coefficients<f32> {
+    pub fn coefficients(&self) -> Coefficients<Vec3A> {
         Coefficients {
-            diffuse: self.diffuse.into(),
-            specular: self.specular.into(),
+            diffuse: self.diffuse,
+            specular: self.specular,
             shininess: self.shininess,
             phong: u32::from(self.model == SpecularModel::Phong),
             glossy: u32::from(self.has_specular()),
@@ -117,19 +116,19 @@ pub fn brdf(m: &Material, w_in: Vec3A, w_out: Vec3A, n: Vec3A) -> Vec3A {
         return Vec3A::ZERO;
     }
     let at = ShadingPoint {
-        point: V3([0.0; 3]),
-        normal: n.into(),
-        geometric: n.into(),
-        to_eye: w_out.into(),
+        point: Vec3A::ZERO,
+        normal: n,
+        geometric: n,
+        to_eye: w_out,
     };
     let unit = Reach {
-        to_light: w_in.into(),
-        intensity: V3([1.0; 3]),
+        to_light: w_in,
+        intensity: Vec3A::ONE,
         distance: f32::INFINITY,
         valid: true,
     };
     match model::light_term(true, false, &at, &m.coefficients(), &unit, &mut Unshadowed) {
-        Some(t) => Vec3A::from(t.sum()) / n_dot_l,
+        Some(t) => t.sum() / n_dot_l,
         None => Vec3A::ZERO,
     }
 }
@@ -137,8 +136,8 @@ pub fn brdf(m: &Material, w_in: Vec3A, w_out: Vec3A, n: Vec3A) -> Vec3A {
 /// No shadows: every lit lane stays lit.
 struct Unshadowed;
 
-impl Occluder<f32> for Unshadowed {
-    fn unoccluded(&mut self, _: &ShadingPoint<f32>, _: &Reach<f32>, lit: u32) -> u32 {
+impl Occluder<Vec3A> for Unshadowed {
+    fn unoccluded(&mut self, _: &ShadingPoint<Vec3A>, _: &Reach<Vec3A>, lit: u32) -> u32 {
         lit
     }
 }

@@ -14,7 +14,7 @@
 use glam::Vec3A;
 
 use crate::num::lanes::Lanes;
-use crate::num::real::{Wide, V3};
+use crate::num::real::{Vector, Wide, V3};
 use crate::num::simd::{LaneFn, Simd};
 use crate::render::plan::{Plan, SceneLight};
 use crate::scene::material::{Material, SpecularModel};
@@ -210,9 +210,9 @@ struct Shadows<'a, 'b> {
     occluded: &'a mut Occluded<'b>,
 }
 
-impl<V: Wide> Occluder<V> for Shadows<'_, '_> {
+impl<V: Wide> Occluder<V3<V>> for Shadows<'_, '_> {
     #[inline(always)]
-    fn unoccluded(&mut self, p: &ShadingPoint<V>, reach: &Reach<V>, lit: u32) -> u32 {
+    fn unoccluded(&mut self, p: &ShadingPoint<V3<V>>, reach: &Reach<V3<V>>, lit: u32) -> u32 {
         let (ls, ps, gs) = (store(reach.to_light), store(p.point), store(p.geometric));
         let at = |a: &[F8; 3], l: usize| Vec3A::new(a[0][l], a[1][l], a[2][l]);
         let mut dist = [0.0; WIDTH];
@@ -264,7 +264,7 @@ fn shade_lanes<V: Wide, K: Kernel>(
         };
         let cast = k.shadows() && l.cast_shadows;
         if let Some(t) = model::light_term(k.specular(), cast, &s, &c, &reach, &mut shadows) {
-            color = color.add(V3::select(t.lit, t.sum(), V3::splat(0.0)));
+            color = color.add(V3::select(t.lit, t.sum(), V3::c(0.0)));
         }
     }
     store(color)
@@ -273,7 +273,7 @@ fn shade_lanes<V: Wide, K: Kernel>(
 /// The batch's shading points: the pushed ones, with the `push_hit` lanes resolved by
 /// `model::shading_point`.
 #[inline(always)]
-fn resolve<V: Wide, K: Kernel>(k: K, b: &Batch) -> ShadingPoint<V> {
+fn resolve<V: Wide, K: Kernel>(k: K, b: &Batch) -> ShadingPoint<V3<V>> {
     let given = ShadingPoint {
         point: load(&b.point),
         normal: load(&b.normal),
@@ -335,15 +335,15 @@ mod tests {
     }
 
     /// One hit shaded the way `point.rs` shades it (the model in f32, scalar, no shadows).
-    fn one_hit(plan: &Plan, m: &Material, at: &ShadingPoint<f32>) -> [f32; 3] {
+    fn one_hit(plan: &Plan, m: &Material, at: &ShadingPoint<Vec3A>) -> [f32; 3] {
         struct Lit;
-        impl Occluder<f32> for Lit {
-            fn unoccluded(&mut self, _: &ShadingPoint<f32>, _: &Reach<f32>, lit: u32) -> u32 {
+        impl Occluder<Vec3A> for Lit {
+            fn unoccluded(&mut self, _: &ShadingPoint<Vec3A>, _: &Reach<Vec3A>, lit: u32) -> u32 {
                 lit
             }
         }
         let c = m.coefficients();
-        let mut color = model::base(m.emissive.into(), m.ambient.into(), plan.ambient.into());
+        let mut color = model::base(m.emissive, m.ambient, plan.ambient);
         for l in plan
             .directional
             .iter()
@@ -356,7 +356,7 @@ mod tests {
                 }
             }
         }
-        color.0
+        color.to_array()
     }
 
     #[test]
@@ -437,10 +437,10 @@ mod tests {
                 points.push((
                     m,
                     ShadingPoint {
-                        point: point.into(),
-                        normal: normal.into(),
-                        geometric: normal.into(),
-                        to_eye: to_eye.into(),
+                        point,
+                        normal,
+                        geometric: normal,
+                        to_eye,
                     },
                 ));
             }

@@ -1,5 +1,6 @@
-//! The illumination model, each formula once, generic over the number it runs on (`Real`:
-//! f32 for one hit, eight f32 lanes for eight hits, f64 for `precision="f64"`).
+//! The illumination model, each formula once, generic over the vector it runs on (`Vector`
+//! over a `Real`: `Vec3A` for one f32 hit, `V3` of eight f32 lanes for eight hits, `V3<f64>`
+//! for `precision="f64"`).
 //!
 //! For a shading point with unit normal `N`, unit `V` toward the eye and a material
 //! `(ke, ka, kd, ks, ns, kr)`, the local colour is
@@ -17,21 +18,21 @@
 //! Branches are masks (`Real::Mask`) so the same operations run for one hit or eight; the
 //! callers (`point.rs`, `batch.rs`, `precise.rs`) only gather inputs and scatter results.
 
-use crate::num::real::{Real, V3};
+use crate::num::real::{Real, Vector};
 use crate::scene::light::Light;
 
 /// A shading point: position, unit shading and geometric normals (both facing the viewer),
 /// and the unit direction toward the viewer.
 #[derive(Clone, Copy, Debug)]
-pub struct ShadingPoint<R> {
+pub struct ShadingPoint<V> {
     /// Position `P`.
-    pub point: V3<R>,
+    pub point: V,
     /// Unit shading normal `N`.
-    pub normal: V3<R>,
+    pub normal: V,
     /// Unit geometric normal `N_g` (ray offsets, shadow-ray sides).
-    pub geometric: V3<R>,
+    pub geometric: V,
     /// Unit `V = -d`.
-    pub to_eye: V3<R>,
+    pub to_eye: V,
 }
 
 /// Resolves a hit into a two-sided shading point: `P = (1 - u - v) v0 + u v1 + v v2`,
@@ -40,13 +41,13 @@ pub struct ShadingPoint<R> {
 /// hemisphere (consistent two-sided shading), used where it faces the viewer; elsewhere (the
 /// silhouette of a smooth mesh, or vertex normals that cancel) `N = N_g`.
 #[inline(always)]
-pub fn shading_point<R: Real>(
-    [v0, v1, v2]: [V3<R>; 3],
+pub fn shading_point<R: Real, V: Vector<R = R>>(
+    [v0, v1, v2]: [V; 3],
     u: R,
     v: R,
-    dir: V3<R>,
-    smooth: Option<([V3<R>; 3], R::Mask)>,
-) -> ShadingPoint<R> {
+    dir: V,
+    smooth: Option<([V; 3], R::Mask)>,
+) -> ShadingPoint<V> {
     let zero = R::c(0.0);
     let w0 = R::c(1.0).sub(u).sub(v);
     let point = v0.scale(w0).add(v1.scale(u)).add(v2.scale(v));
@@ -54,7 +55,7 @@ pub fn shading_point<R: Real>(
     // Never zero: degenerate triangles are not in any BVH.
     let geometric = v1.sub(v0).cross(v2.sub(v0)).normalize();
     let away = geometric.dot(to_eye).lt(zero);
-    let geometric = V3::select(away, geometric.neg(), geometric);
+    let geometric = V::select(away, geometric.neg(), geometric);
     let mut normal = geometric;
     if let Some(([n0, n1, n2], mask)) = smooth {
         let n = n0.scale(w0).add(n1.scale(u)).add(n2.scale(v));
@@ -62,9 +63,9 @@ pub fn shading_point<R: Real>(
         // Opposite vertex normals can cancel; below this the direction means nothing.
         let usable = R::and(mask, len2.gt(R::splat(R::TINY_LEN2)));
         let n = n.div(len2.sqrt());
-        let n = V3::select(n.dot(geometric).lt(zero), n.neg(), n);
+        let n = V::select(n.dot(geometric).lt(zero), n.neg(), n);
         let facing = R::and(usable, n.dot(to_eye).gt(zero));
-        normal = V3::select(facing, n, geometric);
+        normal = V::select(facing, n, geometric);
     }
     ShadingPoint {
         point,
@@ -89,26 +90,26 @@ pub fn attenuation<R: Real>(r: R, [a, b, c]: [R::Scalar; 3]) -> R {
 /// What a point receives from a light: unit `L` toward it, `fspot fatten I` per channel, the
 /// distance (infinite for directional lights) and the lanes it reaches at all.
 #[derive(Clone, Copy, Debug)]
-pub struct Reach<R: Real> {
+pub struct Reach<V: Vector> {
     /// Unit direction from the point toward the light.
-    pub to_light: V3<R>,
+    pub to_light: V,
     /// `fspot fatten I`, saturated.
-    pub intensity: V3<R>,
+    pub intensity: V,
     /// Distance to the light.
-    pub distance: R,
+    pub distance: V::R,
     /// Lanes the light reaches (inside a spot's cone, not at the light's position).
-    pub valid: R::Mask,
+    pub valid: <V::R as Real>::Mask,
 }
 
 /// A local light at `position` seen from `point`: unit `L`, the distance `r`, `fatten`, and
 /// the lanes of `live` with `r > 0` (a light exactly at the point contributes nothing).
 #[inline(always)]
-pub fn toward<R: Real>(
-    position: V3<R>,
-    point: V3<R>,
+pub fn toward<R: Real, V: Vector<R = R>>(
+    position: V,
+    point: V,
     coefficients: [R::Scalar; 3],
     live: R::Mask,
-) -> (V3<R>, R, R, R::Mask) {
+) -> (V, R, R, R::Mask) {
     let d = position.sub(point);
     let r = d.dot(d).sqrt();
     let valid = R::and(live, r.gt(R::c(0.0)));
@@ -118,9 +119,9 @@ pub fn toward<R: Real>(
 /// `fspot = ((-L).S)^e` with `(-L).S` clamped to [0, 1], and the lanes of `valid` inside the
 /// cone `(-L).S >= cos(cutoff)`.
 #[inline(always)]
-pub fn spot_falloff<R: Real>(
-    to_light: V3<R>,
-    axis: V3<R>,
+pub fn spot_falloff<R: Real, V: Vector<R = R>>(
+    to_light: V,
+    axis: V,
     cos_cutoff: R::Scalar,
     exponent: R::Scalar,
     valid: R::Mask,
@@ -137,11 +138,11 @@ pub fn spot_falloff<R: Real>(
 
 /// What `point` receives from `light` in the lanes of `live` (`None` for ambient lights).
 #[inline(always)]
-pub fn reach<R: Real<Scalar = f32>>(
+pub fn reach<R: Real<Scalar = f32>, V: Vector<R = R>>(
     light: &Light,
-    point: V3<R>,
+    point: V,
     live: R::Mask,
-) -> Option<Reach<R>> {
+) -> Option<Reach<V>> {
     let max = R::splat(R::MAX);
     match *light {
         Light::Ambient { .. } => None,
@@ -149,8 +150,8 @@ pub fn reach<R: Real<Scalar = f32>>(
             to_light,
             intensity,
         } => Some(Reach {
-            to_light: to_light.into_v3(),
-            intensity: intensity.into_v3(),
+            to_light: splat3::<V>(to_light),
+            intensity: splat3::<V>(intensity),
             distance: R::splat(R::INFINITY),
             valid: live,
         }),
@@ -159,10 +160,10 @@ pub fn reach<R: Real<Scalar = f32>>(
             intensity,
             attenuation,
         } => {
-            let (to_light, r, f, valid) = toward(position.into_v3(), point, attenuation, live);
+            let (to_light, r, f, valid) = toward(splat3::<V>(position), point, attenuation, live);
             Some(Reach {
                 to_light,
-                intensity: intensity.into_v3().scale(f).min(max),
+                intensity: splat3::<V>(intensity).scale(f).min(max),
                 distance: r,
                 valid,
             })
@@ -175,12 +176,12 @@ pub fn reach<R: Real<Scalar = f32>>(
             cos_cutoff,
             exponent,
         } => {
-            let (to_light, r, f, valid) = toward(position.into_v3(), point, attenuation, live);
+            let (to_light, r, f, valid) = toward(splat3::<V>(position), point, attenuation, live);
             let (fspot, valid) =
-                spot_falloff(to_light, axis.into_v3(), cos_cutoff, exponent, valid);
+                spot_falloff(to_light, splat3::<V>(axis), cos_cutoff, exponent, valid);
             Some(Reach {
                 to_light,
-                intensity: intensity.into_v3().scale(f.mul(fspot)).min(max),
+                intensity: splat3::<V>(intensity).scale(f.mul(fspot)).min(max),
                 distance: r,
                 valid,
             })
@@ -188,22 +189,19 @@ pub fn reach<R: Real<Scalar = f32>>(
     }
 }
 
-/// A world vector splatted into every lane of `V3<R>`.
-trait IntoV3 {
-    fn into_v3<R: Real<Scalar = f32>>(self) -> V3<R>;
-}
-
-impl IntoV3 for glam::Vec3A {
-    #[inline(always)]
-    fn into_v3<R: Real<Scalar = f32>>(self) -> V3<R> {
-        V3::new(self.x, self.y, self.z)
-    }
+/// A world vector in every lane of `V`.
+#[inline(always)]
+fn splat3<V: Vector>(v: glam::Vec3A) -> V
+where
+    V::R: Real<Scalar = f32>,
+{
+    V::new(v.x, v.y, v.z)
 }
 
 /// `N.H` with `H = normalize(L + V)`, as `N.(L + V) / |L + V|`; 0 where there is no halfway
 /// vector (`L == -V`: such a light is behind the surface whenever the viewer is in front).
 #[inline(always)]
-pub fn blinn_cosine<R: Real>(n: V3<R>, l: V3<R>, v: V3<R>) -> R {
+pub fn blinn_cosine<R: Real, V: Vector<R = R>>(n: V, l: V, v: V) -> R {
     let h = l.add(v);
     let len2 = h.dot(h);
     R::select(
@@ -215,19 +213,19 @@ pub fn blinn_cosine<R: Real>(n: V3<R>, l: V3<R>, v: V3<R>) -> R {
 
 /// `R.V` with the mirror direction of the light `R = 2 (N.L) N - L`.
 #[inline(always)]
-pub fn phong_cosine<R: Real>(n: V3<R>, l: V3<R>, v: V3<R>, n_dot_l: R) -> R {
+pub fn phong_cosine<R: Real, V: Vector<R = R>>(n: V, l: V, v: V, n_dot_l: R) -> R {
     n.scale(R::c(2.0).mul(n_dot_l)).sub(l).dot(v)
 }
 
 /// The specular cosine before the power, per lane: Phong where bit `l` of `phong` is set, else
 /// Blinn (each computed only if some lane of `lit` needs it).
 #[inline(always)]
-pub fn specular_cosine<R: Real>(
+pub fn specular_cosine<R: Real, V: Vector<R = R>>(
     phong: u32,
     lit: u32,
-    n: V3<R>,
-    l: V3<R>,
-    v: V3<R>,
+    n: V,
+    l: V,
+    v: V,
     n_dot_l: R,
 ) -> R {
     let p = lit & phong;
@@ -254,13 +252,13 @@ pub fn lobe_power<R: Real>(x: R, ns: R) -> R {
 
 /// A material's coefficients at the shading points (per lane for lanes).
 #[derive(Clone, Copy, Debug)]
-pub struct Coefficients<R> {
+pub struct Coefficients<V: Vector> {
     /// `kd`.
-    pub diffuse: V3<R>,
+    pub diffuse: V,
     /// `ks`.
-    pub specular: V3<R>,
+    pub specular: V,
     /// `ns`.
-    pub shininess: R,
+    pub shininess: V::R,
     /// Lanes whose lobe is Phong's (bit per lane; bit 0 for scalars).
     pub phong: u32,
     /// Lanes with `ks > 0` in some channel.
@@ -270,19 +268,19 @@ pub struct Coefficients<R> {
 /// One light's term where it lights the point: `fspot fatten I kd (N.L)` and, if computed,
 /// `fspot fatten I ks spec^ns`, valid in the lanes `lit`.
 #[derive(Clone, Copy, Debug)]
-pub struct Term<R: Real> {
+pub struct Term<V: Vector> {
     /// The diffuse part.
-    pub diffuse: V3<R>,
+    pub diffuse: V,
     /// The specular part (`None` where no lit lane is glossy, or the kernel has no specular).
-    pub specular: Option<V3<R>>,
+    pub specular: Option<V>,
     /// Lanes the light lights.
-    pub lit: R::Mask,
+    pub lit: <V::R as Real>::Mask,
 }
 
-impl<R: Real> Term<R> {
+impl<V: Vector> Term<V> {
     /// `diffuse + specular`.
     #[inline(always)]
-    pub fn sum(&self) -> V3<R> {
+    pub fn sum(&self) -> V {
         match self.specular {
             Some(s) => self.diffuse.add(s),
             None => self.diffuse,
@@ -292,23 +290,23 @@ impl<R: Real> Term<R> {
 
 /// Answers shadow queries for `light_term`: of the lanes `lit`, those whose shadow ray toward
 /// the light is not blocked. Only called for lanes the light would light.
-pub trait Occluder<R: Real> {
+pub trait Occluder<V: Vector> {
     /// Bits of `lit` left lit after the shadow rays.
-    fn unoccluded(&mut self, p: &ShadingPoint<R>, reach: &Reach<R>, lit: u32) -> u32;
+    fn unoccluded(&mut self, p: &ShadingPoint<V>, reach: &Reach<V>, lit: u32) -> u32;
 }
 
 /// One light's term at `p` (after the cone and `N.L` tests, then the shadow rays when
 /// `shadows`: no occlusion ray for a light that contributes nothing here); `None` where it
 /// lights no lane. `specular` says whether the kernel evaluates the lobe at all.
 #[inline(always)]
-pub fn light_term<R: Real, O: Occluder<R>>(
+pub fn light_term<R: Real, V: Vector<R = R>, O: Occluder<V>>(
     specular: bool,
     shadows: bool,
-    p: &ShadingPoint<R>,
-    c: &Coefficients<R>,
-    reach: &Reach<R>,
+    p: &ShadingPoint<V>,
+    c: &Coefficients<V>,
+    reach: &Reach<V>,
     occluder: &mut O,
-) -> Option<Term<R>> {
+) -> Option<Term<V>> {
     let n_dot_l = p.normal.dot(reach.to_light);
     let mut lit = R::and(reach.valid, n_dot_l.gt(R::c(0.0)));
     let mut bits = R::bits(lit);
@@ -342,8 +340,8 @@ pub fn light_term<R: Real, O: Occluder<R>>(
 /// is on (Ray Tracing Gems ch. 6: offset the origin along it) and the ray's end, just short of
 /// a light at a finite distance.
 #[inline(always)]
-pub fn shadow_ray<R: Real>(geometric: V3<R>, to_light: V3<R>, distance: R) -> (V3<R>, R) {
-    let side = V3::select(
+pub fn shadow_ray<R: Real, V: Vector<R = R>>(geometric: V, to_light: V, distance: R) -> (V, R) {
+    let side = V::select(
         geometric.dot(to_light).ge(R::c(0.0)),
         geometric,
         geometric.neg(),
@@ -356,52 +354,53 @@ pub fn shadow_ray<R: Real>(geometric: V3<R>, to_light: V3<R>, distance: R) -> (V
 /// The unit mirror direction `R = d - 2 (d.N) N` of the view ray `d = -V`; where an
 /// interpolated normal mirrors below the surface, the geometric normal's mirror instead.
 #[inline(always)]
-pub fn mirror_ray<R: Real>(p: &ShadingPoint<R>) -> V3<R> {
+pub fn mirror_ray<R: Real, V: Vector<R = R>>(p: &ShadingPoint<V>) -> V {
     let d = p.to_eye.neg();
     let r = mirror(d, p.normal);
     let below = R::c(0.0).ge(r.dot(p.geometric));
     if R::bits(below) == 0 {
         return r.normalize();
     }
-    V3::select(below, mirror(d, p.geometric), r).normalize()
+    V::select(below, mirror(d, p.geometric), r).normalize()
 }
 
 /// `d - 2 (d.n) n`.
 #[inline(always)]
-fn mirror<R: Real>(d: V3<R>, n: V3<R>) -> V3<R> {
+fn mirror<R: Real, V: Vector<R = R>>(d: V, n: V) -> V {
     d.sub(n.scale(R::c(2.0).mul(d.dot(n))))
 }
 
 /// `ke + ka Ia`.
 #[inline(always)]
-pub fn base<R: Real>(emissive: V3<R>, ambient: V3<R>, ia: V3<R>) -> V3<R> {
+pub fn base<R: Real, V: Vector<R = R>>(emissive: V, ambient: V, ia: V) -> V {
     emissive.add(ambient.mul(ia))
 }
 
 /// The colour after a mirror: `(1 - kr) local + kr reflected`, saturated.
 #[inline(always)]
-pub fn mirror_blend<R: Real>(local: V3<R>, reflected: V3<R>, kr: V3<R>) -> V3<R> {
-    saturate(V3([R::c(1.0); 3]).sub(kr).mul(local).add(kr.mul(reflected)))
+pub fn mirror_blend<R: Real, V: Vector<R = R>>(local: V, reflected: V, kr: V) -> V {
+    saturate(V::c(1.0).sub(kr).mul(local).add(kr.mul(reflected)))
 }
 
 /// Each channel clamped to the largest float: products of huge but finite factors stay finite.
 #[inline(always)]
-pub fn saturate<R: Real>(v: V3<R>) -> V3<R> {
+pub fn saturate<R: Real, V: Vector<R = R>>(v: V) -> V {
     v.min(R::splat(R::MAX))
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::num::real::V3;
 
     struct Lit;
-    impl<R: Real> Occluder<R> for Lit {
-        fn unoccluded(&mut self, _: &ShadingPoint<R>, _: &Reach<R>, lit: u32) -> u32 {
+    impl<V: Vector> Occluder<V> for Lit {
+        fn unoccluded(&mut self, _: &ShadingPoint<V>, _: &Reach<V>, lit: u32) -> u32 {
             lit
         }
     }
 
-    fn point(normal: [f32; 3], to_eye: [f32; 3]) -> ShadingPoint<f32> {
+    fn point(normal: [f32; 3], to_eye: [f32; 3]) -> ShadingPoint<V3<f32>> {
         ShadingPoint {
             point: V3([0.0; 3]),
             normal: V3(normal),
@@ -410,7 +409,7 @@ mod tests {
         }
     }
 
-    fn coefficients(phong: bool) -> Coefficients<f32> {
+    fn coefficients(phong: bool) -> Coefficients<V3<f32>> {
         Coefficients {
             diffuse: V3([0.5; 3]),
             specular: V3([0.25; 3]),
@@ -420,7 +419,7 @@ mod tests {
         }
     }
 
-    fn unit_light(l: [f32; 3]) -> Reach<f32> {
+    fn unit_light(l: [f32; 3]) -> Reach<V3<f32>> {
         Reach {
             to_light: V3(l).normalize(),
             intensity: V3([1.0; 3]),
@@ -485,13 +484,17 @@ mod tests {
             2.0,
         )
         .unwrap();
-        let on_axis = reach::<f32>(&l, V3([0.0; 3]), true).unwrap();
+        let on_axis = reach::<f32, V3<f32>>(&l, V3([0.0; 3]), true).unwrap();
         assert!(on_axis.valid && (on_axis.intensity.0[0] - 1.0).abs() < 1e-6);
         // 30 degrees off axis: cos^2 = 0.75.
         let x = (30f32).to_radians().tan();
-        let off = reach::<f32>(&l, V3([x, 0.0, 0.0]), true).unwrap();
+        let off = reach::<f32, V3<f32>>(&l, V3([x, 0.0, 0.0]), true).unwrap();
         assert!((off.intensity.0[0] - 0.75).abs() < 1e-5);
-        assert!(!reach::<f32>(&l, V3([2.0, 0.0, 0.0]), true).unwrap().valid);
+        assert!(
+            !reach::<f32, V3<f32>>(&l, V3([2.0, 0.0, 0.0]), true)
+                .unwrap()
+                .valid
+        );
     }
 
     #[test]

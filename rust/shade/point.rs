@@ -10,7 +10,6 @@ use obvhs::ray::Ray;
 
 use crate::accel::geometry::Geometry;
 use crate::accel::triangle::{new_ray, offset_origin, Hit};
-use crate::num::real::V3;
 use crate::num::simd::Simd;
 use crate::render::plan::{
     Plan, SceneLight, TERM_AMBIENT, TERM_DIFFUSE, TERM_EMISSIVE, TERM_LIGHT0, TERM_REFLECTED,
@@ -20,11 +19,11 @@ use crate::scene::light::Light;
 use crate::shade::kernel::Kernel;
 use crate::shade::model::{self, Occluder, Reach, ShadingPoint};
 
-/// A shading point and the face it lies on (f32 here; f64 in `precise.rs`).
+/// A shading point and the face it lies on (`Vec3A` here; `V3<f64>` in `precise/`).
 #[derive(Clone, Copy, Debug)]
-pub(crate) struct Surface<R = f32> {
+pub(crate) struct Surface<V = Vec3A> {
     /// Position, normals and `V` in render space.
-    pub(crate) at: ShadingPoint<R>,
+    pub(crate) at: ShadingPoint<V>,
     /// Instance index.
     pub(crate) instance: usize,
     /// Face index within the instance's mesh.
@@ -35,24 +34,22 @@ impl Surface {
     /// The unit shading normal.
     #[inline(always)]
     pub(crate) fn normal(&self) -> Vec3A {
-        self.at.normal.into()
+        self.at.normal
     }
 }
 
 /// Resolves a hit into a shading point (`model::shading_point`, two-sided).
 #[inline(always)]
 pub(crate) fn surface<K: Kernel>(k: K, geometry: &Geometry, ray: &Ray, hit: &Hit) -> Surface {
-    let tri = geometry.vertices(hit).map(V3::from);
+    let tri = geometry.vertices(hit);
     let (instance, face) = geometry.locate(hit.triangle);
     let smooth = if k.smooth() {
-        geometry
-            .vertex_normals(instance, face)
-            .map(|ns| (ns.map(V3::from), true))
+        geometry.vertex_normals(instance, face).map(|ns| (ns, true))
     } else {
         None
     };
     Surface {
-        at: model::shading_point(tri, hit.u, hit.v, ray.direction.into(), smooth),
+        at: model::shading_point(tri, hit.u, hit.v, ray.direction, smooth),
         instance,
         face,
     }
@@ -85,13 +82,13 @@ struct Shadows<'a, 'c, K: Kernel> {
     counts: &'a mut Secondary,
 }
 
-impl<K: Kernel> Occluder<f32> for Shadows<'_, '_, K> {
+impl<K: Kernel> Occluder<Vec3A> for Shadows<'_, '_, K> {
     #[inline(always)]
-    fn unoccluded(&mut self, p: &ShadingPoint<f32>, reach: &Reach<f32>, lit: u32) -> u32 {
+    fn unoccluded(&mut self, p: &ShadingPoint<Vec3A>, reach: &Reach<Vec3A>, lit: u32) -> u32 {
         let blocked = self.ctx.occluded(
-            p.point.into(),
-            p.geometric.into(),
-            reach.to_light.into(),
+            p.point,
+            p.geometric,
+            reach.to_light,
             reach.distance,
             self.counts,
         );
@@ -116,8 +113,8 @@ impl<K: Kernel> Ctx<'_, K> {
         counts: &mut Secondary,
     ) -> bool {
         counts.shadow += 1;
-        let (side, tmax) = model::shadow_ray(geometric.into(), to_light.into(), distance);
-        let origin = offset_origin(point, side.into());
+        let (side, tmax) = model::shadow_ray(geometric, to_light, distance);
+        let origin = offset_origin(point, side);
         self.geometry
             .occluded(&new_ray(origin, to_light, 0.0, tmax))
     }
@@ -136,7 +133,7 @@ impl<K: Kernel> Ctx<'_, K> {
         let plan = self.plan;
         let m = &plan.materials[s.instance];
         let c = m.coefficients();
-        let mut color = model::base(m.emissive.into(), m.ambient.into(), plan.ambient.into());
+        let mut color = model::base(m.emissive, m.ambient, plan.ambient);
         // Reflection rays shade with an empty `terms`: only the camera ray's hit splits terms.
         let track = self.k.terms() && !terms.is_empty();
         if track {
@@ -169,11 +166,11 @@ impl<K: Kernel> Ctx<'_, K> {
                 continue;
             };
             let sum = t.sum();
-            color = color.add(sum);
+            color += sum;
             if track {
-                terms[TERM_DIFFUSE] += Vec3A::from(t.diffuse);
-                terms[TERM_SPECULAR] += t.specular.map_or(Vec3A::ZERO, Vec3A::from);
-                terms[TERM_LIGHT0 + l.index] += Vec3A::from(sum);
+                terms[TERM_DIFFUSE] += t.diffuse;
+                terms[TERM_SPECULAR] += t.specular.unwrap_or(Vec3A::ZERO);
+                terms[TERM_LIGHT0 + l.index] += sum;
             }
         }
         let counts = shadows.counts;
@@ -193,17 +190,17 @@ impl<K: Kernel> Ctx<'_, K> {
                 }
                 terms[TERM_REFLECTED] += kr * reflected;
             }
-            color = model::mirror_blend(color, reflected.into(), kr.into());
+            color = model::mirror_blend(color, reflected, kr);
         }
-        (color.into(), s)
+        (color, s)
     }
 
     /// Traces the mirror ray and shades what it sees (background on a miss).
     fn mirror(&self, s: &Surface, depth: u32, counts: &mut Secondary) -> Vec3A {
         counts.reflection += 1;
         let ray = new_ray(
-            offset_origin(s.at.point.into(), s.at.geometric.into()),
-            model::mirror_ray(&s.at).into(),
+            offset_origin(s.at.point, s.at.geometric),
+            model::mirror_ray(&s.at),
             0.0,
             f32::INFINITY,
         );
