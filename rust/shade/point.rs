@@ -146,24 +146,15 @@ impl<K: Kernel> Ctx<'_, K> {
             }
         }
         let mut shadows = Shadows { ctx: self, counts };
-        let typed = plan
-            .directional
-            .iter()
-            .chain(&plan.points)
-            .chain(&plan.spots);
-        let lights: &mut dyn Iterator<Item = &SceneLight> = if self.k.typed_lights() {
-            &mut { typed }
-        } else {
-            &mut plan.lights.iter()
-        };
-        for l in lights {
+        // One loop per list, not a `dyn Iterator`: this runs once per hit.
+        let mut add = |l: &SceneLight| {
             let Some(reach) = model::reach(&l.light, s.at.point, true) else {
-                continue;
+                return;
             };
             let cast = self.k.shadows() && l.cast_shadows;
             let spec = self.k.specular();
             let Some(t) = model::light_term(spec, cast, &s.at, &c, &reach, &mut shadows) else {
-                continue;
+                return;
             };
             let sum = t.sum();
             color += sum;
@@ -172,6 +163,15 @@ impl<K: Kernel> Ctx<'_, K> {
                 terms[TERM_SPECULAR] += t.specular.unwrap_or(Vec3A::ZERO);
                 terms[TERM_LIGHT0 + l.index] += sum;
             }
+        };
+        if self.k.typed_lights() {
+            plan.directional
+                .iter()
+                .chain(&plan.points)
+                .chain(&plan.spots)
+                .for_each(&mut add);
+        } else {
+            plan.lights.iter().for_each(&mut add);
         }
         let counts = shadows.counts;
         let mut color = model::saturate(color);
