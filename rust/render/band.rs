@@ -10,8 +10,10 @@ use crate::num::simd::Simd;
 use crate::render::adaptive::Phase;
 use crate::render::film::Band;
 use crate::render::plan::Plan;
-use crate::render::tile::{background_tile, run_pass, write_film, Job, Tile, TileBuffers, CENTRE};
-use crate::render::{Stats, TILE, TILE_PIXELS};
+use crate::render::stats::Stats;
+use crate::render::tile::{
+    background_tile, run_pass, write_film, Job, Tile, TileBuffers, CENTRE, TILE, TILE_PIXELS,
+};
 use crate::scene::camera::Camera;
 use crate::shade::kernel::Kernel;
 use crate::shade::point::{Ctx, Secondary};

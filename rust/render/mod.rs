@@ -20,10 +20,11 @@ pub mod film;
 pub mod plan;
 mod pool;
 pub mod sample;
+mod stats;
 mod tile;
 
-use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
-use std::time::{Duration, Instant};
+use std::sync::atomic::Ordering;
+use std::time::Instant;
 
 use glam::Vec3A;
 use rayon::prelude::*;
@@ -35,51 +36,10 @@ use crate::render::band::render_band;
 use crate::render::film::{split, Band, Frame};
 use crate::render::plan::Plan;
 pub use crate::render::pool::{spawn_on_threads, with_threads};
+pub use crate::render::stats::{Progress, Stats};
+pub use crate::render::tile::TILE;
 use crate::scene::camera::Camera;
 pub use crate::shade::kernel::{Fixed, General, Kernel};
-
-/// Side of a square tile in pixels; also the height of a band.
-pub const TILE: usize = 8;
-pub(crate) const TILE_PIXELS: usize = TILE * TILE;
-
-/// Shared with the caller while a render runs: rows finished so far, and a cancel request.
-#[derive(Debug, Default)]
-pub struct Progress {
-    /// Image rows completed.
-    pub rows_done: AtomicUsize,
-    /// Set to stop the render at the next band.
-    pub cancel: AtomicBool,
-}
-
-/// Where the time of one render went, and how many rays of each kind it traced.
-#[derive(Clone, Debug, Default)]
-pub struct Stats {
-    /// Seconds spent tracing camera rays, summed over threads.
-    pub trace: Duration,
-    /// Seconds spent shading (including shadow and reflection rays), summed over threads.
-    pub shade: Duration,
-    /// Wall-clock seconds of the whole loop.
-    pub wall: Duration,
-    /// Camera rays traced.
-    pub camera_rays: u64,
-    /// Occlusion rays traced toward shadow-casting lights.
-    pub shadow_rays: u64,
-    /// Mirror reflection rays traced.
-    pub reflection_rays: u64,
-    /// Colour samples taken (camera rays that were shaded into the colour).
-    pub samples: u64,
-}
-
-impl Stats {
-    fn add(&mut self, other: &Stats) {
-        self.trace += other.trace;
-        self.shade += other.shade;
-        self.camera_rays += other.camera_rays;
-        self.shadow_rays += other.shadow_rays;
-        self.reflection_rays += other.reflection_rays;
-        self.samples += other.samples;
-    }
-}
 
 /// Renders a frame with kernel `k` on the current rayon pool.
 pub fn render_with<K: Kernel>(

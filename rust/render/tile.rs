@@ -16,12 +16,16 @@ use crate::render::adaptive::PixelSum;
 use crate::render::film::Band;
 use crate::render::plan::{Plan, TERM_EMISSIVE};
 use crate::render::sample;
-use crate::render::{Stats, TILE, TILE_PIXELS};
+use crate::render::stats::Stats;
 use crate::scene::camera::Camera;
 use crate::shade::batch::{self as shade, Batch};
 use crate::shade::kernel::Kernel;
 use crate::shade::model::saturate;
 use crate::shade::point::{surface, Ctx, Secondary, Surface};
+
+/// Side of a square tile in pixels; also the height of a band.
+pub const TILE: usize = 8;
+pub(crate) const TILE_PIXELS: usize = TILE * TILE;
 
 /// One camera ray of a tile: sample `sample` of pixel `pixel`'s `spp`-sample pattern, or its
 /// centre when `sample` is `CENTRE` (the auxiliary outputs' ray, which adds no colour).
