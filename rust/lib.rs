@@ -29,7 +29,7 @@ pub mod shade;
 mod python;
 
 pub use accel::bvh::{BuildQuality, Bvh};
-pub use accel::geometry::{check_transform, Geometry, Instance};
+pub use accel::geometry::Geometry;
 pub use accel::triangle::Hit;
 pub use error::{Error, Result};
 pub use num::simd::Simd;
@@ -37,6 +37,7 @@ pub use render::film::Frame;
 pub use render::plan::{Effects, Options, Outputs, Plan, SceneLight};
 pub use render::{render, render_with, with_threads, Fixed, General, Kernel, Progress, Stats};
 pub use scene::camera::Camera;
+pub use scene::instance::{check_transform, Instance};
 pub use scene::light::Light;
 pub use scene::material::{Material, SpecularModel};
 pub use scene::mesh::Mesh;

@@ -13,7 +13,7 @@
 use std::collections::HashMap;
 use std::sync::Arc;
 
-use glam::{DAffine3, DMat3, DMat4, DVec3, Vec3A};
+use glam::{DAffine3, DMat3, DVec3, Vec3A};
 use obvhs::ray::Ray;
 use rayon::prelude::*;
 
@@ -22,48 +22,8 @@ use crate::accel::bvh::{BuildQuality, Bvh};
 use crate::accel::instanced::{normalising_frame, Instanced, Placed};
 use crate::accel::triangle::{intersect_triangle, Hit};
 use crate::error::{Error, Result};
+use crate::scene::instance::Instance;
 use crate::scene::mesh::Mesh;
-
-/// One placement of a mesh in the world.
-#[derive(Clone, Debug)]
-pub struct Instance {
-    /// The mesh, shared between instances.
-    pub mesh: Arc<Mesh>,
-    /// Affine object-to-world transform (column vectors: `p_world = M p_object`).
-    pub world_from_object: DMat4,
-}
-
-/// Validates a row-major 4x4 matrix: finite, affine (last row `0 0 0 1`) and invertible.
-pub fn check_transform(rows: [[f64; 4]; 4]) -> Result<DMat4> {
-    let flat: Vec<f64> = rows.iter().flatten().copied().collect();
-    if !flat.iter().all(|x| x.is_finite()) {
-        return Err(Error::value(
-            "transform",
-            format!("must be finite, got {rows:?}"),
-        ));
-    }
-    if rows[3] != [0.0, 0.0, 0.0, 1.0] {
-        return Err(Error::value(
-            "transform",
-            format!(
-                "must be affine with last row [0, 0, 0, 1], got {:?}",
-                rows[3]
-            ),
-        ));
-    }
-    let m = DMat4::from_cols_array_2d(&rows).transpose();
-    let linear = DMat3::from_mat4(m);
-    // Singular when the determinant is tiny relative to the scale of the matrix.
-    let scale = linear.x_axis.length() * linear.y_axis.length() * linear.z_axis.length();
-    let det = linear.determinant();
-    if scale == 0.0 || det.abs() <= 1e-12 * scale {
-        return Err(Error::value(
-            "transform",
-            format!("must be invertible, its 3x3 part has determinant {det:e}"),
-        ));
-    }
-    Ok(m)
-}
 
 /// Where an instance's triangles are stored.
 #[derive(Clone, Copy, Debug)]
@@ -465,6 +425,9 @@ impl Geometry {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use glam::DMat4;
+
+    use crate::scene::instance::check_transform;
 
     use crate::accel::triangle::new_ray;
     use crate::accel::triangle::tests::{brute_force, Rng};
@@ -598,26 +561,6 @@ mod tests {
         }];
         let g = Geometry::build(&insts, BuildQuality::Fast).unwrap();
         check_against_brute_force(&g, &flat(&g, &insts), 3000);
-    }
-
-    #[test]
-    fn transforms_are_validated() {
-        let id = [
-            [1.0, 0.0, 0.0, 0.0],
-            [0.0, 1.0, 0.0, 0.0],
-            [0.0, 0.0, 1.0, 0.0],
-            [0.0, 0.0, 0.0, 1.0],
-        ];
-        assert!(check_transform(id).is_ok());
-        let mut singular = id;
-        singular[2][2] = 0.0;
-        assert!(check_transform(singular).is_err());
-        let mut projective = id;
-        projective[3][0] = 1.0;
-        assert!(check_transform(projective).is_err());
-        let mut nan = id;
-        nan[0][3] = f64::NAN;
-        assert!(check_transform(nan).is_err());
     }
 
     #[test]

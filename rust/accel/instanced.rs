@@ -274,10 +274,11 @@ mod tests {
 
     use glam::{DMat4, DQuat};
 
-    use crate::accel::geometry::{Geometry, Instance};
+    use crate::accel::geometry::Geometry;
     use crate::render::film::Frame;
     use crate::render::plan::{Options, Outputs};
     use crate::render::{render, Progress, Stats};
+    use crate::scene::instance::Instance;
     use crate::scene::place::{place, CameraSpec, LightKind, LightSpec, MaterialSpec, RenderSpec};
 
     fn spot() -> Arc<Mesh> {

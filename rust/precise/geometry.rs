@@ -7,7 +7,7 @@ use std::sync::Arc;
 
 use glam::{DMat3, DVec3};
 
-use crate::accel::geometry::Instance;
+use crate::scene::instance::Instance;
 use crate::scene::mesh::Mesh;
 
 /// Triangles per BVH leaf, at most.

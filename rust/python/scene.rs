@@ -21,13 +21,14 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
 use crate::accel::bvh::BuildQuality;
-use crate::accel::geometry::{check_transform, Geometry, Instance};
+use crate::accel::geometry::Geometry;
 use crate::error::{Error, Result};
 use crate::precise::{self, PreciseGeometry};
 use crate::python::convert::{self, RenderArgs, Request};
 use crate::python::frame::{frame_dict, precise_dict, Run};
 use crate::python::mesh::PyMesh;
 use crate::render::{self, Progress};
+use crate::scene::instance::{check_transform, Instance};
 use crate::scene::place;
 
 /// What a `Scene` holds; see the module doc for who may lock it and when.

@@ -2,6 +2,7 @@
 //! camera, lights and materials, and their placement in a built geometry's render space.
 
 pub mod camera;
+pub mod instance;
 pub mod light;
 pub mod material;
 pub mod mesh;

@@ -390,9 +390,9 @@ mod tests {
 
     use super::*;
     use crate::accel::bvh::BuildQuality;
-    use crate::accel::geometry::Instance;
     use crate::render::plan::Outputs;
     use crate::render::{render, Progress};
+    use crate::scene::instance::Instance;
     use crate::scene::mesh::Mesh;
 
     /// A 2x2 square in the plane z = 0, centred on `centre`.
