@@ -147,6 +147,27 @@ def test_add_mesh_during_renders_waits_for_them():
     assert iid == count and iid in pt.render(scene, camera, outputs=["instance_id"]).instance_id
 
 
+def test_lights_and_materials_change_while_renders_run():
+    # A render reads the scene's lights and materials once, when it starts: changing them from
+    # another thread meanwhile neither fails nor changes that render's image.
+    scene, camera = pt.default_scene(200, 160)
+    before = pt.render(scene, camera, spp=64, threads=1)
+    started = [threading.Event() for _ in range(8)]
+
+    def work(i: int) -> pt.Frame:
+        return pt.render(scene, camera, spp=64, threads=1, progress=lambda done, total: started[i].set())
+
+    with ThreadPoolExecutor(8) as pool:
+        futures = [pool.submit(work, i) for i in range(8)]
+        assert all(e.wait(20) for e in started)
+        scene.add_light(pt.PointLight((0.0, 3.0, 3.0), 2.0))
+        scene.set_material(0, pt.Material(diffuse=(0.9, 0.1, 0.1)))
+    for f in futures:
+        _assert_same(f.result(), before)
+    after = pt.render(scene, camera, spp=64, threads=1)
+    assert not np.array_equal(after.color, before.color)
+
+
 def test_add_mesh_from_inside_a_render_raises_instead_of_waiting_for_itself():
     scene, camera = pt.default_scene(200, 160)
     pt.render(scene, camera)
