@@ -510,20 +510,6 @@ impl Vector for glam::Vec3A {
     }
 }
 
-impl From<glam::Vec3A> for V3<f32> {
-    #[inline(always)]
-    fn from(v: glam::Vec3A) -> Self {
-        V3([v.x, v.y, v.z])
-    }
-}
-
-impl From<V3<f32>> for glam::Vec3A {
-    #[inline(always)]
-    fn from(v: V3<f32>) -> Self {
-        glam::Vec3A::from_array(v.0)
-    }
-}
-
 impl From<glam::DVec3> for V3<f64> {
     #[inline(always)]
     fn from(v: glam::DVec3) -> Self {

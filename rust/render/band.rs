@@ -47,6 +47,7 @@ pub(crate) fn render_band<K: Kernel>(
     // Pixel positions of the band's full-width tiles, made once (only a last, narrower tile
     // needs its own).
     let full = Tile::layout(TILE, band.rows);
+    let forward = camera.plane_point(0.5 * width as f32, 0.5 * camera.height as f32);
     let mut active = [0u8; TILE_PIXELS];
     let mut jobs = [Job::default(); TILE_PIXELS];
     for x0 in (0..width).step_by(TILE) {
@@ -54,7 +55,7 @@ pub(crate) fn render_band<K: Kernel>(
         if cancel.load(Ordering::Relaxed) {
             break;
         }
-        let tile = Tile::new(geometry, camera, band, x0, &full);
+        let tile = Tile::new(geometry, camera, band, x0, (&full, forward));
         if !tile.visible && phase.is_whole() {
             // Every ray of the tile misses: each pixel is the mean of `spp` backgrounds.
             background_tile(plan, band, &tile, width, any_color, &mut stats);

@@ -11,7 +11,6 @@ use obvhs::ray::Ray;
 
 use crate::accel::geometry::Geometry;
 use crate::accel::triangle::{new_ray, Hit};
-use crate::num::real::V3;
 use crate::render::adaptive::PixelSum;
 use crate::render::film::Band;
 use crate::render::plan::{Plan, TERM_EMISSIVE};
@@ -80,16 +79,16 @@ pub(crate) struct Tile {
 impl Tile {
     /// The tile whose left column is `x0` in `band`, with its visibility: the pyramid of its
     /// outer pixel corners (every sample of every pixel is inside) against the geometry.
-    /// `full` is the layout of a full-width tile, made once per band.
+    /// `full` is the layout of a full-width tile and `forward` the view direction through the
+    /// image centre, both made once per band.
     pub(crate) fn new(
         geometry: &Geometry,
         camera: &Camera,
         band: &Band,
         x0: usize,
-        full: &[(u8, u8); TILE_PIXELS],
+        (full, forward): (&[(u8, u8); TILE_PIXELS], Vec3A),
     ) -> Tile {
         let tw = TILE.min(camera.width as usize - x0);
-        let forward = camera.plane_point(0.5 * camera.width as f32, 0.5 * camera.height as f32);
         let (xa, xb) = (x0 as f32, (x0 + tw) as f32);
         let (ya, yb) = (band.row0 as f32, (band.row0 + band.rows) as f32);
         Tile {
@@ -331,7 +330,7 @@ fn shade_batched<K: Kernel>(
             };
             let out = shade::shade(ctx.simd, k, plan, batch, &mut occluded);
             for (l, &j) in slot[..batch.len].iter().enumerate() {
-                colors[j] = Vec3A::from(saturate(V3([out[0][l], out[1][l], out[2][l]])));
+                colors[j] = saturate(Vec3A::new(out[0][l], out[1][l], out[2][l]));
             }
             batch.clear();
         };
