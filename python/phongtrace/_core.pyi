@@ -116,6 +116,8 @@ class Mesh:
         vertices: npt.NDArray[np.float32],
         faces: npt.NDArray[np.int64],
         normals: npt.NDArray[np.float32] | None = None,
+        uvs: npt.NDArray[np.float32] | None = None,
+        colors: npt.NDArray[np.float32] | None = None,
     ) -> Mesh:
         """Checks shapes and indices (ValueError naming the face and vertex) and copies the arrays."""
     @property

@@ -14,27 +14,35 @@ from .material import Material
 
 class Mesh:
     """An immutable triangle mesh: ``vertices`` (N, 3) floats, ``faces`` (M, 3) vertex indices,
-    optional per-vertex ``normals`` (N, 3).
+    optional per-vertex ``normals`` (N, 3), texture coordinates ``uvs`` (N, 2) and linear RGB
+    ``colors`` (N, 3).
 
     With normals, shading interpolates them with barycentrics and renormalises (smooth shading);
-    without, it uses each triangle's geometric normal (flat shading). Arrays of any real dtype and
-    memory layout are accepted and copied to float32 / int64 where needed. Faces of zero area are
-    kept in the mesh but never hit.
+    without, it uses each triangle's geometric normal (flat shading). ``uvs`` place textures
+    (:class:`Texture`; OBJ/OpenGL convention: u to the right, v up, (0, 0) the image's bottom-left
+    corner); a position with several texture coordinates (a UV seam) is given as several vertices.
+    ``colors`` multiply the material's diffuse coefficient, interpolated with the barycentrics.
+    Arrays of any real dtype and memory layout are accepted and copied to float32 / int64 where
+    needed. Faces of zero area are kept in the mesh but never hit.
     """
 
-    __slots__ = ("_native", "_vertices", "_faces", "_normals")
+    __slots__ = ("_native", "_vertices", "_faces", "_normals", "_uvs", "_colors")
 
-    def __init__(self, vertices: object, faces: object, normals: object | None = None) -> None:
+    def __init__(self, vertices: object, faces: object, normals: object | None = None, uvs: object | None = None,
+                 colors: object | None = None) -> None:
         v = array("vertices", vertices, columns=3, kinds="fiu", dtype=np.float32)
         f = array("faces", faces, columns=3, kinds="iu", dtype=np.int64)
-        n = None if normals is None else array("normals", normals, columns=3, kinds="fiu", dtype=np.float32)
-        if n is not None and len(n) != len(v):
-            raise ValueError(f"normals must have one row per vertex, shape ({len(v)}, 3), got {n.shape}")
-        self._native = _core.Mesh(v, f, n)
-        for a in (v, f, n):
+        # Unusable normals (zero, NaN) are allowed: shading falls back to the geometric normal there.
+        n = _per_vertex("normals", normals, v, 3, finite=False)
+        uv = _per_vertex("uvs", uvs, v, 2)
+        c = _per_vertex("colors", colors, v, 3)
+        if c is not None and np.any(c < 0):
+            raise ValueError(f"colors must be linear RGB >= 0, got a minimum of {c.min():g}")
+        self._native = _core.Mesh(v, f, n, uv, c)
+        for a in (v, f, n, uv, c):
             if a is not None:
                 a.setflags(write=False)
-        self._vertices, self._faces, self._normals = v, f, n
+        self._vertices, self._faces, self._normals, self._uvs, self._colors = v, f, n, uv, c
 
     @property
     def vertices(self) -> np.ndarray:
@@ -50,6 +58,16 @@ class Mesh:
     def normals(self) -> np.ndarray | None:
         """(N, 3) float32 vertex normals, or None for flat shading (read-only)."""
         return self._normals
+
+    @property
+    def uvs(self) -> np.ndarray | None:
+        """(N, 2) float32 texture coordinates, or None (read-only)."""
+        return self._uvs
+
+    @property
+    def colors(self) -> np.ndarray | None:
+        """(N, 3) float32 linear RGB vertex colours, or None (read-only)."""
+        return self._colors
 
     @property
     def triangle_count(self) -> int:
@@ -74,7 +92,7 @@ class Mesh:
         n = acc[key]
         length = np.linalg.norm(n, axis=1, keepdims=True)
         n = np.where(length > 0, n / np.where(length > 0, length, 1), 0.0)
-        return Mesh(self._vertices, self._faces, n)
+        return Mesh(self._vertices, self._faces, n, self._uvs, self._colors)
 
     @classmethod
     def from_trimesh(cls, mesh: object, normals: bool = True) -> Mesh:
@@ -82,7 +100,10 @@ class Mesh:
         (M, 3) arrays (Open3D-style wrappers, a ``SimpleNamespace``...).
 
         Duck-typed, so trimesh is not needed. The object's ``vertex_normals`` (N, 3), when it has
-        them and ``normals`` is true, give smooth shading; otherwise shading is flat.
+        them and ``normals`` is true, give smooth shading; otherwise shading is flat. From
+        ``visual`` (trimesh's), ``uv`` (N, 2) become the texture coordinates and
+        ``vertex_colors`` (N, 3 or 4, 8-bit sRGB; alpha dropped) the linear vertex colours. The
+        texture image itself is not read: pass it to :class:`Texture` and the material.
         """
         missing = [name for name in ("vertices", "faces") if not hasattr(mesh, name)]
         if missing:
@@ -91,15 +112,43 @@ class Mesh:
                 f"{type(mesh).__name__} has no .{missing[0]}"
             )
         n = getattr(mesh, "vertex_normals", None) if normals else None
-        return cls(mesh.vertices, mesh.faces, n)
+        visual = getattr(mesh, "visual", None)
+        uv = getattr(visual, "uv", None)
+        colors = None
+        # trimesh's ColorVisuals always answers vertex_colors (a default grey): only take colours
+        # the mesh was given (kind "vertex").
+        if getattr(visual, "kind", "vertex") == "vertex" and getattr(visual, "vertex_colors", None) is not None:
+            from .texture import srgb_to_linear
+
+            codes = np.asarray(visual.vertex_colors)
+            if codes.ndim != 2 or codes.shape[1] not in (3, 4) or codes.dtype != np.uint8:
+                raise ValueError(f"mesh.visual.vertex_colors must be (N, 3) or (N, 4) uint8 sRGB, got "
+                                 f"{codes.dtype} {codes.shape}")
+            colors = srgb_to_linear(codes[:, :3])
+        return cls(mesh.vertices, mesh.faces, n, uv, colors)
 
     def __reduce__(self) -> tuple:
         # The native handle does not pickle; the arrays do, and the constructor rebuilds it.
-        return (Mesh, (self._vertices, self._faces, self._normals))
+        return (Mesh, (self._vertices, self._faces, self._normals, self._uvs, self._colors))
 
     def __repr__(self) -> str:
         kind = "smooth" if self._normals is not None else "flat"
-        return f"Mesh({len(self._vertices)} vertices, {len(self._faces)} triangles, {kind})"
+        extra = "".join(f", {name}" for name, a in (("uvs", self._uvs), ("colors", self._colors)) if a is not None)
+        return f"Mesh({len(self._vertices)} vertices, {len(self._faces)} triangles, {kind}{extra})"
+
+
+def _per_vertex(name: str, value: object | None, vertices: np.ndarray, columns: int, *,
+                finite: bool = True) -> np.ndarray | None:
+    """An optional (N, columns) float32 array with one row per vertex, finite unless told otherwise."""
+    if value is None:
+        return None
+    a = array(name, value, columns=columns, kinds="fiu", dtype=np.float32)
+    if len(a) != len(vertices):
+        raise ValueError(f"{name} must have one row per vertex, shape ({len(vertices)}, {columns}), got {a.shape}")
+    if finite and not np.all(np.isfinite(a)):
+        bad = int(np.argwhere(~np.isfinite(a))[0][0])
+        raise ValueError(f"{name} must be finite, row {bad} is {a[bad].tolist()}")
+    return a
 
 
 def load_obj(path: str | os.PathLike) -> list[tuple[Mesh, Material]]:

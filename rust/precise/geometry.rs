@@ -327,6 +327,8 @@ mod tests {
                 positions,
                 faces,
                 normals: None,
+                uvs: None,
+                colors: None,
             }),
             world_from_object: DMat4::from_translation(DVec3::new(1e5, -3e4, 7.0)),
         }
@@ -368,6 +370,8 @@ mod tests {
                 positions: vec![Vec3::ZERO, Vec3::X, Vec3::X * 2.0],
                 faces: vec![[0, 1, 2]],
                 normals: None,
+                uvs: None,
+                colors: None,
             }),
             world_from_object: DMat4::IDENTITY,
         };

@@ -18,17 +18,22 @@ pub(crate) struct PyMesh {
     pub(crate) inner: Arc<Mesh>,
 }
 
-/// The rows of an `(N, 3)` array as one flat slice: borrowed when the array is C-contiguous
-/// (what the Python side passes), copied otherwise, so a mesh is copied once, into `Mesh`.
-fn rows3<'a, T: numpy::Element + Copy>(
+/// The rows of an `(N, columns)` array as one flat slice: borrowed when the array is
+/// C-contiguous (what the Python side passes), copied otherwise, so a mesh is copied once,
+/// into `Mesh`.
+fn rows<'a, T: numpy::Element + Copy>(
     name: &str,
     a: &'a PyReadonlyArray2<T>,
+    columns: usize,
 ) -> PyResult<Cow<'a, [T]>> {
     let shape = a.as_array().shape().to_vec();
-    if shape[1] != 3 {
+    if shape[1] != columns {
         return Err(Error::value(
             name,
-            format!("must have shape (N, 3), got ({}, {})", shape[0], shape[1]),
+            format!(
+                "must have shape (N, {columns}), got ({}, {})",
+                shape[0], shape[1]
+            ),
         )
         .into());
     }
@@ -41,17 +46,25 @@ fn rows3<'a, T: numpy::Element + Copy>(
 #[pymethods]
 impl PyMesh {
     #[new]
-    #[pyo3(signature = (vertices, faces, normals=None))]
+    #[pyo3(signature = (vertices, faces, normals=None, uvs=None, colors=None))]
     fn new(
         vertices: PyReadonlyArray2<f32>,
         faces: PyReadonlyArray2<i64>,
         normals: Option<PyReadonlyArray2<f32>>,
+        uvs: Option<PyReadonlyArray2<f32>>,
+        colors: Option<PyReadonlyArray2<f32>>,
     ) -> PyResult<Self> {
-        let v = rows3("vertices", &vertices)?;
-        let f = rows3("faces", &faces)?;
-        let n = normals.as_ref().map(|n| rows3("normals", n)).transpose()?;
+        let v = rows("vertices", &vertices, 3)?;
+        let f = rows("faces", &faces, 3)?;
+        let n = normals
+            .as_ref()
+            .map(|n| rows("normals", n, 3))
+            .transpose()?;
+        let uv = uvs.as_ref().map(|a| rows("uvs", a, 2)).transpose()?;
+        let c = colors.as_ref().map(|a| rows("colors", a, 3)).transpose()?;
+        let mesh = Mesh::new(&v, &f, n.as_deref())?.with_attributes(uv.as_deref(), c.as_deref())?;
         Ok(PyMesh {
-            inner: Arc::new(Mesh::new(&v, &f, n.as_deref())?),
+            inner: Arc::new(mesh),
         })
     }
 
