@@ -8,3 +8,4 @@ pub mod material;
 pub mod mesh;
 pub mod obj;
 pub mod place;
+pub mod texture;
