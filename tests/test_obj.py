@@ -100,15 +100,158 @@ def test_malformed_obj_raises_valueerror(tmp_path, text):
         pt.load_obj(p)
 
 
-def test_malformed_mtl_line_never_crashes(tmp_path):
-    # tobj panics on `Kd 0.5 0.5`; the loader must turn that into an exception or a warning.
-    (tmp_path / "s.mtl").write_text("newmtl a\nKd 0.5 0.5\n")
+def test_malformed_mtl_line_is_dropped_with_a_warning_naming_file_line_and_material(tmp_path):
+    # tobj panics on `Kd 0.5 0.5`; the loader drops that line and keeps the rest of the material.
+    (tmp_path / "s.mtl").write_text("newmtl a\nKd 0.5 0.5\nKs 0.1 0.2 0.3\n")
     (tmp_path / "s.obj").write_text("mtllib s.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\nusemtl a\nf 1 2 3\n")
+    with pytest.warns(UserWarning, match=r's\.mtl: line 2 \(material "a"\): "Kd 0\.5 0\.5" not understood'):
+        (_, mat), = pt.load_obj(tmp_path / "s.obj")
+    assert mat.specular == pytest.approx((0.1, 0.2, 0.3)) and mat.diffuse == pytest.approx(pt.Material().diffuse)
+
+
+def test_one_value_colour_in_mtl_is_grey(tmp_path):
+    # MTL allows `Kd r` (g = b = r); tobj panics on it.
+    (tmp_path / "g.mtl").write_text("newmtl a\nKd 0.25\n")
+    (tmp_path / "g.obj").write_text("mtllib g.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\nusemtl a\nf 1 2 3\n")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        (_, mat), = pt.load_obj(tmp_path / "g.obj")
+    assert mat.diffuse == (0.25, 0.25, 0.25)
+
+
+# ---------------------------------------------------------------------------------------------
+# Texture coordinates, seams and vertex colours (issue 13)
+
+SEAM = (
+    "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\n"
+    "vt 0 0\nvt 0.5 0\nvt 0.5 1\nvt 0.5 0\nvt 1 1\nvt 1 0\n"
+    "f 1/1 2/2 3/3\nf 1/4 3/5 4/6\n"
+)
+
+
+def test_vt_read_and_seams_split(tmp_path):
+    # Positions 1 and 3 each have two texture coordinates: four positions, six vertices.
+    (tmp_path / "seam.obj").write_text(SEAM)
+    (mesh, _), = pt.load_obj(tmp_path / "seam.obj")
+    assert mesh.vertices.shape == (6, 3) and mesh.uvs.shape == (6, 2) and mesh.uvs.dtype == np.float32
+    corners = [(tuple(mesh.vertices[i]), tuple(mesh.uvs[i])) for i in mesh.faces.ravel()]
+    assert corners == [((0, 0, 0), (0, 0)), ((1, 0, 0), (0.5, 0)), ((1, 1, 0), (0.5, 1)),
+                       ((0, 0, 0), (0.5, 0)), ((1, 1, 0), (1, 1)), ((0, 1, 0), (1, 0))]
+
+
+def test_shared_spot_seams_split():
+    mesh, _ = pt.load_obj(shared_scene("spot_triangulated.obj"))[0]
+    # 2,930 positions and 3,225 vt; every (v, vt) pair a face uses is one vertex.
+    assert len(mesh.vertices) == 3225 and mesh.uvs.shape == (3225, 2)
+    assert len(np.unique(mesh.vertices, axis=0)) == 2930
+
+
+def test_vt_on_some_faces_only_warns_and_leaves_uvs_out(tmp_path):
+    (tmp_path / "p.obj").write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nv 1 1 0\nvt 0 0\nf 1 2 3\nf 2/1 4/1 3/1\n")
+    with pytest.warns(UserWarning, match="texture coordinates for only some vertices"):
+        (mesh, _), = pt.load_obj(tmp_path / "p.obj")
+    assert mesh.uvs is None and mesh.triangle_count == 2
+
+
+def _srgb(c):
+    c = np.asarray(c, dtype=np.float64)
+    return np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
+
+
+def test_vertex_colours_decoded_from_srgb(tmp_path):
+    (tmp_path / "c.obj").write_text("v 0 0 0 1 0.5 0\nv 1 0 0 0.2 0.04 0.9\nv 0 1 0 0 0 0\nf 1 2 3\n")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        (mesh, _), = pt.load_obj(tmp_path / "c.obj")
+    expected = _srgb([[1, 0.5, 0], [0.2, 0.04, 0.9], [0, 0, 0]])
+    np.testing.assert_allclose(mesh.colors, expected, rtol=1e-6)
+    assert mesh.colors.dtype == np.float32 and mesh.uvs is None
+
+
+def test_vertex_colours_outside_0_1_clamped_with_one_warning(tmp_path):
+    (tmp_path / "c.obj").write_text("v 0 0 0 1.5 0 0\nv 1 0 0 -0.2 0 0\nv 0 1 0 0 255 0\nf 1 2 3\n")
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        try:
-            pt.load_obj(tmp_path / "s.obj")
-        except ValueError as exc:
-            assert "s.obj" in str(exc)
-        else:
-            assert any("s.obj" in str(w.message) for w in caught)
+        (mesh, _), = pt.load_obj(tmp_path / "c.obj")
+    assert [str(w.message) for w in caught] == [f"{tmp_path / 'c.obj'}: 3 vertex colour values outside [0, 1] "
+                                                "(or NaN); clamped"]
+    np.testing.assert_array_equal(mesh.colors, [[1, 0, 0], [0, 0, 0], [0, 1, 0]])
+
+
+def test_vertex_colours_on_some_vertices_only_are_ignored(tmp_path):
+    (tmp_path / "c.obj").write_text("v 0 0 0 1 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")
+    with pytest.warns(UserWarning, match="vertex colours on only 1 of 3 vertices; colours ignored"):
+        (mesh, _), = pt.load_obj(tmp_path / "c.obj")
+    assert mesh.colors is None and mesh.triangle_count == 1
+
+
+# ---------------------------------------------------------------------------------------------
+# What real exporters write: clamped or skipped with a warning, not refused (issue 13)
+
+
+def test_blender_negative_ns_loads_with_one_warning(tmp_path):
+    # Blender's MTL exporter writes `Ns -1.960784` for rough materials (every Franka Panda mesh in
+    # pybullet_data); two objects use the material, and the warning is given once.
+    (tmp_path / "link.mtl").write_text("# Blender MTL File\nnewmtl Shell_003\nNs -1.960784\nKa 1 1 1\n"
+                                       "Kd 0.8 0.8 0.8\nKs 0.5 0.5 0.5\nillum 2\n")
+    (tmp_path / "link.obj").write_text("mtllib link.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\no a\nusemtl Shell_003\n"
+                                       "f 1 2 3\no b\nusemtl Shell_003\nf 3 2 1\n")
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        meshes = pt.load_obj(tmp_path / "link.obj")
+    assert [str(w.message) for w in caught] == [
+        f'{tmp_path / "link.mtl"}: material "Shell_003": Ns -1.960784 is negative; using 0']
+    assert [mat.shininess for _, mat in meshes] == [0.0, 0.0]
+    assert meshes[0][1].diffuse == pytest.approx((0.8, 0.8, 0.8))
+
+
+@pytest.mark.parametrize("line, field, expected", [
+    ("Kd -0.5 0.2 0.3", "Kd", (0.0, 0.2, 0.3)),
+    ("Ka nan 0 0", "Ka", (0.1, 0.0, 0.0)),
+    ("Ks 1e39 0 0", "Ks", (0.2, 0.0, 0.0)),
+    ("Ke -1 -1 -1", "Ke", (0.0, 0.0, 0.0)),
+])
+def test_out_of_range_mtl_colours_clamped_with_a_warning(tmp_path, line, field, expected):
+    (tmp_path / "m.mtl").write_text(f"newmtl odd\n{line}\n")
+    (tmp_path / "m.obj").write_text("mtllib m.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\nusemtl odd\nf 1 2 3\n")
+    with pytest.warns(UserWarning, match=rf'm\.mtl: material "odd": {field} .* has negative or non-finite'):
+        (_, mat), = pt.load_obj(tmp_path / "m.obj")
+    name = {"Kd": "diffuse", "Ka": "ambient", "Ks": "specular", "Ke": "emissive"}[field]
+    assert getattr(mat, name) == pytest.approx(expected)
+
+
+def test_nan_vertex_skips_its_faces_and_loads_the_rest(tmp_path):
+    # One object of pybullet's random_urdfs/168 has NaN positions; the file was refused whole.
+    (tmp_path / "n.obj").write_text("o good\nv 0 0 0\nv 1 0 0\nv 0 1 0\nv 1 1 0\nf 1 2 3\nf 2 4 3\n"
+                                    "o bad\nv nan nan nan\nv 2 0 0\nv 2 1 0\nf 5 6 7\nf 6 7 2\nf 1 2 5\n")
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        meshes = pt.load_obj(tmp_path / "n.obj")
+    assert [m.triangle_count for m, _ in meshes] == [2, 1]
+    assert np.isfinite(meshes[1][0].vertices).all() and len(meshes[1][0].vertices) == 3
+    assert [str(w.message) for w in caught] == [
+        f'{tmp_path / "n.obj"}: object "bad": skipped 2 of 3 faces that use non-finite vertex positions; '
+        "rendering the other 1"]
+
+
+def test_object_with_only_nan_faces_is_dropped_with_a_warning(tmp_path):
+    (tmp_path / "n.obj").write_text("o good\nv 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\no bad\nv inf 0 0\nf 4 2 3\n")
+    with pytest.warns(UserWarning, match='object "bad": skipped 1 of 1 faces .*; no faces left; object dropped'):
+        meshes = pt.load_obj(tmp_path / "n.obj")
+    assert len(meshes) == 1
+
+
+@pytest.mark.parametrize("text, line", [
+    ("v 0 0 0\nv 1 0 0\n# comment\nv 0 one 0\nf 1 2 3\n", "line 4: v 0 one 0"),
+    ("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\nf 1 2 7\n", "line 5: f 1 2 7"),
+    ("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3 x\n", "line 4: f 1 2 3 x"),
+    ("v 0 0 0\nvt 0 0\nv 1 0 0\nv 0 1 0\nf 1/1 2/1 3/2\n", "line 5: f 1/1 2/1 3/2"),
+    ("v 0 0 0\nv 1 0 0\nv 0 1 0\nvn 0 0\nf 1 2 3\n", "line 4: vn 0 0"),
+    ("v 0 0 0\nv 1 0 0 0\nv 0 1 0\nf 1 2 3\n", "line 2: v 1 0 0 0"),
+])
+def test_a_bad_line_is_named_with_its_number(tmp_path, text, line):
+    p = tmp_path / "bad.obj"
+    p.write_text(text)
+    with pytest.raises(ValueError) as exc:
+        pt.load_obj(p)
+    assert str(p) in str(exc.value) and line in str(exc.value), exc.value

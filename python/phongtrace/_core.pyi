@@ -8,6 +8,7 @@ Use :mod:`phongtrace` instead.
 
 from collections.abc import Callable, Sequence
 from os import PathLike
+from pathlib import Path
 from typing import Any, Protocol, TypedDict, final
 
 import numpy as np
@@ -90,6 +91,16 @@ class _RenderArgs(TypedDict):
     precision: str
     layout: str
 
+class _LoadedMap(TypedDict):
+    """One texture map of an OBJ object's material (an MTL ``map_*`` line)."""
+
+    slot: str  # the material field: emissive, ambient, diffuse, specular or shininess
+    path: Path  # resolved relative to the MTL file; it may not exist
+    scale: _Rgb  # the MTL constant it multiplies (Kd for map_Kd...), 1 where the file gives none
+    uv_scale: tuple[float, float]  # -s u v
+    uv_offset: tuple[float, float]  # -o u v
+    wrap: str  # "repeat", or "clamp" for -clamp on
+
 class _Loaded(TypedDict):
     """One OBJ object."""
 
@@ -97,7 +108,11 @@ class _Loaded(TypedDict):
     vertices: npt.NDArray[np.float32]
     faces: npt.NDArray[np.int64]
     normals: npt.NDArray[np.float32] | None
+    uvs: npt.NDArray[np.float32] | None
+    colors: npt.NDArray[np.float32] | None
     material: _MaterialDict | None
+    material_name: str | None
+    maps: list[_LoadedMap]
 
 #: The largest samples-per-pixel count a render accepts.
 MAX_SPP: int
@@ -163,7 +178,13 @@ class Scene:
         """
 
 def load_obj(path: str | PathLike[str]) -> tuple[list[_Loaded], list[str]]:
-    """Loads an OBJ file (and its MTL); returns the objects and a list of warnings."""
+    """Loads an OBJ file (and its MTL); returns the objects and a list of warnings.
+
+    Each object has one vertex per (position, vt, vn) triple its faces use; ``uvs`` and
+    ``colors`` (linear, decoded from the file's sRGB) when every vertex has them; its material's
+    values clamped into range and its ``map_*`` lines described, not read. OSError for a file
+    that cannot be read, ValueError naming the file and line for a malformed one.
+    """
 
 def brdf(
     material: _Material,

@@ -154,9 +154,26 @@ def _per_vertex(name: str, value: object | None, vertices: np.ndarray, columns: 
 def load_obj(path: str | os.PathLike) -> list[tuple[Mesh, Material]]:
     """Loads every object of an OBJ file with its MTL material.
 
-    Polygons are triangulated; ``Ka Kd Ks Ke Ns`` map to ambient, diffuse, specular, emissive and
-    shininess, and an object without a material gets ``Material()``. Raises OSError when the file
-    cannot be read and ValueError when it is malformed; a missing MTL file only warns.
+    Returns one ``(Mesh, Material)`` per OBJ object (``o``/``g``; an object using several
+    materials gives one pair per material). Polygons are triangulated. Each face corner's
+    (position, ``vt``, ``vn``) triple is one vertex, so a position with several texture coordinates
+    (a UV seam) becomes several vertices and the mesh stays per-vertex. ``vt u v`` are kept as
+    written (OBJ/OpenGL convention: u to the right, v up, (0, 0) the image's bottom-left corner).
+    ``v x y z r g b`` colours are taken as sRGB-encoded values in [0, 1] (as MeshLab, Blender and
+    trimesh write them) and decoded to linear RGB with the exact sRGB curve; values outside
+    [0, 1] are clamped, with one warning per file.
+
+    ``Ka Kd Ks Ke Ns`` map to ambient, diffuse, specular, emissive and shininess; an object without
+    a material gets ``Material()``. Texture maps (``map_*``) are not read yet.
+
+    Warnings (``warnings.warn``), and the file still loads: a missing MTL file; MTL values the model
+    cannot take, clamped (negative ``Ka Kd Ks Ke Ns`` -> 0, non-finite -> the default; one warning
+    per file, material and field); MTL lines that cannot be read (dropped); faces that use a
+    non-finite vertex position (skipped, counted per object; an object left without faces is
+    dropped); normals, ``vt`` or colours given for only some vertices of an object (left out).
+
+    Raises OSError when the file cannot be read and ValueError when it is malformed, naming the
+    file and the line.
     """
     if not isinstance(path, (str, os.PathLike)):
         raise TypeError(f"path must be a str or os.PathLike, got {type(path).__name__}")
@@ -167,5 +184,6 @@ def load_obj(path: str | os.PathLike) -> list[tuple[Mesh, Material]]:
     for obj in objects:
         mat = obj["material"]
         material = Material() if mat is None else Material(**mat)
-        result.append((Mesh(obj["vertices"], obj["faces"], obj["normals"]), material))
+        mesh = Mesh(obj["vertices"], obj["faces"], obj["normals"], obj["uvs"], obj["colors"])
+        result.append((mesh, material))
     return result

@@ -11,6 +11,7 @@ use pyo3::prelude::*;
 use crate::error::Error;
 use crate::python::convert::MaterialArg;
 use crate::scene::mesh::Mesh;
+use crate::scene::obj::TextureMap;
 
 /// A validated mesh in object space, shared by every instance of it.
 #[pyclass(name = "Mesh", module = "phongtrace._core", frozen)]
@@ -88,17 +89,54 @@ pub(crate) struct LoadedObject<'py> {
     vertices: Bound<'py, PyArray2<f32>>,
     faces: Bound<'py, PyArray2<i64>>,
     normals: Option<Bound<'py, PyArray2<f32>>>,
-    /// The object's MTL material, if it has one.
+    /// `(N, 2)` texture coordinates, when every vertex of the object has one.
+    uvs: Option<Bound<'py, PyArray2<f32>>>,
+    /// `(N, 3)` linear RGB vertex colours (decoded from the file's sRGB).
+    colors: Option<Bound<'py, PyArray2<f32>>>,
+    /// The object's MTL material, if it has one (values clamped into range).
     material: Option<MaterialArg>,
+    /// That material's name in its MTL file.
+    material_name: Option<String>,
+    /// The material's texture maps, one per slot that has one.
+    maps: Vec<LoadedMap>,
 }
 
-/// `(rows, 3)` values as an array (a length mismatch is a bug of this crate).
-fn array3<'py, T: numpy::Element>(
+/// One texture map of a loaded material, as a dict of these names.
+#[derive(IntoPyObject)]
+pub(crate) struct LoadedMap {
+    /// The material field it replaces: emissive, ambient, diffuse, specular or shininess.
+    slot: &'static str,
+    /// The image file, resolved relative to the MTL file (it may be missing).
+    path: PathBuf,
+    /// The MTL constant it multiplies (RGB; the same value thrice for shininess).
+    scale: (f32, f32, f32),
+    uv_scale: (f32, f32),
+    uv_offset: (f32, f32),
+    /// "repeat", or "clamp" for `-clamp on`.
+    wrap: &'static str,
+}
+
+impl From<(&'static str, &TextureMap)> for LoadedMap {
+    fn from((slot, m): (&'static str, &TextureMap)) -> Self {
+        LoadedMap {
+            slot,
+            path: m.path.clone(),
+            scale: m.scale.into(),
+            uv_scale: m.uv_scale.into(),
+            uv_offset: m.uv_offset.into(),
+            wrap: if m.clamp { "clamp" } else { "repeat" },
+        }
+    }
+}
+
+/// `(rows, columns)` values as an array (a length mismatch is a bug of this crate).
+fn array<'py, T: numpy::Element>(
     py: Python<'py>,
     rows: usize,
+    columns: usize,
     values: Vec<T>,
 ) -> PyResult<Bound<'py, PyArray2<T>>> {
-    let a = Array2::from_shape_vec((rows, 3), values)
+    let a = Array2::from_shape_vec((rows, columns), values)
         .map_err(|e| Error::internal("load_obj", e.to_string()))?;
     Ok(a.into_pyarray(py))
 }
@@ -115,14 +153,31 @@ pub(crate) fn load_obj(
     for m in loaded.meshes {
         let nv = m.mesh.positions.len();
         let faces: Vec<i64> = m.mesh.faces.iter().flat_map(|f| f.map(i64::from)).collect();
+        let uvs = m
+            .mesh
+            .uvs
+            .as_ref()
+            .map(|uv| array(py, nv, 2, uv.iter().flat_map(|t| t.to_array()).collect()))
+            .transpose()?;
         out.push(LoadedObject {
-            vertices: array3(py, nv, flat(&m.mesh.positions))?,
-            faces: array3(py, m.mesh.faces.len(), faces)?,
-            normals: match &m.mesh.normals {
-                Some(n) => Some(array3(py, nv, flat(n))?),
-                None => None,
-            },
+            vertices: array(py, nv, 3, flat(&m.mesh.positions))?,
+            faces: array(py, m.mesh.faces.len(), 3, faces)?,
+            normals: m
+                .mesh
+                .normals
+                .as_deref()
+                .map(|n| array(py, nv, 3, flat(n)))
+                .transpose()?,
+            uvs,
+            colors: m
+                .mesh
+                .colors
+                .as_deref()
+                .map(|c| array(py, nv, 3, flat(c)))
+                .transpose()?,
             material: m.material.as_ref().map(MaterialArg::from),
+            material_name: m.material_name,
+            maps: m.maps.slots().map(LoadedMap::from).collect(),
             name: m.name,
         });
     }
