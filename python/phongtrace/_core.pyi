@@ -14,7 +14,7 @@ from typing import Any, Protocol, TypedDict, final
 import numpy as np
 import numpy.typing as npt
 
-__all__ = ["MAX_DEPTH", "MAX_SPP", "OUTPUTS", "Mesh", "Scene", "brdf", "load_obj"]
+__all__ = ["MAX_DEPTH", "MAX_SPP", "OUTPUTS", "Image", "Mesh", "Scene", "Texture", "brdf", "load_obj"]
 
 _Rgb = tuple[float, float, float]
 
@@ -141,6 +141,60 @@ class Mesh:
     @property
     def triangle_count(self) -> int:
         """Number of triangles."""
+
+@final
+class Image:
+    """Linear float32 texels with their mip pyramid, shared by every texture that uses them.
+
+    Row 0 is the image's top row. The pyramid halves both sizes (rounded down, at least 1) by
+    box-filtering linear values, down to 1x1; it is built with the GIL released.
+    """
+
+    def __new__(cls, data: npt.NDArray[np.float32]) -> Image:
+        """``data``: float32 (H, W, C) with C 1 or 3, or (H, W) for C = 1; values finite and >= 0
+        (ValueError naming the texel otherwise; TypeError for another dtype or rank). Copied."""
+    @property
+    def width(self) -> int:
+        """Width in texels."""
+    @property
+    def height(self) -> int:
+        """Height in texels."""
+    @property
+    def channels(self) -> int:
+        """Values per texel: 1 or 3."""
+    @property
+    def levels(self) -> int:
+        """Number of mip levels, the image included."""
+    @property
+    def nbytes(self) -> int:
+        """Bytes held by all levels."""
+    def level(self, index: int) -> npt.NDArray[np.float32]:
+        """Mip level ``index`` (0 = the image) as a new (H, W, C) float32 array."""
+
+@final
+class Texture:
+    """An image with how it is looked up: wrap mode, filter, RGB factor and uv transform."""
+
+    def __new__(
+        cls,
+        image: Image,
+        wrap: str,
+        filter: str,
+        scale: tuple[float, float, float],
+        uv_scale: tuple[float, float],
+        uv_offset: tuple[float, float],
+    ) -> Texture:
+        """``wrap``: ``"repeat"``, ``"clamp"`` or ``"mirror"``; ``filter``: ``"nearest"``,
+        ``"bilinear"`` or ``"trilinear"`` (ValueError naming the argument otherwise); ``scale``
+        finite and >= 0, ``uv_scale`` and ``uv_offset`` finite. The image is shared, not copied."""
+    @property
+    def channels(self) -> int:
+        """Values per texel of the image: 1 or 3."""
+    def sample(
+        self, uv: npt.NDArray[np.float64], footprint: npt.NDArray[np.float64]
+    ) -> npt.NDArray[np.float64]:
+        """The filtered values at rows of uv, ``(N, 2)``, with footprints ``(N,)`` (log2 of the
+        pixel's footprint width in uv units; -inf = level 0): ``(N, 3)`` RGB times ``scale``."""
 
 @final
 class Scene:

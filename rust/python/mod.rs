@@ -7,7 +7,8 @@
 //! - `scene.rs`: `Scene` (instances, the geometry built on demand, the render call, shared by
 //!   any number of Python threads);
 //! - `mesh.rs`: `Mesh` and `load_obj`;
-//! - `frame.rs`: a finished render as NumPy arrays and its stats.
+//! - `frame.rs`: a finished render as NumPy arrays and its stats;
+//! - `texture.rs`: `Image` (texels and their mip pyramid) and `Texture` (an image and its lookup).
 //!
 //! The GIL is released for OBJ loading, BVH builds and renders; output buffers are handed to
 //! NumPy without copying them.
@@ -17,6 +18,7 @@ mod error;
 mod frame;
 mod mesh;
 mod scene;
+mod texture;
 
 use glam::Vec3A;
 use numpy::ndarray::Array2;
@@ -29,6 +31,7 @@ use crate::scene::place::MaterialSpec;
 
 pub(crate) use mesh::PyMesh;
 pub(crate) use scene::PyScene;
+pub(crate) use texture::{PyImage, PyTexture};
 
 /// Evaluates the BRDF for rows of directions: `(N, 3)` arrays in, `(N, 3)` RGB out.
 #[pyfunction]
@@ -69,6 +72,8 @@ fn brdf<'py>(
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyMesh>()?;
     m.add_class::<PyScene>()?;
+    m.add_class::<PyImage>()?;
+    m.add_class::<PyTexture>()?;
     m.add_function(wrap_pyfunction!(mesh::load_obj, m)?)?;
     m.add_function(wrap_pyfunction!(brdf, m)?)?;
     m.add("MAX_SPP", crate::render::plan::MAX_SPP)?;
