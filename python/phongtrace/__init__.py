@@ -18,6 +18,7 @@ from .mesh import Mesh, load_obj
 from .render import LAYOUTS, OUTPUTS, PRECISIONS, SAMPLERS, TERMS, Frame, explain, render
 from .scene import BVH_PRESETS, Scene
 from .scenefile import SceneFile, load_scene, save_scene
+from .texture import Texture
 
 try:
     __version__ = version("phongtrace")
@@ -45,6 +46,7 @@ __all__ = [
     "SceneFile",
     "Setting",
     "SpotLight",
+    "Texture",
     "View",
     "__version__",
     "accuracy_report",
