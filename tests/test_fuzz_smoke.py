@@ -23,6 +23,7 @@ from conftest import ROOT
 sys.path.insert(0, str(ROOT / "fuzz"))
 fuzz_loader = importlib.import_module("fuzz_loader")
 fuzz_api = importlib.import_module("fuzz_api")
+fuzz_texture = importlib.import_module("fuzz_texture")
 _harness = importlib.import_module("_harness")
 
 SMOKE = settings(
@@ -56,6 +57,14 @@ def test_fuzz_loader_smoke(rng, tmp_path):
 @given(rng=st.randoms(use_true_random=False))
 def test_fuzz_api_smoke(rng):
     _run(fuzz_api, fuzz_api.generate(rng))
+
+
+@SMOKE
+@given(rng=st.randoms(use_true_random=False))
+def test_fuzz_texture_smoke(rng, tmp_path):
+    case = fuzz_texture.generate(rng)
+    fuzz_texture.write(case, tmp_path)
+    _run(fuzz_texture, case, tmp_path)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -300,3 +309,17 @@ def test_brdf_arrays_that_do_not_broadcast_name_the_arguments():
     with pytest.raises(ValueError, match=r"w_in, w_out and normal must broadcast together, got shapes "
                                          r"w_in \(3, 3\), w_out \(2, 3\), normal \(3,\)"):
         pt.brdf(pt.Material(), np.ones((3, 3)), np.ones((2, 3)), (0.0, 0.0, 1.0))
+
+
+def test_png_with_an_empty_iccp_chunk_names_data_and_the_path(tmp_path):
+    # Found by fuzz_texture.py: Pillow's iCCP reader raised IndexError "index out of range" on a
+    # chunk of length 0 (CRC valid), and it escaped pt.Texture.
+    png = (
+        b"\x89PNG\r\n\x1a\n\x00\x00\x00\rIHDR\x00\x00\x00\x01\x00\x00\x00\x01\x08\x06\x00\x00\x00\x1f\x15\xc4\x89"
+        b"\x00\x00\x00\rIDATx\x01c\xb8X\xf0\xe0\x19\x00\x07?\x03\x08\xeb<\xd5\r"
+        b"\x00\x00\x00\x00iCCP\xa5\x89\x19>\x00\x00\x00\x00IEND\xaeB`\x82"
+    )
+    path = tmp_path / "empty_iccp.png"
+    path.write_bytes(png)
+    with pytest.raises(ValueError, match=f"data: cannot decode image file {path}"):
+        pt.Texture(path)
