@@ -255,3 +255,144 @@ def test_a_bad_line_is_named_with_its_number(tmp_path, text, line):
     with pytest.raises(ValueError) as exc:
         pt.load_obj(p)
     assert str(p) in str(exc.value) and line in str(exc.value), exc.value
+
+
+# ---------------------------------------------------------------------------------------------
+# MTL texture maps (issue 13)
+
+
+def _material_takes_textures() -> bool:
+    texture = getattr(pt, "Texture", None)
+    if texture is None:
+        return False
+    try:
+        pt.Material(diffuse=texture(np.zeros((1, 1, 3), np.float32)))
+    except TypeError:
+        return False
+    return True
+
+
+needs_textures = pytest.mark.skipif(not _material_takes_textures(),
+                                    reason="pt.Material does not take a pt.Texture yet (issue 13)")
+
+QUAD = "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nvt 0 0\nvt 1 0\nvt 1 1\nvt 0 1\n"
+
+
+def _png(path, mode, size, value):
+    from PIL import Image
+
+    path.parent.mkdir(parents=True, exist_ok=True)
+    Image.new(mode, size, value).save(path)
+    return path
+
+
+def _load_quiet(path):
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        result = pt.load_obj(path)
+    return result, [str(w.message) for w in caught]
+
+
+@needs_textures
+def test_each_map_is_read_with_its_constant_as_scale_and_its_path_relative_to_the_mtl(tmp_path):
+    # The MTL sits in a sub-folder; its maps are relative to it, not to the OBJ.
+    tex = tmp_path / "materials" / "tex"
+    for name in ("kd.png", "ka.png", "ks.png", "ke.png"):
+        _png(tex / name, "RGB", (4, 2), (255, 128, 0))
+    _png(tex / "ns.png", "L", (2, 2), 76)
+    (tmp_path / "materials" / "m.mtl").write_text(
+        "newmtl all\nKd 0.5 0.25 1\nKa 0.1\nKs 0.3 0.3 0.3\nNs 64\n"
+        "map_Kd tex/kd.png\nmap_Ka tex/ka.png\nmap_Ks tex/ks.png\nmap_Ke tex/ke.png\nmap_Ns tex/ns.png\n")
+    (tmp_path / "m.obj").write_text("mtllib materials/m.mtl\n" + QUAD + "usemtl all\nf 1/1 2/2 3/3 4/4\n")
+    ((mesh, mat),), caught = _load_quiet(tmp_path / "m.obj")
+    assert caught == []
+    assert mesh.uvs is not None
+    expected = {"diffuse": ("kd.png", (0.5, 0.25, 1.0)), "ambient": ("ka.png", (0.1, 0.1, 0.1)),
+                "specular": ("ks.png", (0.3, 0.3, 0.3)), "emissive": ("ke.png", (1.0, 1.0, 1.0)),
+                "shininess": ("ns.png", (64.0, 64.0, 64.0))}
+    for field, (name, scale) in expected.items():
+        texture = getattr(mat, field)
+        assert isinstance(texture, pt.Texture), field
+        assert texture.path == str(tex / name) and texture.scale == pytest.approx(scale), field
+    assert mat.diffuse.color_space == "srgb" and mat.diffuse.channels == 3
+    # map_Ns: one channel, codes / 255 without the sRGB curve.
+    assert mat.shininess.channels == 1 and mat.shininess.color_space == "linear"
+    np.testing.assert_allclose(mat.shininess.sample([[0.5, 0.5]]), [[64 * 76 / 255] * 3], rtol=1e-5)
+
+
+@needs_textures
+def test_an_rgb_shininess_map_is_read_as_grey(tmp_path):
+    _png(tmp_path / "ns.png", "RGB", (2, 2), (255, 0, 0))
+    (tmp_path / "m.mtl").write_text("newmtl a\nmap_Ns ns.png\n")
+    (tmp_path / "m.obj").write_text("mtllib m.mtl\n" + QUAD + "usemtl a\nf 1/1 2/2 3/3\n")
+    ((_, mat),), caught = _load_quiet(tmp_path / "m.obj")
+    assert caught == [] and mat.shininess.channels == 1
+    # Pillow's mode "L" (ITU-R 601 luma): 0.299 * 255 -> code 76, read as 76 / 255.
+    np.testing.assert_allclose(mat.shininess.sample([[0.5, 0.5]]), [[76 / 255] * 3], rtol=1e-5)
+
+
+@needs_textures
+def test_s_o_and_clamp_options_are_honoured_and_names_may_have_spaces(tmp_path):
+    _png(tmp_path / "wood grain.png", "RGB", (2, 2), (10, 20, 30))
+    (tmp_path / "m.mtl").write_text("newmtl a\nmap_Kd -s 2 3 1 -o 0.5 0.25 -clamp on wood grain.png\n")
+    (tmp_path / "m.obj").write_text("mtllib m.mtl\n" + QUAD + "usemtl a\nf 1/1 2/2 3/3\n")
+    ((_, mat),), caught = _load_quiet(tmp_path / "m.obj")
+    assert caught == []
+    t = mat.diffuse
+    assert (t.uv_scale, t.uv_offset, t.wrap) == ((2.0, 3.0), (0.5, 0.25), "clamp")
+    assert t.path == str(tmp_path / "wood grain.png")
+
+
+@needs_textures
+def test_an_unsupported_map_option_is_skipped_with_one_warning(tmp_path):
+    _png(tmp_path / "t.png", "RGB", (1, 1), (10, 20, 30))
+    (tmp_path / "m.mtl").write_text("newmtl a\nmap_Kd -bm 0.5 -imfchan r t.png\nnewmtl b\nmap_Kd -bm 2 t.png\n")
+    (tmp_path / "m.obj").write_text("mtllib m.mtl\n" + QUAD + "usemtl a\nf 1/1 2/2 3/3\nusemtl b\nf 1/1 3/3 4/4\n")
+    meshes, caught = _load_quiet(tmp_path / "m.obj")
+    assert all(isinstance(mat.diffuse, pt.Texture) for _, mat in meshes)
+    mtl = tmp_path / "m.mtl"
+    assert sorted(caught) == [f'{mtl}: material "a" (and 1 other materials): map option -bm is not supported; ignored',
+                              f'{mtl}: material "a": map option -imfchan is not supported; ignored']
+
+
+@needs_textures
+@pytest.mark.parametrize("content", [None, b"not an image"])
+def test_a_missing_or_unreadable_texture_warns_with_its_path_and_renders_the_constant(tmp_path, content):
+    if content is not None:
+        (tmp_path / "gone.png").write_bytes(content)
+    (tmp_path / "m.mtl").write_text("newmtl a\nKd 0.2 0.4 0.6\nmap_Kd gone.png\n")
+    (tmp_path / "m.obj").write_text("mtllib m.mtl\n" + QUAD + "usemtl a\nf 1/1 2/2 3/3 4/4\n")
+    ((mesh, mat),), caught = _load_quiet(tmp_path / "m.obj")
+    assert mat.diffuse == pytest.approx((0.2, 0.4, 0.6))
+    assert len(caught) == 1 and str(tmp_path / "gone.png") in caught[0] and "material 'a'" in caught[0], caught
+    # It renders, with the constant.
+    scene = pt.Scene()
+    scene.add_mesh(mesh, mat)
+    scene.add_light(pt.AmbientLight(1.0))
+    camera = pt.Camera(eye=(0.5, 0.5, 2), target=(0.5, 0.5, 0), fov=10, width=2, height=2)
+    frame = pt.render(scene, camera)
+    np.testing.assert_allclose(frame.color, np.broadcast_to(mat.ambient, frame.color.shape), rtol=1e-6)
+
+
+@needs_textures
+def test_two_materials_with_the_same_map_share_one_image(tmp_path):
+    _png(tmp_path / "t.png", "RGB", (2, 2), (10, 20, 30))
+    (tmp_path / "m.mtl").write_text("newmtl a\nKd 1 1 1\nmap_Kd t.png\nnewmtl b\nKd 0.5 0.5 0.5\nmap_Kd -s 2 2 t.png\n"
+                                    "map_Ka t.png\n")
+    (tmp_path / "m.obj").write_text("mtllib m.mtl\n" + QUAD + "usemtl a\nf 1/1 2/2 3/3\nusemtl b\nf 1/1 3/3 4/4\n")
+    ((_, mat_a), (_, mat_b)), caught = _load_quiet(tmp_path / "m.obj")
+    assert caught == []
+    assert mat_a.diffuse._image is mat_b.diffuse._image is mat_b.ambient._image
+    assert (mat_a.diffuse.scale, mat_b.diffuse.scale) == ((1.0, 1.0, 1.0), (0.5, 0.5, 0.5))
+    assert (mat_a.diffuse.uv_scale, mat_b.diffuse.uv_scale) == ((1.0, 1.0), (2.0, 2.0))
+
+
+@needs_textures
+def test_a_textured_material_on_an_object_without_vt_warns(tmp_path):
+    _png(tmp_path / "t.png", "RGB", (1, 1), (10, 20, 30))
+    (tmp_path / "m.mtl").write_text("newmtl a\nmap_Kd t.png\n")
+    (tmp_path / "m.obj").write_text("mtllib m.mtl\no plain\nv 0 0 0\nv 1 0 0\nv 0 1 0\nusemtl a\nf 1 2 3\n")
+    ((mesh, mat),), caught = _load_quiet(tmp_path / "m.obj")
+    assert mesh.uvs is None and isinstance(mat.diffuse, pt.Texture)
+    assert caught == [f"{tmp_path / 'm.obj'}: object 'plain' has no texture coordinates (vt); the textures of "
+                      "material 'a' are sampled at uv (0, 0)"]

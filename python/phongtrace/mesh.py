@@ -152,7 +152,7 @@ def _per_vertex(name: str, value: object | None, vertices: np.ndarray, columns: 
 
 
 def load_obj(path: str | os.PathLike) -> list[tuple[Mesh, Material]]:
-    """Loads every object of an OBJ file with its MTL material.
+    """Loads every object of an OBJ file with its MTL material and textures.
 
     Returns one ``(Mesh, Material)`` per OBJ object (``o``/``g``; an object using several
     materials gives one pair per material). Polygons are triangulated. Each face corner's
@@ -164,9 +164,18 @@ def load_obj(path: str | os.PathLike) -> list[tuple[Mesh, Material]]:
     [0, 1] are clamped, with one warning per file.
 
     ``Ka Kd Ks Ke Ns`` map to ambient, diffuse, specular, emissive and shininess; an object without
-    a material gets ``Material()``. Texture maps (``map_*``) are not read yet.
+    a material gets ``Material()``. ``map_Ka map_Kd map_Ks map_Ke map_Ns`` become
+    :class:`Texture` values of those fields, with the constant as the texture's ``scale`` (1 when the
+    file gives none). Paths are relative to the MTL file; ``-s u v`` and ``-o u v`` give the
+    texture's ``uv_scale`` and ``uv_offset``, ``-clamp on`` its ``wrap="clamp"``, and other options
+    are ignored with a warning. Colour maps are decoded as sRGB; ``map_Ns`` as grey (Pillow mode
+    "L", codes / 255, linear). Each image file is decoded once, however many materials use it
+    (they share the decoded image through :meth:`Texture.with_options`). Other maps (``bump``,
+    ``map_d``...) are not read.
 
-    Warnings (``warnings.warn``), and the file still loads: a missing MTL file; MTL values the model
+    Warnings (``warnings.warn``), and the file still loads: a missing MTL file; a texture file that
+    is missing or unreadable (naming the path and the material; that field keeps its constant); a
+    material with textures on an object without ``vt`` (sampled at uv (0, 0)); MTL values the model
     cannot take, clamped (negative ``Ka Kd Ks Ke Ns`` -> 0, non-finite -> the default; one warning
     per file, material and field); MTL lines that cannot be read (dropped); faces that use a
     non-finite vertex position (skipped, counted per object; an object left without faces is
@@ -177,13 +186,81 @@ def load_obj(path: str | os.PathLike) -> list[tuple[Mesh, Material]]:
     """
     if not isinstance(path, (str, os.PathLike)):
         raise TypeError(f"path must be a str or os.PathLike, got {type(path).__name__}")
-    objects, problems = _core.load_obj(os.fspath(path))
+    shown = os.fspath(path)
+    objects, problems = _core.load_obj(shown)
     for problem in problems:
         warnings.warn(problem, stacklevel=2)
+    textures = _Textures(shown)
+    materials: dict[str, tuple[Material, bool]] = {}
     result = []
     for obj in objects:
-        mat = obj["material"]
-        material = Material() if mat is None else Material(**mat)
+        name = obj["material_name"]
+        if obj["material"] is None:
+            material, textured = Material(), False
+        else:
+            if name not in materials:
+                fields = dict(obj["material"])
+                made = {m["slot"]: textures.get(m, name) for m in obj["maps"]}
+                made = {slot: texture for slot, texture in made.items() if texture is not None}
+                materials[name] = (Material(**{**fields, **made}), bool(made))
+            material, textured = materials[name]
+        if textured and obj["uvs"] is None:
+            warnings.warn(f"{shown}: object {obj['name']!r} has no texture coordinates (vt); the textures of "
+                          f"material {name!r} are sampled at uv (0, 0)", stacklevel=2)
         mesh = Mesh(obj["vertices"], obj["faces"], obj["normals"], obj["uvs"], obj["colors"])
         result.append((mesh, material))
     return result
+
+
+class _Textures:
+    """The textures of one OBJ file's materials: each image file decoded once (grey for shininess),
+    then shared by every material that uses it through ``with_options``."""
+
+    def __init__(self, obj: str) -> None:
+        self._obj = obj
+        self._decoded: dict[tuple[str, bool], object] = {}  # a Texture, or why it failed
+        self._warned: set[tuple[str, str]] = set()
+
+    def get(self, m: dict, material: str) -> object | None:
+        """The Texture for map ``m`` of ``material``, or None (with a warning) if it cannot be made."""
+        from .texture import Texture
+
+        path = os.fspath(m["path"])
+        grey = m["slot"] == "shininess"
+        key = (path, grey)
+        if key not in self._decoded:
+            self._decoded[key] = self._decode(path, grey)
+        base = self._decoded[key]
+        if isinstance(base, Texture):
+            scale = m["scale"]
+            try:
+                return base.with_options(wrap=m["wrap"], scale=scale[0] if len(set(scale)) == 1 else scale,
+                                         uv_scale=m["uv_scale"], uv_offset=m["uv_offset"])
+            except ValueError as exc:
+                base = exc
+        if (path, material) not in self._warned:
+            self._warned.add((path, material))
+            why = str(base).removeprefix("data: ")
+            why = why if path in why else f"{path}: {why}"
+            warnings.warn(f"{self._obj}: material {material!r}: {m['slot']} texture not loaded ({why}); using the "
+                          f"constant {m['slot']}", stacklevel=4)
+        return None
+
+    @staticmethod
+    def _decode(path: str, grey: bool) -> object:
+        """A Texture of the file (one channel, linear codes / 255, when ``grey``), or the error."""
+        from .texture import Texture
+
+        try:
+            if not grey:
+                return Texture(path)
+            texture = Texture(path, color_space="linear")
+            if texture.channels == 1:
+                return texture
+            # An RGB shininess map: its grey value, as Pillow's mode "L" gives it (ITU-R 601 luma).
+            from PIL import Image
+
+            with Image.open(path) as img:
+                return Texture(np.asarray(img.convert("L")), color_space="linear")
+        except (OSError, ValueError) as exc:
+            return exc
