@@ -1,18 +1,24 @@
 """Byte-level fuzzer for ``phongtrace.load_obj`` (the native tobj-based OBJ/MTL loader).
 
-Each input is an OBJ file plus up to two MTL files it may reference with ``mtllib``. Inputs come
-from four generators: a structured grammar of ``v vn vt f o g s usemtl mtllib l p`` lines with
-random field counts, odd numbers (nan, inf, 1e39, 400 digits), odd indices (0, negative, past
-the end, 2^32) and truncated lines; the same grammar restricted to valid files ("clean"), whose
-triangle count and positions are known; mutations of small meshes cut from
-``/work/shared/scenes`` (bit flips, token swaps, splices, truncation, invalid UTF-8); and raw
-random bytes.
+Each input is an OBJ file plus up to two MTL files it may reference with ``mtllib``, and the
+texture files those name. Inputs come from five generators: a structured grammar of
+``v vn vt f o g s usemtl mtllib l p`` lines with random field counts, odd numbers (nan, inf, 1e39,
+400 digits), odd indices (0, negative, past the end, 2^32) and truncated lines; the same grammar
+restricted to valid files ("clean"), whose triangle count and positions are known; mutations of
+small meshes cut from ``/work/shared/scenes`` (bit flips, token swaps, splices, truncation,
+invalid UTF-8); raw random bytes; and "maps": a valid textured OBJ whose MTL has
+``map_Ka map_Kd map_Ks map_Ke map_Ns`` lines with random options (known, unknown, missing or extra
+arguments, huge and NaN ``-s``/``-o`` values), file names (a valid PNG, a grey one, garbage bytes,
+missing, with spaces, Windows separators, absolute, a folder) and odd constants (negative, NaN,
+1e39).
 
 Oracle: ``load_obj`` returns a non-empty list of ``(Mesh, Material)`` with finite float32
 vertices, int64 faces in range, normals ``None`` or one float32 row per vertex, and finite
-non-negative material coefficients; or it raises ValueError. A clean file must load, with the
-expected number of triangles and only declared positions. Anything else (OSError for a readable
-file, another exception type, a panic, a crash, a hang) is a failure.
+non-negative material coefficients (or a Texture with a finite, non-negative scale, one channel
+for shininess); or it raises ValueError. A clean file (and a "maps" one) must load, with the
+expected number of triangles and only declared positions; a clean ``map_*`` line naming an image
+that is present must give a Texture. Anything else (OSError for a readable file, another exception
+type, a panic, a crash, a hang) is a failure.
 
     nice -n 19 python fuzz/fuzz_loader.py --duration 600
 """
@@ -49,7 +55,34 @@ ODD_INDICES = (
     "a", "", "1e3", "nan", "+1", "--1", "0x1", "1a",
 )  # fmt: skip
 KEYWORDS = ("v", "vn", "vt", "vp", "f", "o", "g", "s", "usemtl", "mtllib", "l", "p", "#", "", "xyz", "F", "V")
-MTL_KEYS = ("Ka", "Kd", "Ks", "Ke", "Ns", "Ni", "d", "Tr", "illum", "map_Kd", "map_Ks", "norm", "bump", "Tf")
+MTL_KEYS = ("Ka", "Kd", "Ks", "Ke", "Ns", "Ni", "d", "Tr", "illum", "map_Kd", "map_Ks", "map_Ka", "map_Ke", "map_Ns",
+            "map_d", "norm", "bump", "Tf")  # fmt: skip
+MAP_KEYS = ("map_Ka", "map_Kd", "map_Ks", "map_Ke", "map_Ns")
+MAP_SLOTS = dict(zip(MAP_KEYS, ("ambient", "diffuse", "specular", "emissive", "shininess")))
+# The texture files a "maps" input may name; those in TEXTURE_BYTES may be written beside it.
+TEXTURE_NAMES = ("tex.png", "grey.png", "my tex.png", "bad.png", "empty.png", "sub/t.png", "gone.png", "folder")
+MAP_OPTIONS = ("-s", "-o", "-t", "-clamp", "-bm", "-blendu", "-blendv", "-boost", "-cc", "-imfchan", "-mm",
+               "-texres", "-type", "-x", "-", "--s")  # fmt: skip
+
+
+def _png(mode: str, size: tuple[int, int], value) -> bytes:
+    import io
+
+    from PIL import Image
+
+    buf = io.BytesIO()
+    Image.new(mode, size, value).save(buf, format="PNG")
+    return buf.getvalue()
+
+
+TEXTURE_BYTES = {
+    "tex.png": _png("RGB", (4, 2), (200, 100, 50)),
+    "grey.png": _png("L", (2, 2), 128),
+    "my tex.png": _png("RGB", (1, 1), (0, 255, 0)),
+    "sub/t.png": _png("RGBA", (3, 3), (10, 20, 30, 40)),
+    "bad.png": b"\x89PNG\r\n\x1a\n garbage, not an image",
+    "empty.png": b"",
+}
 INTERESTING_BYTES = b"\x00\xff\n\r \t/-#\\.e\x80\xc3\xef\xbb\xbf"
 
 
@@ -63,6 +96,9 @@ class Case:
     path_kind: str = "file"  # "file", or an unreadable/odd path the loader must refuse
     expect_triangles: int | None = None
     expect_positions: np.ndarray | None = None
+    textures: tuple = ()  # names from TEXTURE_NAMES written beside the OBJ
+    expect_textures: tuple = ()  # (material name, slot) that must come back as a Texture
+    expect_materials: tuple = ()  # the material name of each result, for expect_textures
 
 
 # ---------------------------------------------------------------------------------------------
@@ -109,6 +145,8 @@ def _load_seeds() -> tuple[list[bytes], bytes]:
     )
     mtl = (SCENES / "cornell_box.mtl").read_bytes() if (SCENES / "cornell_box.mtl").exists() else b""
     mtl += b"newmtl red\nKa 0.1 0 0\nKd 0.8 0 0\nKs 0.2 0.2 0.2\nNs 16\nKe 0 0 1\nd 1\nillum 2\n"
+    mtl += (b"map_Kd -s 2 2 1 -o 0.5 0.5 -clamp on tex.png\nmap_Ka -bm 0.5 my tex.png\nmap_Ke gone.png\n"
+            b"map_Ns -imfchan l grey.png\nmap_Ks sub\\t.png\n")
     return seeds, mtl
 
 
@@ -260,6 +298,75 @@ def _mtl(rng, clean: bool) -> bytes:
     return ("\n".join(lines) + "\n").encode()
 
 
+def _map_line(rng, key: str) -> tuple[str, str | None]:
+    """One ``map_*`` statement, and the texture file it names if the line is clean (known options
+    with good values, a readable image) so that the loader must give a Texture for it."""
+    clean = rng.random() < 0.4
+    words = []
+    for _ in range(rng.randint(0, 3) if clean else rng.choice((0, 0, 1, 2, 3, 5))):
+        option = rng.choice(("-s", "-o", "-clamp", "-bm", "-mm", "-blendu")) if clean else rng.choice(MAP_OPTIONS)
+        words.append(option)
+        if option in ("-s", "-o", "-t"):
+            n = rng.randint(1, 3) if clean else rng.choice((0, 1, 2, 3, 4))
+            odd = (lambda: _number(rng, 0.7)) if not clean and rng.random() < 0.5 else None
+            words += [odd() if odd else repr(round(rng.uniform(-4, 4), 3)) for _ in range(n)]
+        elif option == "-clamp":
+            words.append(rng.choice(("on", "off")) if clean else rng.choice(("on", "off", "1", "", "ON")))
+        elif option == "-mm":
+            words += ["0", "1"] if clean else [_number(rng, 0.5) for _ in range(rng.randint(0, 3))]
+        elif clean:
+            words.append(rng.choice(("0.5", "off", "r")))
+        else:
+            words += [_number(rng, 0.5) for _ in range(rng.randint(0, 2))]
+    if clean:
+        written = rng.choice(("tex.png", "grey.png", "my tex.png", "sub/t.png", "sub\\t.png"))
+        name = written.replace("\\", "/")
+    else:
+        written = rng.choice(TEXTURE_NAMES + ("", " ", "C:\\Users\\me\\tex.png", "/nonexistent/a.png", "..",
+                                              ".", "a\x00b.png", "\u00e9.png", "x" * 300))
+        name = None
+    return " ".join([key, *words, written]), name
+
+
+def _maps_case(rng) -> Case:
+    """A valid OBJ with texture coordinates on every face, its three materials used in turn, and an
+    MTL file with random constants and ``map_*`` lines; the texture files mostly present."""
+    obj, tris, pos = _clean_obj(rng)
+    names = ("red", "white", "light")
+    head = [f"vt {rng.random():.3f} {rng.random():.3f}" for _ in range(4)]
+    body, used = [], []
+    for line in obj.decode().split("\n"):
+        if line.startswith("f "):
+            if not body or rng.random() < 0.3:
+                used.append(rng.choice(names))
+                body.append("usemtl " + used[-1])
+            refs = [r.split("/")[0] for r in line.split()[1:]]
+            body.append("f " + " ".join(f"{r}/{rng.randint(1, 4)}" for r in refs))
+        elif line.startswith(("v ", "vn ")):
+            head.append(line)
+    present = tuple(n for n in TEXTURE_NAMES if n in TEXTURE_BYTES and rng.random() < 0.9) + ("folder",)
+    mtl, expect = [], []
+    for name in names:
+        mtl.append(f"newmtl {name}")
+        for key in rng.sample(("Ka", "Kd", "Ks", "Ke", "Ns"), rng.randint(0, 5)):
+            n = 1 if key == "Ns" else rng.choice((1, 3, 3))
+            odd = rng.random() < 0.2
+            mtl.append(key + " " + " ".join(rng.choice(("-1.960784", "nan", "1e39", "-0.5", "inf")) if odd
+                                            else repr(round(rng.uniform(0, 2), 3)) for _ in range(n)))
+        for key in rng.sample(MAP_KEYS, rng.randint(0, 5)):
+            line, file = _map_line(rng, key)
+            mtl.append(line)
+            if rng.random() < 0.1:  # a second, broken line for the slot (the last one wins)
+                mtl.append(key + " " + rng.choice(("", "-s", "-o 1 2 3 4 5", "-clamp", "nan nan.png")))
+            elif file in present:
+                expect.append((name, MAP_SLOTS[key]))
+    # tobj makes one object per run of faces with one material: the results come in this order.
+    runs = tuple(m for k, m in enumerate(used) if k == 0 or used[k - 1] != m)
+    text = "\n".join(["mtllib m.mtl", *head, *body]) + "\n"
+    return Case("maps", text.encode(), {"m.mtl": ("\n".join(mtl) + "\n").encode()}, expect_triangles=tris,
+                expect_positions=pos, textures=present, expect_textures=tuple(expect), expect_materials=runs)
+
+
 # ---------------------------------------------------------------------------------------------
 # Mutation
 
@@ -300,6 +407,8 @@ def _mutate(rng, data: bytes, rounds: int) -> bytes:
 def generate(rng) -> Case:
     """One input: grammar, clean, mutated seed, raw bytes, or an odd path."""
     r = rng.random()
+    if r < 0.12:
+        return _maps_case(rng)
     if r < 0.35:
         obj, _ = _grammar_obj(rng)
         mtls = {n: _mtl(rng, False) for n in MTL_NAMES if rng.random() < 0.6}
@@ -323,9 +432,29 @@ def generate(rng) -> Case:
     return Case("path", b"", path_kind=rng.choice(("missing", "directory", "nul", "empty", "bytes", "int", "none")))
 
 
+_TEXTURES_ON_DISK: dict[Path, set] = {}  # workdir -> the texture files written there
+
+
+def _write_textures(case: Case, workdir: Path) -> None:
+    """Makes the texture files beside the OBJ those of ``case``, writing and removing only the
+    ones that differ from the previous input's (rewriting all of them took 5 ms an input)."""
+    want = set(case.textures) & set(TEXTURE_BYTES)
+    have = _TEXTURES_ON_DISK.get(workdir)
+    if have is None:  # first input of this process in this folder
+        (workdir / "folder").mkdir(exist_ok=True)
+        (workdir / "sub").mkdir(exist_ok=True)
+        have = {name for name in TEXTURE_BYTES if (workdir / name).exists()}
+    for name in have - want:
+        (workdir / name).unlink(missing_ok=True)
+    for name in want - have:
+        (workdir / name).write_bytes(TEXTURE_BYTES[name])
+    _TEXTURES_ON_DISK[workdir] = want
+
+
 def write(case: Case, workdir: Path) -> None:
     """Writes the OBJ and MTL files of ``case`` (removing MTL files it does not have)."""
     (workdir / "input.obj").write_bytes(case.obj)
+    _write_textures(case, workdir)
     for name in MTL_NAMES:
         p = workdir / name
         if name in case.mtls:
@@ -340,6 +469,9 @@ def describe(case: Case) -> str:
     lines += [f"{name}={data!r}" for name, data in case.mtls.items()]
     if case.expect_triangles is not None:
         lines.append(f"expect_triangles={case.expect_triangles}")
+    if case.textures:
+        lines.append(f"textures={case.textures!r} expect_textures={case.expect_textures!r} "
+                     f"expect_materials={case.expect_materials!r}")
     return "\n".join(lines)
 
 
@@ -381,12 +513,24 @@ def _check_result(case: Case, result: object) -> None:
         # Non-finite supplied normals are allowed: shading falls back to the geometric normal.
         if n is not None and (n.dtype != np.float32 or n.shape != v.shape):
             raise Violation("result: normals dtype/shape", f"object {k}: {n.dtype} {n.shape} vs {v.shape}")
-        for name in ("emissive", "ambient", "diffuse", "specular"):
+        for name in ("emissive", "ambient", "diffuse", "specular", "shininess"):
             value = getattr(mat, name)
+            if isinstance(value, pt.Texture):
+                if not all(math.isfinite(x) and x >= 0 for x in value.scale):
+                    raise Violation(f"result: texture {name} scale not finite >= 0", repr(value.scale))
+                if name == "shininess" and value.channels != 1:
+                    raise Violation("result: shininess texture not one channel", repr(value))
+                continue
+            value = (value,) if name == "shininess" else value
             if not all(math.isfinite(x) and x >= 0 for x in value):
                 raise Violation(f"result: material {name} not finite >= 0", repr(value))
-        if not (math.isfinite(mat.shininess) and mat.shininess >= 0):
-            raise Violation("result: material shininess", repr(mat.shininess))
+        if case.expect_materials and k < len(case.expect_materials):
+            material = case.expect_materials[k]
+            for slot in (s for m, s in case.expect_textures if m == material):
+                if not isinstance(getattr(mat, slot), pt.Texture):
+                    raise Violation("maps: clean map_* line gave no Texture", f"material {material} {slot}")
+    if case.expect_materials and len(result) != len(case.expect_materials):
+        raise Violation("maps: wrong object count", f"expected {len(case.expect_materials)}, got {len(result)}")
     if case.expect_triangles is not None:
         got = sum(len(m.faces) for m, _ in result)
         if got != case.expect_triangles:
@@ -405,8 +549,8 @@ def check(case: Case, workdir: Path) -> str:
     try:
         result = pt.load_obj(path)
     except ValueError as exc:
-        if case.kind == "clean":
-            raise Violation(_harness.signature_of("clean file rejected", exc), str(exc)) from None
+        if case.kind in ("clean", "maps"):
+            raise Violation(_harness.signature_of(f"{case.kind} file rejected", exc), str(exc)) from None
         if case.path_kind in ("int", "none", "bytes"):
             raise Violation(_harness.signature_of("non-path accepted as a path", exc), str(exc)) from None
         return f"{case.kind}: ValueError"
