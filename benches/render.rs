@@ -317,10 +317,10 @@ fn benches(c: &mut Criterion) {
     })
     .unwrap();
     let l = &spec.lights;
-    let material = spec.materials[0];
+    let material = spec.materials[0].clone();
     let matte = MaterialSpec {
         specular: [0.0; 3],
-        ..material
+        ..material.clone()
     };
     let shadowed: Vec<LightSpec> = l
         .iter()
@@ -331,7 +331,7 @@ fn benches(c: &mut Criterion) {
         .collect();
     let mirror = MaterialSpec {
         reflectivity: [0.3; 3],
-        ..material
+        ..material.clone()
     };
     type Row<'a> = (
         &'static str,
@@ -341,15 +341,33 @@ fn benches(c: &mut Criterion) {
         u32,
     );
     let rows: Vec<Row> = vec![
-        ("ambient only", &flat, l[..1].to_vec(), matte, 1),
-        ("+ directional", &flat, l[..2].to_vec(), matte, 1),
-        ("+ point", &flat, l[..3].to_vec(), matte, 1),
-        ("+ spot", &flat, l[..4].to_vec(), matte, 1),
-        ("+ specular", &flat, l[..4].to_vec(), material, 1),
-        ("+ smooth normals", &geometry, l[..4].to_vec(), material, 1),
-        ("+ shadows", &geometry, shadowed.clone(), material, 1),
-        ("+ reflections", &geometry, shadowed.clone(), mirror, 1),
-        ("+ spp 4", &geometry, shadowed, mirror, 4),
+        ("ambient only", &flat, l[..1].to_vec(), matte.clone(), 1),
+        ("+ directional", &flat, l[..2].to_vec(), matte.clone(), 1),
+        ("+ point", &flat, l[..3].to_vec(), matte.clone(), 1),
+        ("+ spot", &flat, l[..4].to_vec(), matte.clone(), 1),
+        ("+ specular", &flat, l[..4].to_vec(), material.clone(), 1),
+        (
+            "+ smooth normals",
+            &geometry,
+            l[..4].to_vec(),
+            material.clone(),
+            1,
+        ),
+        (
+            "+ shadows",
+            &geometry,
+            shadowed.clone(),
+            material.clone(),
+            1,
+        ),
+        (
+            "+ reflections",
+            &geometry,
+            shadowed.clone(),
+            mirror.clone(),
+            1,
+        ),
+        ("+ spp 4", &geometry, shadowed, mirror.clone(), 4),
     ];
     let mut group = c.benchmark_group(format!("effects_bunny_1080p_t{threads}"));
     group
@@ -358,7 +376,7 @@ fn benches(c: &mut Criterion) {
         .warm_up_time(Duration::from_secs(1));
     let plans: Vec<Plan> = rows
         .iter()
-        .map(|(_, g, lights, m, spp)| plan_for(&spec, g, lights, *m, *spp, &["color"]))
+        .map(|(_, g, lights, m, spp)| plan_for(&spec, g, lights, m.clone(), *spp, &["color"]))
         .collect();
     for (k, ((name, g, ..), plan)) in rows.iter().zip(&plans).enumerate() {
         time_render(&mut group, &format!("{k}_{name}"), threads, || {
@@ -373,9 +391,16 @@ fn benches(c: &mut Criterion) {
     group.finish();
 
     // Specialised kernels against the one general kernel with run-time branches.
-    let dir_only = plan_for(&spec, &flat, &l[1..2], matte, 1, &["color"]);
+    let dir_only = plan_for(&spec, &flat, &l[1..2], matte.clone(), 1, &["color"]);
     let every_output = ["color", "diffuse", "specular", "light:1"];
-    let every = plan_for(&spec, &geometry, &rows[8].2, mirror, 1, &every_output);
+    let every = plan_for(
+        &spec,
+        &geometry,
+        &rows[8].2,
+        mirror.clone(),
+        1,
+        &every_output,
+    );
     assert!(every.effects.terms);
     let mut group = c.benchmark_group(format!("kernels_bunny_1080p_t{threads}"));
     group

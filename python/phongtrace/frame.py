@@ -17,7 +17,7 @@ if TYPE_CHECKING:
     from PIL import Image
 
 #: The outputs a Frame holds as attributes (the terms are in ``Frame.terms``).
-_FIXED = ("color", "depth", "normal", "instance_id", "primitive_id", "sample_count")
+_FIXED = ("color", "depth", "normal", "uv", "albedo", "instance_id", "primitive_id", "sample_count")
 
 
 def _srgb_encode(linear: np.ndarray) -> np.ndarray:
@@ -32,6 +32,10 @@ class Frame:
       rendered with ``precision="f64"``)
     - ``depth``: (H, W) float32 distance from the eye along the unit ray, ``inf`` on a miss
     - ``normal``: (H, W, 3) float32 world-space unit shading normal facing the viewer, zeros on a miss
+    - ``uv``: (H, W, 2) float32 texture coordinates at the hit (OBJ convention, v up), NaN on a miss
+      or on a mesh without ``uvs``
+    - ``albedo``: (H, W, 3) float32 diffuse coefficient ``kd`` at the hit after textures and vertex
+      colours, the background on a miss
     - ``instance_id``: (H, W) int32 instance id, -1 on a miss
     - ``primitive_id``: (H, W) int32 face index within its mesh, -1 on a miss
     - ``sample_count``: (H, W) int32 colour samples taken per pixel (``spp`` unless adaptive)
@@ -41,7 +45,9 @@ class Frame:
       (where a ray escapes, the background counts as ``emissive``)
     - ``stats``: seconds per phase (``build_s``, ``trace_s``, ``shade_s`` summed over threads,
       ``render_s`` wall clock), rays by kind (``camera_rays``, ``shadow_rays``,
-      ``reflection_rays``), ``samples`` (colour samples taken), triangles, threads, and ``effects``: what was simulated
+      ``reflection_rays``), ``samples`` (colour samples taken), triangles, threads, ``textures`` and ``texture_bytes`` (distinct
+      images read and their memory with mip levels: an image shared by materials counts once), and
+      ``effects``: what was simulated
     """
 
     def __init__(self, arrays: dict) -> None:
@@ -50,6 +56,8 @@ class Frame:
         self.color: np.ndarray | None = arrays.get("color")
         self.depth: np.ndarray | None = arrays.get("depth")
         self.normal: np.ndarray | None = arrays.get("normal")
+        self.uv: np.ndarray | None = arrays.get("uv")
+        self.albedo: np.ndarray | None = arrays.get("albedo")
         self.instance_id: np.ndarray | None = arrays.get("instance_id")
         self.primitive_id: np.ndarray | None = arrays.get("primitive_id")
         self.sample_count: np.ndarray | None = arrays.get("sample_count")

@@ -6,10 +6,18 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from typing import Union
+
 from . import _core
 from ._validate import float_array, number, rgb
+from .texture import Texture
 
 RGB = tuple[float, float, float]
+#: A coefficient: a constant (grey or RGB) or a texture in its place.
+Coefficient = Union[RGB, Texture]
+
+#: The coefficients a texture may replace.
+TEXTURABLE = ("emissive", "ambient", "diffuse", "specular", "shininess")
 
 #: Presets for :meth:`Material.preset`, as multiples of the colour passed in (``"white"`` = 1, 1, 1).
 #: ``kd + ks <= 1`` per channel for any colour in [0, 1], and ``ka = 0.1 * colour``.
@@ -20,8 +28,16 @@ PRESETS: dict[str, dict[str, object]] = {
     "plastic": {"ambient": 0.1, "diffuse": 0.6, "specular": 0.3, "specular_tint": False, "shininess": 32.0},
     # Matte and planet surfaces: Lambertian only.
     "matte": {"ambient": 0.1, "diffuse": 0.9, "specular": 0.0, "specular_tint": False, "shininess": 1.0},
+    # The lecture's planet: its diffuse colour varies over the surface (pass a Texture as colour).
     "planet": {"ambient": 0.1, "diffuse": 0.9, "specular": 0.0, "specular_tint": False, "shininess": 1.0},
 }
+
+
+def _coefficient(name: str, value: object) -> Coefficient:
+    """A constant RGB coefficient, or a :class:`Texture` in its place."""
+    if isinstance(value, Texture):
+        return value
+    return rgb(name, value)
 
 
 @dataclass(frozen=True)
@@ -35,13 +51,19 @@ class Material:
     ``reflectivity`` (``kr``, in [0, 1]) makes a mirror: the colour becomes
     ``(1 - kr) * local + kr * reflected``, where ``reflected`` is what the mirror ray sees
     (the background if it escapes or once ``max_depth`` bounces are used up).
+
+    Any of ``emissive``, ``ambient``, ``diffuse`` and ``specular`` may be a :class:`Texture`
+    (one or three channels) instead of a constant, and ``shininess`` a one-channel Texture: the
+    coefficient at a point is then the texture's value at the mesh's ``uvs`` there, times the
+    texture's ``scale``. A mesh's vertex ``colors`` multiply ``diffuse``, textured or not. A
+    textured material on a mesh without ``uvs`` reads its textures at uv (0, 0).
     """
 
-    emissive: RGB = (0.0, 0.0, 0.0)
-    ambient: RGB = (0.1, 0.1, 0.1)
-    diffuse: RGB = (0.7, 0.7, 0.7)
-    specular: RGB = (0.2, 0.2, 0.2)
-    shininess: float = 32.0
+    emissive: Coefficient = (0.0, 0.0, 0.0)
+    ambient: Coefficient = (0.1, 0.1, 0.1)
+    diffuse: Coefficient = (0.7, 0.7, 0.7)
+    specular: Coefficient = (0.2, 0.2, 0.2)
+    shininess: float | Texture = 32.0
     specular_model: str = "blinn"
     reflectivity: RGB = (0.0, 0.0, 0.0)
 
@@ -56,14 +78,20 @@ class Material:
         reflectivity: object = 0.0,
     ) -> None:
         set_ = object.__setattr__
-        set_(self, "emissive", rgb("emissive", emissive))
-        set_(self, "ambient", rgb("ambient", ambient))
-        set_(self, "diffuse", rgb("diffuse", diffuse))
-        set_(self, "specular", rgb("specular", specular))
-        ns = number("shininess", shininess)
-        if ns < 0:
-            raise ValueError(f"shininess must be >= 0, got {ns}")
-        set_(self, "shininess", ns)
+        set_(self, "emissive", _coefficient("emissive", emissive))
+        set_(self, "ambient", _coefficient("ambient", ambient))
+        set_(self, "diffuse", _coefficient("diffuse", diffuse))
+        set_(self, "specular", _coefficient("specular", specular))
+        if isinstance(shininess, Texture):
+            if shininess.channels != 1:
+                raise ValueError(f"shininess takes a one-channel texture, got {shininess.channels} channels "
+                                 f"(decode a grey image, or pass one channel of the array)")
+            set_(self, "shininess", shininess)
+        else:
+            ns = number("shininess", shininess)
+            if ns < 0:
+                raise ValueError(f"shininess must be >= 0, got {ns}")
+            set_(self, "shininess", ns)
         if not isinstance(specular_model, str):
             raise TypeError(f"specular_model must be a str, got {type(specular_model).__name__}")
         if specular_model not in ("blinn", "phong"):
@@ -74,24 +102,39 @@ class Material:
             raise ValueError(f"reflectivity must be in [0, 1], got {kr}")
         set_(self, "reflectivity", kr)
 
+    @property
+    def textured(self) -> list[str]:
+        """The names of the coefficients given as textures."""
+        return [name for name in TEXTURABLE if isinstance(getattr(self, name), Texture)]
+
     @classmethod
     def preset(cls, name: str, color: object = (1.0, 1.0, 1.0), **overrides: object) -> Material:
         """A textbook starting point: ``"metal"``, ``"plastic"``, ``"matte"`` or ``"planet"``.
 
-        ``color`` (RGB in [0, 1]) tints the ambient and diffuse terms, and the specular term of
-        metals; see :data:`PRESETS` for the factors. Keyword ``overrides`` replace any field.
+        ``color`` (RGB in [0, 1], or a :class:`Texture` whose values are) tints the ambient and
+        diffuse terms, and the specular term of metals; see :data:`PRESETS` for the factors. A
+        texture is shared, not copied: each term gets it with its factor as ``scale``. The
+        lecture's planet is ``Material.preset("planet", pt.Texture("earth.png"))``. Keyword
+        ``overrides`` replace any field.
         """
         if name not in PRESETS:
             raise ValueError(f"preset name must be one of {sorted(PRESETS)}, got {name!r}")
-        c = np.array(rgb("color", color))
-        if c.max() > 1:
-            raise ValueError(f"color must be in [0, 1], got {tuple(c)}")
         p = PRESETS[name]
-        spec = float(p["specular"]) * (c if p["specular_tint"] else np.ones(3))  # type: ignore[arg-type]
+
+        def tinted(factor: float, tint: bool = True) -> object:
+            if isinstance(color, Texture) and tint:
+                return color.with_options(scale=tuple(factor * np.array(color.scale)))
+            return tuple(factor * (c if tint else np.ones(3)))
+
+        c = np.ones(3)
+        if not isinstance(color, Texture):
+            c = np.array(rgb("color", color))
+            if c.max() > 1:
+                raise ValueError(f"color must be in [0, 1], got {tuple(c)}")
         fields: dict[str, object] = {
-            "ambient": tuple(float(p["ambient"]) * c),  # type: ignore[arg-type]
-            "diffuse": tuple(float(p["diffuse"]) * c),  # type: ignore[arg-type]
-            "specular": tuple(spec),
+            "ambient": tinted(float(p["ambient"])),  # type: ignore[arg-type]
+            "diffuse": tinted(float(p["diffuse"])),  # type: ignore[arg-type]
+            "specular": tinted(float(p["specular"]), bool(p["specular_tint"])),  # type: ignore[arg-type]
             "shininess": p["shininess"],
         }
         fields.update(overrides)
@@ -119,6 +162,9 @@ def brdf(material: Material, w_in: object, w_out: object, normal: object = (0.0,
     """
     if not isinstance(material, Material):
         raise TypeError(f"material must be a Material, got {type(material).__name__}")
+    if material.textured:
+        raise ValueError(f"brdf takes a material of constants; this one's {material.textured} are textures "
+                         f"(pass Material(diffuse=texture.sample(uv)[0], ...) for the value at one point)")
     arrays = _directions("w_in", w_in), _directions("w_out", w_out), _directions("normal", normal)
     try:
         wi, wo, n = np.broadcast_arrays(*arrays)

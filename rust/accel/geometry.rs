@@ -404,6 +404,17 @@ impl Geometry {
         }
     }
 
+    /// The mesh `instance` places (its texture coordinates and colours are read per hit).
+    #[inline(always)]
+    pub fn mesh(&self, instance: usize) -> &Mesh {
+        &self.instances[instance].mesh
+    }
+
+    /// True when some instance's mesh has vertex colours.
+    pub fn has_colors(&self) -> bool {
+        self.instances.iter().any(|i| i.mesh.colors.is_some())
+    }
+
     /// The render-space vertex normals of a face (unit, or zero where unusable), if the
     /// instance has vertex normals; `shading_normal` interpolates them.
     #[inline(always)]

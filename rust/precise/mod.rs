@@ -21,6 +21,7 @@ use crate::render::Progress;
 use crate::scene::camera::{plane_point, Pinhole};
 use crate::shade::model::{self, Coefficients, Occluder, Reach, ShadingPoint};
 use crate::shade::point::Surface;
+use crate::shade::varying::{self, At, Resolved, Varying};
 
 mod geometry;
 
@@ -102,6 +103,10 @@ pub struct PrecisePlan {
     pub lights: Vec<LightF64>,
     /// Material per instance.
     pub materials: Vec<MaterialF64>,
+    /// What varies over each instance's surface (the fast path's `Plan::varying`).
+    pub varying: Vec<Option<Varying>>,
+    /// A camera sample's ray-cone spread (`Plan::spread`).
+    pub spread: f64,
     /// Background colour.
     pub background: DVec3,
 }
@@ -119,6 +124,10 @@ pub struct PreciseFrame {
     pub instance_id: Vec<i32>,
     /// `W H` face indices, -1 on a miss.
     pub primitive_id: Vec<i32>,
+    /// `2 W H` texture coordinates, NaN on a miss or a mesh without them.
+    pub uv: Vec<f64>,
+    /// `3 W H` albedo (`kd` after textures and vertex colours), background on a miss.
+    pub albedo: Vec<f64>,
     /// `W H` samples per pixel.
     pub sample_count: Vec<i32>,
     /// Camera, shadow and reflection rays traced.
@@ -235,17 +244,69 @@ impl Occluder<V3<f64>> for Shadows<'_> {
     }
 }
 
+impl MaterialF64 {
+    fn varied(&self, r: &Resolved) -> MaterialF64 {
+        let a = DVec3::to_array;
+        let ([ke, ka, kd, ks], ns) = r.apply(
+            [
+                a(&self.emissive),
+                a(&self.ambient),
+                a(&self.diffuse),
+                a(&self.specular),
+            ],
+            self.shininess,
+        );
+        let d = DVec3::from_array;
+        MaterialF64 {
+            emissive: d(ke),
+            ambient: d(ka),
+            diffuse: d(kd),
+            specular: d(ks),
+            shininess: ns,
+            ..*self
+        }
+    }
+}
+
 impl Shader<'_> {
+    fn resolve(
+        &self,
+        s: &Surface<V3<f64>>,
+        ray: &Ray64,
+        hit: &Hit64,
+        width: f64,
+    ) -> Option<Resolved> {
+        let v = self.plan.varying.get(s.instance)?.as_ref()?;
+        let at = At {
+            mesh: &self.geometry.meshes[s.instance],
+            face: s.face,
+            uv: (hit.u, hit.v),
+            tri: self.geometry.tris[hit.slot],
+            dir: ray.dir,
+            width,
+        };
+        Some(varying::resolve(v, &at))
+    }
+
+    fn material(&self, s: &Surface<V3<f64>>, ray: &Ray64, hit: &Hit64, width: f64) -> MaterialF64 {
+        let m = &self.plan.materials[s.instance];
+        match self.resolve(s, ray, hit, width) {
+            Some(r) => m.varied(&r),
+            None => *m,
+        }
+    }
+
     fn shade(
         &self,
         ray: &Ray64,
         hit: &Hit64,
-        depth: u32,
+        (depth, cone): (u32, f64),
         counts: &mut Counts,
     ) -> (DVec3, Surface<V3<f64>>) {
         let s = self.geometry.surface(ray, hit);
         let plan = self.plan;
-        let m = &plan.materials[s.instance];
+        let width = cone + plan.spread * hit.t;
+        let m = &self.material(&s, ray, hit, width);
         let c = Coefficients {
             diffuse: m.diffuse.into(),
             specular: m.specular.into(),
@@ -277,7 +338,7 @@ impl Shader<'_> {
                     tmax: f64::INFINITY,
                 };
                 match self.geometry.closest_hit(&mirror) {
-                    Some(h) => self.shade(&mirror, &h, depth + 1, counts).0,
+                    Some(h) => self.shade(&mirror, &h, (depth + 1, width), counts).0,
                     None => plan.background,
                 }
             } else {
@@ -305,6 +366,8 @@ pub fn render(
         normal: vec![0.0; take(o.normal, 3 * w * h)],
         instance_id: vec![-1; take(o.instance_id, w * h)],
         primitive_id: vec![-1; take(o.primitive_id, w * h)],
+        uv: vec![f64::NAN; take(o.uv, 2 * w * h)],
+        albedo: plan.background.to_array().repeat(take(o.albedo, w * h)),
         sample_count: vec![plan.spp as i32; take(o.sample_count, w * h)],
         rays: [0; 3],
     };
@@ -343,7 +406,7 @@ pub fn render(
                         let (dx, dy) = sample::sampled_offset(plan.sampler, s, plan.spp, p);
                         let r = ray(col as f64 + f64::from(dx), row as f64 + f64::from(dy));
                         sum += match geometry.closest_hit(&r) {
-                            Some(hit) => shader.shade(&r, &hit, 0, &mut counts).0,
+                            Some(hit) => shader.shade(&r, &hit, (0, 0.0), &mut counts).0,
                             None => plan.background,
                         };
                     }
@@ -351,11 +414,13 @@ pub fn render(
                 }
                 if aux {
                     let r = ray(col as f64 + 0.5, row as f64 + 0.5);
-                    auxes.push(
-                        geometry
-                            .closest_hit(&r)
-                            .map(|hit| (hit, geometry.surface(&r, &hit))),
-                    );
+                    auxes.push(geometry.closest_hit(&r).map(|hit| {
+                        let s = geometry.surface(&r, &hit);
+                        let width = plan.spread * hit.t;
+                        let uv = shader.resolve(&s, &r, &hit, width).and_then(|v| v.uv);
+                        let albedo = shader.material(&s, &r, &hit, width).diffuse;
+                        (hit, s, uv, albedo)
+                    }));
                 }
             }
             progress.rows_done.fetch_add(1, Ordering::Relaxed);
@@ -370,7 +435,9 @@ pub fn render(
                 frame.color[3 * row * w..3 * (row + 1) * w].copy_from_slice(&out);
             }
             for (col, found) in auxes.into_iter().enumerate() {
-                let Some((hit, s)) = found else { continue };
+                let Some((hit, s, uv, albedo)) = found else {
+                    continue;
+                };
                 let p = row * w + col;
                 if o.depth {
                     frame.depth[p] = hit.t / geometry.scale;
@@ -383,6 +450,12 @@ pub fn render(
                 }
                 if o.primitive_id {
                     frame.primitive_id[p] = s.face as i32;
+                }
+                if let (true, Some(uv)) = (o.uv, uv) {
+                    frame.uv[2 * p..2 * p + 2].copy_from_slice(&uv);
+                }
+                if o.albedo {
+                    frame.albedo[3 * p..3 * p + 3].copy_from_slice(&albedo.to_array());
                 }
             }
             rays

@@ -12,12 +12,65 @@ use pyo3::prelude::*;
 
 use crate::accel::bvh::BuildQuality;
 use crate::error::{Error, Result};
+use crate::python::texture::PyTexture;
 use crate::render::plan::{Options, Outputs};
 use crate::render::sample::Sampler;
-use crate::scene::material::{Material, SpecularModel};
+use crate::scene::material::{Maps, Material, SpecularModel};
 use crate::scene::place::{CameraSpec, LightKind, LightSpec, MaterialSpec, RenderSpec};
+use crate::scene::texture::Texture;
 
 type Rgb = [f64; 3];
+
+/// A `phongtrace.Texture`, read through its native handle (`_native`, a `_core.Texture`).
+pub(crate) struct TextureArg(Texture);
+
+impl<'py> FromPyObject<'_, 'py> for TextureArg {
+    type Error = PyErr;
+
+    fn extract(ob: Borrowed<'_, 'py, PyAny>) -> PyResult<Self> {
+        let native = ob.getattr("_native")?;
+        let t = native.cast::<PyTexture>()?;
+        Ok(TextureArg(t.get().inner.clone()))
+    }
+}
+
+impl<'py> IntoPyObject<'py> for TextureArg {
+    type Target = PyTexture;
+    type Output = Bound<'py, PyTexture>;
+    type Error = PyErr;
+
+    fn into_pyobject(self, py: Python<'py>) -> PyResult<Self::Output> {
+        Bound::new(py, PyTexture { inner: self.0 })
+    }
+}
+
+/// An RGB coefficient: a constant, or a texture in its place.
+#[derive(FromPyObject, IntoPyObject)]
+pub(crate) enum RgbArg {
+    /// Texture.
+    Texture(TextureArg),
+    /// Constant.
+    Value(Rgb),
+}
+
+/// The shininess: a constant, or a one-channel texture in its place.
+#[derive(FromPyObject, IntoPyObject)]
+pub(crate) enum ScalarArg {
+    /// Texture.
+    Texture(TextureArg),
+    /// Constant.
+    Value(f64),
+}
+
+impl RgbArg {
+    /// The constant (a texture's `scale` in its place) and the texture.
+    fn split(self) -> (Rgb, Option<Texture>) {
+        match self {
+            RgbArg::Value(v) => (v, None),
+            RgbArg::Texture(TextureArg(t)) => (t.scale, Some(t)),
+        }
+    }
+}
 
 /// A `phongtrace.Camera`, read from its attributes.
 #[derive(FromPyObject)]
@@ -55,11 +108,11 @@ pub(crate) struct LightArg {
 /// the same names, `Material(**d)`.
 #[derive(FromPyObject, IntoPyObject)]
 pub(crate) struct MaterialArg {
-    emissive: Rgb,
-    ambient: Rgb,
-    diffuse: Rgb,
-    specular: Rgb,
-    shininess: f64,
+    emissive: RgbArg,
+    ambient: RgbArg,
+    diffuse: RgbArg,
+    specular: RgbArg,
+    shininess: ScalarArg,
     specular_model: String,
     reflectivity: Rgb,
 }
@@ -166,14 +219,40 @@ impl TryFrom<MaterialArg> for MaterialSpec {
                 ))
             }
         };
+        let (emissive, emissive_map) = m.emissive.split();
+        let (ambient, ambient_map) = m.ambient.split();
+        let (diffuse, diffuse_map) = m.diffuse.split();
+        let (specular, specular_map) = m.specular.split();
+        let (shininess, shininess_map) = match m.shininess {
+            ScalarArg::Value(v) => (v, None),
+            ScalarArg::Texture(TextureArg(t)) => {
+                if t.image.channels() != 1 {
+                    return Err(Error::value(
+                        "shininess",
+                        format!(
+                            "takes a one-channel texture, got {} channels",
+                            t.image.channels()
+                        ),
+                    ));
+                }
+                (t.scale[0], Some(t))
+            }
+        };
         Ok(MaterialSpec {
-            emissive: m.emissive,
-            ambient: m.ambient,
-            diffuse: m.diffuse,
-            specular: m.specular,
-            shininess: m.shininess,
+            emissive,
+            ambient,
+            diffuse,
+            specular,
+            shininess,
             model,
             reflectivity: m.reflectivity,
+            maps: Maps {
+                emissive: emissive_map,
+                ambient: ambient_map,
+                diffuse: diffuse_map,
+                specular: specular_map,
+                shininess: shininess_map,
+            },
         })
     }
 }
@@ -186,11 +265,11 @@ impl From<&Material> for MaterialArg {
             SpecularModel::Phong => "phong",
         };
         MaterialArg {
-            emissive: s.emissive,
-            ambient: s.ambient,
-            diffuse: s.diffuse,
-            specular: s.specular,
-            shininess: s.shininess,
+            emissive: RgbArg::Value(s.emissive),
+            ambient: RgbArg::Value(s.ambient),
+            diffuse: RgbArg::Value(s.diffuse),
+            specular: RgbArg::Value(s.specular),
+            shininess: ScalarArg::Value(s.shininess),
             specular_model: model.to_string(),
             reflectivity: s.reflectivity,
         }

@@ -31,6 +31,9 @@ pub(crate) struct Run<'a> {
     pub bvh: &'a str,
     /// `"f32"` or `"f64"`.
     pub precision: &'static str,
+    /// Distinct texture images the render read, and their bytes (all mip levels): an image
+    /// used by many materials or instances is stored, and counted, once.
+    pub textures: (usize, usize),
 }
 
 /// Puts `data`, of `shape`, under `name` (a length that does not match is a bug of this crate).
@@ -45,19 +48,21 @@ fn put<T: numpy::Element>(
     out.set_item(name, a.into_pyarray(out.py()))
 }
 
-/// The outputs every frame may hold, in `phongtrace.Frame`'s order: colour, depth and normal
-/// (f32, or f64 from the reference path), then the ids and sample counts.
+/// The outputs every frame may hold, in `phongtrace.Frame`'s order: colour, depth, normal,
+/// uv and albedo (f32, or f64 from the reference path), then the ids and sample counts.
 fn put_fixed<F: numpy::Element>(
     out: &Bound<'_, PyDict>,
     outputs: &Outputs,
     (h, w): (usize, usize),
-    [color, depth, normal]: [Vec<F>; 3],
+    [color, depth, normal, uv, albedo]: [Vec<F>; 5],
     [instance_id, primitive_id, sample_count]: [Vec<i32>; 3],
 ) -> PyResult<()> {
     for (on, name, shape, buf) in [
         (outputs.color, "color", &[h, w, 3][..], color),
         (outputs.depth, "depth", &[h, w][..], depth),
         (outputs.normal, "normal", &[h, w, 3][..], normal),
+        (outputs.uv, "uv", &[h, w, 2][..], uv),
+        (outputs.albedo, "albedo", &[h, w, 3][..], albedo),
     ] {
         if on {
             put(out, name, shape, buf)?;
@@ -89,7 +94,13 @@ pub(crate) fn frame_dict<'py>(
         &out,
         outputs,
         size,
-        [frame.color, frame.depth, frame.normal],
+        [
+            frame.color,
+            frame.depth,
+            frame.normal,
+            frame.uv,
+            frame.albedo,
+        ],
         [frame.instance_id, frame.primitive_id, frame.sample_count],
     )?;
     for ((name, _), (_, buf)) in outputs.terms.iter().zip(frame.terms) {
@@ -114,7 +125,13 @@ pub(crate) fn precise_dict<'py>(
         &out,
         outputs,
         size,
-        [frame.color, frame.depth, frame.normal],
+        [
+            frame.color,
+            frame.depth,
+            frame.normal,
+            frame.uv,
+            frame.albedo,
+        ],
         [frame.instance_id, frame.primitive_id, frame.sample_count],
     )?;
     let [camera_rays, shadow_rays, reflection_rays] = frame.rays;
@@ -162,5 +179,7 @@ fn stats_dict<'py>(py: Python<'py>, stats: &Stats, run: &Run<'_>) -> PyResult<Bo
     s.set_item("spp", run.spp)?;
     s.set_item("bvh", run.bvh)?;
     s.set_item("precision", run.precision)?;
+    s.set_item("textures", run.textures.0)?;
+    s.set_item("texture_bytes", run.textures.1)?;
     Ok(s)
 }

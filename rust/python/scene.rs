@@ -133,6 +133,7 @@ impl PyScene {
             spp: plan.spp,
             bvh: &request.bvh,
             precision: "f64",
+            textures: plan.texture_storage(),
         };
         precise_dict(py, frame, &outputs, (height, width), wall, &run)
     }
@@ -222,6 +223,7 @@ impl PyScene {
         let (camera, plan) = place::place(&request.spec, &geometry)?;
         let outputs = plan.outputs.clone();
         let run_effects = effects(&plan.explain());
+        let textures = plan.texture_storage();
         let (threads, spp, height) = (request.threads, plan.spp, camera.height as usize);
         let job = {
             let geometry = geometry.clone();
@@ -238,6 +240,7 @@ impl PyScene {
             spp,
             bvh: &request.bvh,
             precision: "f32",
+            textures,
         };
         frame_dict(py, frame, &outputs, &stats, &run)
     }

@@ -28,6 +28,10 @@ pub struct Frame {
     pub instance_id: Vec<i32>,
     /// `W H` face indices within their mesh, -1 on a miss.
     pub primitive_id: Vec<i32>,
+    /// `2 W H` texture coordinates, NaN on a miss or a mesh without them.
+    pub uv: Vec<f32>,
+    /// `3 W H` diffuse coefficients after textures and vertex colours, background on a miss.
+    pub albedo: Vec<f32>,
     /// `W H` colour samples taken per pixel.
     pub sample_count: Vec<i32>,
     /// Per-term outputs, `3 W H` linear RGB each, named as requested.
@@ -50,6 +54,10 @@ pub struct Band<'a> {
     pub instance_id: &'a mut [i32],
     /// Face indices of the band's pixels.
     pub primitive_id: &'a mut [i32],
+    /// Texture coordinates of the band's pixels.
+    pub uv: &'a mut [f32],
+    /// Albedo of the band's pixels.
+    pub albedo: &'a mut [f32],
     /// Samples taken at the band's pixels.
     pub sample_count: &'a mut [i32],
     /// Per-term outputs of the band's pixels, in `Outputs::terms` order.
@@ -73,8 +81,9 @@ fn filled<T: Copy + Send + Sync>(value: T, len: usize) -> Vec<T> {
 }
 
 impl Frame {
-    /// Allocates the requested buffers, filled with their miss values.
-    pub fn new(width: usize, height: usize, outputs: &Outputs) -> Self {
+    /// Allocates the requested buffers, filled with their miss values (`background` is the
+    /// albedo's).
+    pub fn new(width: usize, height: usize, outputs: &Outputs, background: [f32; 3]) -> Self {
         let n = width * height;
         let take = |on: bool, len: usize| if on { len } else { 0 };
         Frame {
@@ -85,6 +94,14 @@ impl Frame {
             normal: filled(0.0, take(outputs.normal, 3 * n)),
             instance_id: filled(-1, take(outputs.instance_id, n)),
             primitive_id: filled(-1, take(outputs.primitive_id, n)),
+            uv: filled(f32::NAN, take(outputs.uv, 2 * n)),
+            albedo: if outputs.albedo {
+                let mut a = Vec::with_capacity(3 * n);
+                a.par_extend(rayon::iter::repeat_n(background, n).flatten_iter());
+                a
+            } else {
+                Vec::new()
+            },
             sample_count: filled(0, take(outputs.sample_count, n)),
             terms: outputs
                 .terms
@@ -104,6 +121,8 @@ impl Frame {
         let instance_id = split(&mut self.instance_id, w * band_rows, n);
         let primitive_id = split(&mut self.primitive_id, w * band_rows, n);
         let sample_count = split(&mut self.sample_count, w * band_rows, n);
+        let mut uv = split(&mut self.uv, 2 * w * band_rows, n).into_iter();
+        let mut albedo = split(&mut self.albedo, 3 * w * band_rows, n).into_iter();
         let mut terms: Vec<std::vec::IntoIter<&mut [f32]>> = self
             .terms
             .iter_mut()
@@ -128,6 +147,8 @@ impl Frame {
                         normal,
                         instance_id,
                         primitive_id,
+                        uv: uv.next().unwrap_or_default(),
+                        albedo: albedo.next().unwrap_or_default(),
                         sample_count,
                         terms: terms
                             .iter_mut()

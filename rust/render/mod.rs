@@ -51,7 +51,7 @@ pub fn render_with<K: Kernel>(
 ) -> Result<(Frame, Stats)> {
     let start = Instant::now();
     let (width, height) = (camera.width as usize, camera.height as usize);
-    let mut frame = Frame::new(width, height, &plan.outputs);
+    let mut frame = Frame::new(width, height, &plan.outputs, plan.background.to_array());
     let mut bands = frame.bands(TILE);
     let cancelled = || progress.cancel.load(Ordering::Relaxed);
     let any_color = plan.outputs.color || k.terms() || plan.outputs.sample_count;
@@ -128,17 +128,17 @@ pub fn render(
     plan: &Plan,
     progress: &Progress,
 ) -> Result<(Frame, Stats)> {
-    // One `if` per effect picks one of the 32 monomorphised kernels.
+    // One `if` per effect picks one of the 64 monomorphised kernels.
     macro_rules! pick {
         ($($done:ident)*; $flag:ident $($rest:ident)*) => {
             if plan.effects.$flag { pick!($($done)* true_; $($rest)*) } else { pick!($($done)* false_; $($rest)*) }
         };
         ($($b:ident)*;) => { pick!(@run $($b)*) };
-        (@run $a:ident $b:ident $c:ident $d:ident $e:ident) => {
-            render_with(Fixed::<{ pick!(@v $a) }, { pick!(@v $b) }, { pick!(@v $c) }, { pick!(@v $d) }, { pick!(@v $e) }>, geometry, camera, plan, progress)
+        (@run $a:ident $b:ident $c:ident $d:ident $e:ident $f:ident) => {
+            render_with(Fixed::<{ pick!(@v $a) }, { pick!(@v $b) }, { pick!(@v $c) }, { pick!(@v $d) }, { pick!(@v $e) }, { pick!(@v $f) }>, geometry, camera, plan, progress)
         };
         (@v true_) => { true };
         (@v false_) => { false };
     }
-    pick!(; specular shadows reflections terms smooth)
+    pick!(; specular shadows reflections terms smooth varying)
 }

@@ -12,6 +12,7 @@ use crate::error::{Error, Result};
 use crate::render::sample::Sampler;
 use crate::scene::light::Light;
 use crate::scene::material::Material;
+use crate::shade::varying::Varying;
 
 /// The largest accepted samples per pixel.
 pub const MAX_SPP: u32 = 1 << 16;
@@ -44,6 +45,10 @@ pub struct Outputs {
     pub instance_id: bool,
     /// Face index within its mesh, `(H, W)` i32.
     pub primitive_id: bool,
+    /// Texture coordinates at the hit, `(H, W, 2)` f32 (NaN on a miss or a mesh without them).
+    pub uv: bool,
+    /// `kd` at the hit after textures and vertex colours, `(H, W, 3)` f32 (background on a miss).
+    pub albedo: bool,
     /// Colour samples taken at each pixel, `(H, W)` i32 (varies under adaptive sampling).
     pub sample_count: bool,
     /// Per-term RGB outputs, as `(name, accumulator slot)`, in the order requested.
@@ -52,12 +57,14 @@ pub struct Outputs {
 
 impl Outputs {
     /// The fixed output names users may request (plus `light:<index>`).
-    pub const NAMES: [&'static str; 11] = [
+    pub const NAMES: [&'static str; 13] = [
         "color",
         "depth",
         "normal",
         "instance_id",
         "primitive_id",
+        "uv",
+        "albedo",
         "sample_count",
         "emissive",
         "ambient",
@@ -90,6 +97,14 @@ impl Outputs {
                 }
                 "primitive_id" => {
                     o.primitive_id = true;
+                    None
+                }
+                "uv" => {
+                    o.uv = true;
+                    None
+                }
+                "albedo" => {
+                    o.albedo = true;
                     None
                 }
                 "sample_count" => {
@@ -131,7 +146,7 @@ impl Outputs {
 
     /// True when anything besides colour terms is requested (taken from the pixel-centre ray).
     pub fn any_auxiliary(&self) -> bool {
-        self.depth || self.normal || self.instance_id || self.primitive_id
+        self.depth || self.normal || self.instance_id || self.primitive_id || self.uv || self.albedo
     }
 }
 
@@ -200,6 +215,8 @@ pub struct Effects {
     pub terms: bool,
     /// Some instance has vertex normals: they are interpolated.
     pub smooth: bool,
+    /// Some instance has textures or vertex colours: coefficients are resolved per hit.
+    pub varying: bool,
 }
 
 /// Everything the per-pixel loop needs to know, fixed for one render.
@@ -237,6 +254,12 @@ pub struct Plan {
     pub spots: Vec<SceneLight>,
     /// Material of each instance.
     pub materials: Vec<Material>,
+    /// What varies over each instance's surface (textures, vertex colours); `None` where
+    /// nothing does. Empty when no instance varies.
+    pub varying: Vec<Option<Varying>>,
+    /// Half-angle spread of a camera sample's ray cone, in radians per unit distance (the
+    /// pixel's angle, over `sqrt(spp)` above one sample): the footprint of trilinear filtering.
+    pub spread: f32,
     /// Colour of rays that hit nothing.
     pub background: Vec3A,
     /// World length of one render-space unit (`1 / Geometry::scale`), for the depth output.
@@ -327,6 +350,7 @@ impl Plan {
             reflections: max_depth > 0 && materials.iter().any(Material::reflects),
             terms: !outputs.terms.is_empty(),
             smooth,
+            varying: false,
         };
         // One slot per light index (indices come from the caller; size for the largest).
         let term_count = TERM_LIGHT0 + lights.iter().map(|l| l.index + 1).max().unwrap_or(0);
@@ -347,6 +371,8 @@ impl Plan {
             points,
             spots,
             materials,
+            varying: Vec::new(),
+            spread: 0.0,
             background: Vec3A::new(
                 background[0] as f32,
                 background[1] as f32,
@@ -356,6 +382,73 @@ impl Plan {
             effects,
             term_count,
         })
+    }
+
+    /// The plan with what varies over each instance's surface (`Varying::of`, one per
+    /// instance): turns on `effects.varying` if any does, and `effects.specular` if a specular
+    /// map can light what a constant `ks = 0` would not.
+    pub fn with_varying(mut self, varying: Vec<Option<Varying>>) -> Self {
+        let any = varying.iter().any(Option::is_some);
+        self.effects.varying = any;
+        let spec_map = varying.iter().flatten().any(|v| v.maps.specular.is_some());
+        self.effects.specular |= spec_map && !self.lights.is_empty();
+        self.varying = if any { varying } else { Vec::new() };
+        self
+    }
+
+    /// The varying part of `instance`'s surface, if the kernel resolves any and it has one.
+    #[inline(always)]
+    pub fn varying_of(&self, instance: usize) -> Option<&Varying> {
+        self.varying.get(instance).and_then(Option::as_ref)
+    }
+
+    /// The distinct texture images the plan reads (by identity) and their bytes.
+    pub fn texture_storage(&self) -> (usize, usize) {
+        let mut seen: Vec<*const crate::scene::texture::Image> = Vec::new();
+        let mut bytes = 0;
+        for t in self.varying.iter().flatten().flat_map(|v| v.maps.iter()) {
+            let p = std::sync::Arc::as_ptr(&t.image);
+            if !seen.contains(&p) {
+                seen.push(p);
+                bytes += t.image.bytes();
+            }
+        }
+        (seen.len(), bytes)
+    }
+
+    /// What `explain` says of textures and vertex colours.
+    fn explain_varying(&self) -> String {
+        let described: Vec<String> = self
+            .varying
+            .iter()
+            .enumerate()
+            .filter_map(|(i, v)| {
+                let v = v.as_ref()?;
+                let mut parts: Vec<String> = crate::scene::material::Maps::NAMES
+                    .iter()
+                    .zip(v.maps.slots())
+                    .filter_map(|(name, t)| {
+                        let t = t?;
+                        let im = &t.image;
+                        Some(format!(
+                            "{name} {}x{} {:?}",
+                            im.width(),
+                            im.height(),
+                            t.filter
+                        ))
+                    })
+                    .collect();
+                if v.maps.is_empty() {
+                    parts.push("vertex colours".into());
+                }
+                Some(format!("instance {i}: {}", parts.join(", ")))
+            })
+            .collect();
+        if described.is_empty() {
+            "no material has a texture and no mesh has vertex colours".into()
+        } else {
+            described.join("; ")
+        }
     }
 
     /// Each effect the renderer knows, whether this plan simulates it, and why.
@@ -419,6 +512,7 @@ impl Plan {
                     "no mesh has vertex normals (flat shading)".to_string()
                 },
             ),
+            ("textures", e.varying, self.explain_varying()),
             (
                 "shadows",
                 e.shadows,

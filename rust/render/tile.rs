@@ -254,14 +254,15 @@ pub(crate) fn run_pass<K: Kernel>(
                 buf.sample_terms.fill(Vec3A::ZERO);
             }
             let surf = if shade {
-                let (c, surf) = ctx.shade(&buf.rays[j], hit, 0, &mut buf.sample_terms, counts);
+                let (c, surf) =
+                    ctx.shade(&buf.rays[j], hit, (0, 0.0), &mut buf.sample_terms, counts);
                 color = c;
                 surf
             } else {
                 surface(k, geometry, &buf.rays[j], hit)
             };
             if aux {
-                write_auxiliary(plan, band, tile.offset(i, width), hit, &surf);
+                write_auxiliary(ctx, band, tile.offset(i, width), (&buf.rays[j], hit), &surf);
             }
         } else if k.terms() {
             // The background is light from infinity: it counts as emitted, so the terms sum
@@ -288,8 +289,33 @@ pub(crate) fn run_pass<K: Kernel>(
 
 /// The auxiliary outputs of one hit at band offset `p`.
 #[inline(always)]
-fn write_auxiliary(plan: &Plan, band: &mut Band, p: usize, hit: &Hit, surf: &Surface) {
+fn write_auxiliary<K: Kernel>(
+    ctx: &Ctx<K>,
+    band: &mut Band,
+    p: usize,
+    (ray, hit): (&Ray, &Hit),
+    surf: &Surface,
+) {
+    let plan = ctx.plan;
     let o = &plan.outputs;
+    if o.uv || o.albedo {
+        let tri = ctx.geometry.vertices(hit);
+        let at = ((surf.instance, surf.face), &tri, (hit.u, hit.v));
+        let width = plan.spread * hit.t;
+        let resolved = ctx.resolve(at.0, at.1, at.2, ray.direction, width);
+        if o.uv {
+            if let Some([u, v]) = resolved.and_then(|r| r.uv) {
+                band.uv[2 * p..2 * p + 2].copy_from_slice(&[u as f32, v as f32]);
+            }
+        }
+        if o.albedo {
+            let m = match resolved {
+                Some(r) => r.material(&plan.materials[surf.instance]),
+                None => plan.materials[surf.instance],
+            };
+            band.albedo[3 * p..3 * p + 3].copy_from_slice(&m.diffuse.to_array());
+        }
+    }
     if o.depth {
         band.depth[p] = hit.t * plan.depth_scale;
     }
@@ -352,30 +378,39 @@ fn shade_batched<K: Kernel>(
             } else {
                 None
             };
-            let m = &plan.materials[instance];
-            batch.push_hit(
-                bvh.vertices(hit),
-                (hit.u, hit.v),
-                ray.direction,
-                normals,
-                m,
-                plan.ambient,
-            );
+            let tri = bvh.vertices(hit);
+            let varied = k.varying().then(|| {
+                let width = plan.spread * hit.t;
+                ctx.material((instance, face), tri, (hit.u, hit.v), ray.direction, width)
+            });
+            let m = varied.as_ref().unwrap_or(&plan.materials[instance]);
+            batch.push_hit(tri, (hit.u, hit.v), ray.direction, normals, m, plan.ambient);
         } else {
             let surf = surface(k, geometry, ray, hit);
             if aux {
                 write_auxiliary(
-                    plan,
+                    ctx,
                     band,
                     tile.offset(job.pixel as usize, width),
-                    hit,
+                    (ray, hit),
                     &surf,
                 );
             }
             if job.sample == CENTRE {
                 continue;
             }
-            let m = &plan.materials[surf.instance];
+            let varied = k.varying().then(|| {
+                let tri = geometry.vertices(hit);
+                let w = plan.spread * hit.t;
+                ctx.material(
+                    (surf.instance, surf.face),
+                    &tri,
+                    (hit.u, hit.v),
+                    ray.direction,
+                    w,
+                )
+            });
+            let m = varied.as_ref().unwrap_or(&plan.materials[surf.instance]);
             let at = &surf.at;
             batch.push(
                 at.point,

@@ -172,6 +172,12 @@ impl Camera {
         })
     }
 
+    /// The angle a pixel subtends at the image centre, in radians (the spread of its ray cone:
+    /// one pixel step of the image plane at distance 1).
+    pub fn pixel_spread(&self) -> f64 {
+        f64::from(self.dv.length())
+    }
+
     /// The unnormalised direction through pixel position `(x, y)`: the image-plane point at
     /// distance 1 along the view direction.
     #[inline(always)]

@@ -7,6 +7,7 @@
 use glam::Vec3A;
 
 use crate::error::{Error, Result};
+use crate::scene::texture::Texture;
 use crate::shade::model::{self, Coefficients, Occluder, Reach, ShadingPoint};
 
 /// Which specular lobe a material uses.
@@ -104,6 +105,61 @@ impl Material {
     /// True when the material mirrors any light (`kr > 0` in some channel).
     pub fn reflects(&self) -> bool {
         self.reflectivity.max_element() > 0.0
+    }
+}
+
+/// Textures in place of a material's constants, each optional: the coefficient at a point is
+/// `texture(uv) * scale` (`shade/varying.rs`); a one-channel texture gives grey, and `shininess`
+/// reads channel 0.
+#[derive(Clone, Debug, Default)]
+pub struct Maps {
+    /// `ke`.
+    pub emissive: Option<Texture>,
+    /// `ka`.
+    pub ambient: Option<Texture>,
+    /// `kd`.
+    pub diffuse: Option<Texture>,
+    /// `ks`.
+    pub specular: Option<Texture>,
+    /// `ns`.
+    pub shininess: Option<Texture>,
+}
+
+impl Maps {
+    /// The slot names, in `slots()` order.
+    pub const NAMES: [&'static str; 5] =
+        ["emissive", "ambient", "diffuse", "specular", "shininess"];
+
+    /// Every slot, in the order `emissive, ambient, diffuse, specular, shininess`.
+    #[inline]
+    pub fn slots(&self) -> [Option<&Texture>; 5] {
+        [
+            self.emissive.as_ref(),
+            self.ambient.as_ref(),
+            self.diffuse.as_ref(),
+            self.specular.as_ref(),
+            self.shininess.as_ref(),
+        ]
+    }
+
+    /// The textures present.
+    pub fn iter(&self) -> impl Iterator<Item = &Texture> {
+        self.slots().into_iter().flatten()
+    }
+
+    /// True when no coefficient is textured.
+    pub fn is_empty(&self) -> bool {
+        self.iter().next().is_none()
+    }
+
+    /// The names of the textured slots.
+    pub fn names(&self) -> Vec<&'static str> {
+        Self::NAMES
+            .iter()
+            .zip(self.slots())
+            .filter(|(_, t)| t.is_some())
+            .map(|(n, _)| *n)
+            .collect()
     }
 }
 

@@ -21,7 +21,8 @@ use crate::precise::{LightF64, MaterialF64, PrecisePlan};
 use crate::render::plan::{Options, Plan, SceneLight};
 use crate::scene::camera::{Camera, Pinhole};
 use crate::scene::light::Light;
-use crate::scene::material::{Material, SpecularModel};
+use crate::scene::material::{Maps, Material, SpecularModel};
+use crate::shade::varying::Varying;
 
 /// A pinhole camera as described, in world space (`Camera::new`'s arguments).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -83,8 +84,9 @@ pub struct LightSpec {
     pub cast_shadows: bool,
 }
 
-/// A material as described, in f64 (`Material` is its f32 form, `MaterialF64` its f64 one).
-#[derive(Clone, Copy, Debug, PartialEq)]
+/// A material as described, in f64 (`Material` is its f32 form, `MaterialF64` its f64 one),
+/// with the textures that replace some of its constants.
+#[derive(Clone, Debug)]
 pub struct MaterialSpec {
     /// `ke`.
     pub emissive: [f64; 3],
@@ -100,6 +102,8 @@ pub struct MaterialSpec {
     pub model: SpecularModel,
     /// `kr`.
     pub reflectivity: [f64; 3],
+    /// Textures in place of constants (a textured slot's constant is not read).
+    pub maps: Maps,
 }
 
 /// One render as described in world space: camera, lights in scene order, one material per
@@ -127,6 +131,7 @@ impl Default for MaterialSpec {
             shininess: 32.0,
             model: SpecularModel::Blinn,
             reflectivity: [0.0; 3],
+            maps: Maps::default(),
         }
     }
 }
@@ -175,6 +180,7 @@ impl From<&Material> for MaterialSpec {
             shininess: f64::from(m.shininess),
             model: m.model,
             reflectivity: f(m.reflectivity),
+            maps: Maps::default(),
         }
     }
 }
@@ -337,13 +343,22 @@ pub fn place(spec: &RenderSpec, geometry: &Geometry) -> Result<(Camera, Plan)> {
         .iter()
         .map(MaterialSpec::material)
         .collect::<Result<Vec<_>>>()?;
+    let varying = spec
+        .materials
+        .iter()
+        .enumerate()
+        .map(|(i, m)| Varying::of(&m.maps, geometry.mesh(i)))
+        .collect();
     let mut plan = Plan::new(
         spec.options.clone(),
         &lights,
         materials,
         geometry.has_normals(),
-    )?;
+    )?
+    .with_varying(varying);
     plan.depth_scale = (1.0 / geometry.scale()) as f32;
+    // A sample's cone: the pixel's angle, shared among sqrt(spp) x sqrt(spp) samples.
+    plan.spread = (camera.pixel_spread() / f64::from(plan.spp).sqrt()) as f32;
     Ok((camera, plan))
 }
 
@@ -377,6 +392,9 @@ pub fn place_f64(spec: &RenderSpec, geometry: &Geometry) -> Result<(PrecisePlan,
             .iter()
             .map(MaterialSpec::material_f64)
             .collect(),
+        varying: plan.varying.clone(),
+        // The fast path's cone, so both resolve the same mip levels.
+        spread: f64::from(plan.spread),
         background: d(spec.options.background),
     };
     Ok((precise, plan))

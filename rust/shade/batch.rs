@@ -447,7 +447,7 @@ mod tests {
             let mut never = |_, _, _, _| -> bool { unreachable!("no light casts shadows") };
             let mut copies = vec![shade(
                 Simd::Portable,
-                Fixed::<true, false, false, false, false>,
+                Fixed::<true, false, false, false, false, false>,
                 &plan,
                 &batch,
                 &mut never,
@@ -455,7 +455,7 @@ mod tests {
             if Simd::Avx2.available() {
                 copies.push(shade(
                     Simd::Avx2,
-                    Fixed::<true, false, false, false, false>,
+                    Fixed::<true, false, false, false, false, false>,
                     &plan,
                     &batch,
                     &mut never,

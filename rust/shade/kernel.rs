@@ -19,6 +19,8 @@ pub trait Kernel: Copy + Send + Sync {
     fn terms(self) -> bool;
     /// Interpolate vertex normals.
     fn smooth(self) -> bool;
+    /// Resolve textures and vertex colours at each hit (`shade/varying.rs`).
+    fn varying(self) -> bool;
     /// Iterate lights by type (true) or one mixed list with a match per light (false).
     fn typed_lights(self) -> bool;
 }
@@ -31,6 +33,7 @@ pub struct Fixed<
     const REFL: bool,
     const TERMS: bool,
     const SMOOTH: bool,
+    const VARY: bool,
 >;
 
 impl<
@@ -39,7 +42,8 @@ impl<
         const REFL: bool,
         const TERMS: bool,
         const SMOOTH: bool,
-    > Kernel for Fixed<SPEC, SHADOW, REFL, TERMS, SMOOTH>
+        const VARY: bool,
+    > Kernel for Fixed<SPEC, SHADOW, REFL, TERMS, SMOOTH, VARY>
 {
     #[inline(always)]
     fn specular(self) -> bool {
@@ -60,6 +64,10 @@ impl<
     #[inline(always)]
     fn smooth(self) -> bool {
         SMOOTH
+    }
+    #[inline(always)]
+    fn varying(self) -> bool {
+        VARY
     }
     #[inline(always)]
     fn typed_lights(self) -> bool {
@@ -91,6 +99,10 @@ impl Kernel for General {
     #[inline(always)]
     fn smooth(self) -> bool {
         self.0.smooth
+    }
+    #[inline(always)]
+    fn varying(self) -> bool {
+        self.0.varying
     }
     #[inline(always)]
     fn typed_lights(self) -> bool {

@@ -6,3 +6,4 @@ pub(crate) mod batch;
 pub mod kernel;
 pub mod model;
 pub(crate) mod point;
+pub mod varying;

@@ -16,8 +16,10 @@ use crate::render::plan::{
     TERM_SPECULAR,
 };
 use crate::scene::light::Light;
+use crate::scene::material::Material;
 use crate::shade::kernel::Kernel;
 use crate::shade::model::{self, Occluder, Reach, ShadingPoint};
+use crate::shade::varying::{self, At, Resolved};
 
 /// A shading point and the face it lies on (`Vec3A` here; `V3<f64>` in `precise/`).
 #[derive(Clone, Copy, Debug)]
@@ -101,6 +103,50 @@ impl<K: Kernel> Occluder<Vec3A> for Shadows<'_, '_, K> {
 }
 
 impl<K: Kernel> Ctx<'_, K> {
+    /// What varies at a hit on `instance`'s face `face` (`varying::resolve`), if the kernel
+    /// resolves textures and the instance has any: `tri` are the face's render-space vertices,
+    /// `bary` the hit's barycentrics, `width` the ray cone's width at the hit.
+    #[inline(always)]
+    pub(crate) fn resolve(
+        &self,
+        (instance, face): (usize, usize),
+        tri: &[Vec3A; 3],
+        bary: (f32, f32),
+        dir: Vec3A,
+        width: f32,
+    ) -> Option<Resolved> {
+        if !self.k.varying() {
+            return None;
+        }
+        let v = self.plan.varying_of(instance)?;
+        let at = At {
+            mesh: self.geometry.mesh(instance),
+            face,
+            uv: (f64::from(bary.0), f64::from(bary.1)),
+            tri: tri.map(|p| p.as_dvec3()),
+            dir: dir.as_dvec3(),
+            width: f64::from(width),
+        };
+        Some(varying::resolve(v, &at))
+    }
+
+    /// The material at a hit: the instance's, with what varies there put in (`resolve`).
+    #[inline(always)]
+    pub(crate) fn material(
+        &self,
+        (instance, face): (usize, usize),
+        tri: &[Vec3A; 3],
+        bary: (f32, f32),
+        dir: Vec3A,
+        width: f32,
+    ) -> Material {
+        let m = &self.plan.materials[instance];
+        match self.resolve((instance, face), tri, bary, dir, width) {
+            Some(r) => r.material(m),
+            None => *m,
+        }
+    }
+
     /// True when something lies between `point` and the light at `distance` along `to_light`
     /// (any hit, early exit); counts the ray.
     #[inline(always)]
@@ -120,18 +166,30 @@ impl<K: Kernel> Ctx<'_, K> {
     }
 
     /// Radiance toward the viewer at a hit; `terms` (when the kernel accumulates them) gets each
-    /// term's share, weighted so the terms sum to the returned colour.
+    /// term's share, weighted so the terms sum to the returned colour. `cone` is the width of
+    /// the ray's cone at its origin (0 for a camera ray).
     pub(crate) fn shade(
         &self,
         ray: &Ray,
         hit: &Hit,
-        depth: u32,
+        (depth, cone): (u32, f32),
         terms: &mut [Vec3A],
         counts: &mut Secondary,
     ) -> (Vec3A, Surface) {
         let s = surface(self.k, self.geometry, ray, hit);
         let plan = self.plan;
-        let m = &plan.materials[s.instance];
+        let width = cone + plan.spread * hit.t;
+        let varied = self.k.varying().then(|| {
+            let tri = self.geometry.vertices(hit);
+            self.material(
+                (s.instance, s.face),
+                &tri,
+                (hit.u, hit.v),
+                ray.direction,
+                width,
+            )
+        });
+        let m = varied.as_ref().unwrap_or(&plan.materials[s.instance]);
         let c = m.coefficients();
         let mut color = model::base(m.emissive, m.ambient, plan.ambient);
         // Reflection rays shade with an empty `terms`: only the camera ray's hit splits terms.
@@ -179,7 +237,7 @@ impl<K: Kernel> Ctx<'_, K> {
         // reflected ray counts as escaped (background).
         if self.k.reflections() && m.reflects() {
             let reflected = if depth < plan.max_depth {
-                self.mirror(&s, depth, counts)
+                self.mirror(&s, (depth, width), counts)
             } else {
                 plan.background
             };
@@ -195,8 +253,9 @@ impl<K: Kernel> Ctx<'_, K> {
         (color, s)
     }
 
-    /// Traces the mirror ray and shades what it sees (background on a miss).
-    fn mirror(&self, s: &Surface, depth: u32, counts: &mut Secondary) -> Vec3A {
+    /// Traces the mirror ray and shades what it sees (background on a miss); its cone starts
+    /// `width` wide (a flat mirror's: curvature is not followed).
+    fn mirror(&self, s: &Surface, (depth, width): (u32, f32), counts: &mut Secondary) -> Vec3A {
         counts.reflection += 1;
         let ray = new_ray(
             offset_origin(s.at.point, s.at.geometric),
@@ -205,7 +264,10 @@ impl<K: Kernel> Ctx<'_, K> {
             f32::INFINITY,
         );
         match self.geometry.closest_hit(&ray) {
-            Some(hit) => self.shade(&ray, &hit, depth + 1, &mut [], counts).0,
+            Some(hit) => {
+                self.shade(&ray, &hit, (depth + 1, width), &mut [], counts)
+                    .0
+            }
             None => self.plan.background,
         }
     }
