@@ -19,7 +19,9 @@ use phongtrace::scene::texture::{Filter, Image, Texture, Wrap};
 use phongtrace::{render, with_threads, BuildQuality, Geometry, Instance, Options, Progress};
 
 fn data(name: &str) -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("python/phongtrace/data").join(name)
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("python/phongtrace/data")
+        .join(name)
 }
 
 /// The shipped Spot texture, decoded from sRGB to linear f32.
@@ -30,7 +32,11 @@ fn spot_texture() -> Image {
         .expect("a PNG");
     let mut buf = vec![0; reader.output_buffer_size()];
     let info = reader.next_frame(&mut buf).expect("its pixels");
-    assert_eq!(info.color_type, png::ColorType::Rgb, "the Spot texture is RGB");
+    assert_eq!(
+        info.color_type,
+        png::ColorType::Rgb,
+        "the Spot texture is RGB"
+    );
     let decode = |c: u8| {
         let c = f64::from(c) / 255.0;
         (if c <= 0.04045 {
@@ -39,7 +45,10 @@ fn spot_texture() -> Image {
             ((c + 0.055) / 1.055).powf(2.4)
         }) as f32
     };
-    let texels = buf[..info.buffer_size()].iter().map(|&c| decode(c)).collect();
+    let texels = buf[..info.buffer_size()]
+        .iter()
+        .map(|&c| decode(c))
+        .collect();
     Image::new(info.width as usize, info.height as usize, 3, texels).expect("a valid image")
 }
 

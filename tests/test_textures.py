@@ -186,7 +186,10 @@ def test_a_scene_without_textures_runs_no_texture_kernel_and_explain_lists_what_
     rng = np.random.default_rng(8)
     textured = lit_scene(pt.Material(diffuse=random_texture(rng, 4, 6, filter="trilinear")), square())
     on, why = {name: (on, why) for name, on, why in pt.explain(textured, CAMERA)}["textures"]
-    assert on and "instance 0: diffuse 6x4 Trilinear" in why
+    assert on and "instance 0: diffuse 6x4 trilinear" in why
+    colored = lit_scene(pt.Material(diffuse=random_texture(rng, 2, 2)), square(colors=np.ones((4, 3))))
+    on, why = {name: (on, why) for name, on, why in pt.explain(colored, CAMERA)}["textures"]
+    assert on and why == "instance 0: diffuse 2x2 bilinear, vertex colours"
 
 
 def test_a_texture_used_by_many_materials_and_instances_is_stored_once():

@@ -431,14 +431,14 @@ impl Plan {
                         let t = t?;
                         let im = &t.image;
                         Some(format!(
-                            "{name} {}x{} {:?}",
+                            "{name} {}x{} {}",
                             im.width(),
                             im.height(),
-                            t.filter
+                            t.filter.name()
                         ))
                     })
                     .collect();
-                if v.maps.is_empty() {
+                if v.colors {
                     parts.push("vertex colours".into());
                 }
                 Some(format!("instance {i}: {}", parts.join(", ")))

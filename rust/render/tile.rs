@@ -20,7 +20,7 @@ use crate::scene::camera::Camera;
 use crate::shade::batch::{self as shade, Batch};
 use crate::shade::kernel::Kernel;
 use crate::shade::model::saturate;
-use crate::shade::point::{surface, Ctx, Secondary, Surface};
+use crate::shade::point::{surface, Ctx, HitOn, Secondary, Surface};
 
 /// Side of a square tile in pixels; also the height of a band.
 pub const TILE: usize = 8;
@@ -299,10 +299,14 @@ fn write_auxiliary<K: Kernel>(
     let plan = ctx.plan;
     let o = &plan.outputs;
     if o.uv || o.albedo {
-        let tri = ctx.geometry.vertices(hit);
-        let at = ((surf.instance, surf.face), &tri, (hit.u, hit.v));
-        let width = plan.spread * hit.t;
-        let resolved = ctx.resolve(at.0, at.1, at.2, ray.direction, width);
+        let resolved = ctx.resolve(&HitOn {
+            instance: surf.instance,
+            face: surf.face,
+            tri: &ctx.geometry.vertices(hit),
+            bary: (hit.u, hit.v),
+            dir: ray.direction,
+            width: plan.spread * hit.t,
+        });
         if o.uv {
             if let Some([u, v]) = resolved.and_then(|r| r.uv) {
                 band.uv[2 * p..2 * p + 2].copy_from_slice(&[u as f32, v as f32]);
@@ -380,8 +384,14 @@ fn shade_batched<K: Kernel>(
             };
             let tri = bvh.vertices(hit);
             let varied = k.varying().then(|| {
-                let width = plan.spread * hit.t;
-                ctx.material((instance, face), tri, (hit.u, hit.v), ray.direction, width)
+                ctx.material(&HitOn {
+                    instance,
+                    face,
+                    tri,
+                    bary: (hit.u, hit.v),
+                    dir: ray.direction,
+                    width: plan.spread * hit.t,
+                })
             });
             let m = varied.as_ref().unwrap_or(&plan.materials[instance]);
             batch.push_hit(tri, (hit.u, hit.v), ray.direction, normals, m, plan.ambient);
@@ -400,15 +410,14 @@ fn shade_batched<K: Kernel>(
                 continue;
             }
             let varied = k.varying().then(|| {
-                let tri = geometry.vertices(hit);
-                let w = plan.spread * hit.t;
-                ctx.material(
-                    (surf.instance, surf.face),
-                    &tri,
-                    (hit.u, hit.v),
-                    ray.direction,
-                    w,
-                )
+                ctx.material(&HitOn {
+                    instance: surf.instance,
+                    face: surf.face,
+                    tri: &geometry.vertices(hit),
+                    bary: (hit.u, hit.v),
+                    dir: ray.direction,
+                    width: plan.spread * hit.t,
+                })
             });
             let m = varied.as_ref().unwrap_or(&plan.materials[surf.instance]);
             let at = &surf.at;

@@ -57,6 +57,18 @@ pub(crate) fn surface<K: Kernel>(k: K, geometry: &Geometry, ray: &Ray, hit: &Hit
     }
 }
 
+/// A hit as texture lookups read it: the instance and face, the face's render-space vertices,
+/// the barycentrics, the unit ray direction and the ray cone's width at the hit.
+#[derive(Clone, Copy)]
+pub(crate) struct HitOn<'a> {
+    pub(crate) instance: usize,
+    pub(crate) face: usize,
+    pub(crate) tri: &'a [Vec3A; 3],
+    pub(crate) bary: (f32, f32),
+    pub(crate) dir: Vec3A,
+    pub(crate) width: f32,
+}
+
 /// Counters of secondary rays, kept per band.
 #[derive(Default)]
 pub(crate) struct Secondary {
@@ -103,45 +115,30 @@ impl<K: Kernel> Occluder<Vec3A> for Shadows<'_, '_, K> {
 }
 
 impl<K: Kernel> Ctx<'_, K> {
-    /// What varies at a hit on `instance`'s face `face` (`varying::resolve`), if the kernel
-    /// resolves textures and the instance has any: `tri` are the face's render-space vertices,
-    /// `bary` the hit's barycentrics, `width` the ray cone's width at the hit.
+    /// What varies at the hit `h` (`varying::resolve`), if the kernel resolves textures and
+    /// the instance has any.
     #[inline(always)]
-    pub(crate) fn resolve(
-        &self,
-        (instance, face): (usize, usize),
-        tri: &[Vec3A; 3],
-        bary: (f32, f32),
-        dir: Vec3A,
-        width: f32,
-    ) -> Option<Resolved> {
+    pub(crate) fn resolve(&self, h: &HitOn) -> Option<Resolved> {
         if !self.k.varying() {
             return None;
         }
-        let v = self.plan.varying_of(instance)?;
+        let v = self.plan.varying_of(h.instance)?;
         let at = At {
-            mesh: self.geometry.mesh(instance),
-            face,
-            uv: (f64::from(bary.0), f64::from(bary.1)),
-            tri: tri.map(|p| p.as_dvec3()),
-            dir: dir.as_dvec3(),
-            width: f64::from(width),
+            mesh: self.geometry.mesh(h.instance),
+            face: h.face,
+            uv: (f64::from(h.bary.0), f64::from(h.bary.1)),
+            tri: h.tri.map(|p| p.as_dvec3()),
+            dir: h.dir.as_dvec3(),
+            width: f64::from(h.width),
         };
         Some(varying::resolve(v, &at))
     }
 
-    /// The material at a hit: the instance's, with what varies there put in (`resolve`).
+    /// The material at the hit `h`: the instance's, with what varies there put in.
     #[inline(always)]
-    pub(crate) fn material(
-        &self,
-        (instance, face): (usize, usize),
-        tri: &[Vec3A; 3],
-        bary: (f32, f32),
-        dir: Vec3A,
-        width: f32,
-    ) -> Material {
-        let m = &self.plan.materials[instance];
-        match self.resolve((instance, face), tri, bary, dir, width) {
+    pub(crate) fn material(&self, h: &HitOn) -> Material {
+        let m = &self.plan.materials[h.instance];
+        match self.resolve(h) {
             Some(r) => r.material(m),
             None => *m,
         }
@@ -180,14 +177,14 @@ impl<K: Kernel> Ctx<'_, K> {
         let plan = self.plan;
         let width = cone + plan.spread * hit.t;
         let varied = self.k.varying().then(|| {
-            let tri = self.geometry.vertices(hit);
-            self.material(
-                (s.instance, s.face),
-                &tri,
-                (hit.u, hit.v),
-                ray.direction,
+            self.material(&HitOn {
+                instance: s.instance,
+                face: s.face,
+                tri: &self.geometry.vertices(hit),
+                bary: (hit.u, hit.v),
+                dir: ray.direction,
                 width,
-            )
+            })
         });
         let m = varied.as_ref().unwrap_or(&plan.materials[s.instance]);
         let c = m.coefficients();

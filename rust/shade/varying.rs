@@ -27,6 +27,8 @@ pub struct Varying {
     pub maps: Maps,
     /// Some map filters with mip levels (the ray cone is computed).
     pub footprint: bool,
+    /// The mesh has vertex colours.
+    pub colors: bool,
 }
 
 impl Varying {
@@ -39,6 +41,7 @@ impl Varying {
         Some(Varying {
             maps: maps.clone(),
             footprint: maps.iter().any(|t| t.needs_footprint()),
+            colors: mesh.colors.is_some(),
         })
     }
 }
