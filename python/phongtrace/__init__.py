@@ -18,6 +18,7 @@ from .mesh import Mesh, load_obj
 from .render import LAYOUTS, OUTPUTS, PRECISIONS, SAMPLERS, TERMS, Frame, explain, render
 from .scene import BVH_PRESETS, Scene
 from .scenefile import SceneFile, load_scene, save_scene
+from .shapes import uv_sphere
 from .texture import Texture
 
 try:
@@ -63,4 +64,5 @@ __all__ = [
     "render_view",
     "save_scene",
     "turntable",
+    "uv_sphere",
 ]
