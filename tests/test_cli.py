@@ -20,6 +20,7 @@ def test_default_scene_to_png(tmp_path):
     r = run("render", "-o", str(out), "--width", "120", "--height", "90")
     assert r.returncode == 0, r.stderr
     assert str(out) in r.stdout and "BVH build" in r.stdout and "trace" in r.stdout
+    assert "(120x90, spp 4) from built-in scene" in r.stdout  # anti-aliased unless --spp says otherwise
     img = np.asarray(Image.open(out))
     assert img.shape == (90, 120, 3) and img.dtype == np.uint8
     assert len(np.unique(img.reshape(-1, 3), axis=0)) > 100  # a lit scene, not a flat fill

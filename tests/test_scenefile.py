@@ -18,8 +18,8 @@ EXAMPLES = sorted((ROOT / "examples").glob("*.json"))
 ALL = ["color", "depth", "normal", "instance_id", "primitive_id"]
 
 
-def assert_same_frames(a: pt.Frame, b: pt.Frame) -> None:
-    for name in ALL:
+def assert_same_frames(a: pt.Frame, b: pt.Frame, names: list[str] = ALL) -> None:
+    for name in names:
         assert np.array_equal(getattr(a, name), getattr(b, name)), name
 
 
@@ -71,9 +71,11 @@ def test_default_scene_round_trip_keeps_the_obj_reference(tmp_path):
     assert (sub / doc["meshes"]["spot"]["obj"]).resolve() == SPOT.resolve()
     assert len((sub / "copy.json").read_text()) < 10_000  # a reference, not 3k inline vertices
     assert_same_frames(pt.load_scene(sub / "copy.json").render(outputs=ALL), example.render(outputs=ALL))
-    # And it is the built-in default scene, written as a file.
+    # And it is the built-in default scene's geometry and camera, written as a file (its materials
+    # and lights are those of before the default scene took the texture and the key light's shadow).
     scene, camera = pt.default_scene(640, 480)
-    assert np.array_equal(pt.render(scene, camera, spp=2).color, example.render().color)
+    geometry = ["depth", "normal", "instance_id", "primitive_id"]
+    assert_same_frames(pt.render(scene, camera, outputs=geometry), example.render(outputs=geometry), geometry)
 
 
 def test_load_scene_unpacks_to_scene_and_camera():

@@ -13,7 +13,7 @@ from . import __version__
 from .accuracy import ACCURACY_SETTINGS, accuracy_report
 from .batch import turntable
 from .camera import Camera
-from .defaults import add_default_rig, default_scene, frame_camera
+from .defaults import DEFAULT_SPP, add_default_rig, default_scene, frame_camera
 from .mesh import load_obj
 from .render import render
 from .scene import Scene
@@ -69,7 +69,8 @@ def _parser() -> argparse.ArgumentParser:
         p.add_argument("--threads", type=_positive, default=None, help="worker threads (default: one per core)")
         p.add_argument("--bvh", default=None, help="BVH build preset (default: the file's, else fast)")
     for p in (r, t):  # the accuracy report sets spp per row
-        p.add_argument("--spp", type=_positive, default=None, help="samples per pixel (default: the file's, else 1)")
+        p.add_argument("--spp", type=_positive, default=None,
+                       help=f"samples per pixel (default: the file's, {DEFAULT_SPP} for the built-in scene, else 1)")
     t.add_argument("--frames", type=_positive, default=36, help="frames in the turn (default: %(default)s)")
     t.add_argument("--fps", type=float, default=12.0, help="frames per second (default: %(default)s)")
     labels = ", ".join(s.label for s in ACCURACY_SETTINGS)
@@ -88,6 +89,7 @@ def _load(args: argparse.Namespace, width: int, height: int) -> tuple[Scene, Cam
     spp = 1
     if args.model is None:
         scene, camera = default_scene(args.width or width, args.height or height)
+        spp = DEFAULT_SPP
         what = "built-in scene (Spot cow)"
     elif args.model.lower().endswith(".json"):
         loaded = load_scene(args.model)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from functools import lru_cache
 from importlib import resources
 
 import numpy as np
@@ -12,6 +13,12 @@ from .light import AmbientLight, DirectionalLight, PointLight, SpotLight
 from .material import Material
 from .mesh import Mesh, load_obj
 from .scene import Scene
+from .texture import Texture
+
+#: Samples per pixel of ``phongtrace render`` without a file: a 2 x 2 stratified grid smooths the
+#: cow's silhouette and the key light's shadow edge; 800x600 renders in about 0.3 s on 2 cores.
+#: (A ``tolerance`` would not help: budgets below 16 are taken whole.)
+DEFAULT_SPP = 4
 
 
 def floor_quad(y: float, half: float) -> Mesh:
@@ -21,16 +28,22 @@ def floor_quad(y: float, half: float) -> Mesh:
 
 
 def default_scene(width: int = 640, height: int = 480) -> tuple[Scene, Camera]:
-    """Keenan Crane's Spot cow (public domain, shipped) on a floor, under one light of every type."""
-    path = resources.files("phongtrace") / "data" / "spot.obj"
-    with resources.as_file(path) as p:
-        (cow, _), *_ = load_obj(p)
+    """Keenan Crane's Spot cow (public domain, shipped) with its texture, on a floor, under one light
+    of every type; the key (directional) light casts a hard shadow.
+
+    Render it with :data:`DEFAULT_SPP` samples per pixel for the anti-aliased image
+    ``phongtrace render`` makes.
+    """
+    (cow, _), *_ = _shipped_obj("spot.obj")
     scene = Scene()
     scene.background = (0.05, 0.05, 0.08)
-    scene.add_mesh(cow.with_smooth_normals(), Material.preset("plastic", (0.85, 0.55, 0.3)))
+    # The OBJ names no MTL: its vt address spot_texture.png, as the diffuse (and ambient) colour.
+    scene.add_mesh(cow.with_smooth_normals(), Material.preset("plastic", _spot_texture()))
     scene.add_mesh(floor_quad(-0.7368, 4.0), Material.preset("matte", (0.6, 0.65, 0.7)))
     scene.add_light(AmbientLight(0.15))
-    scene.add_light(DirectionalLight(direction=(-0.4, -1.0, 0.5), intensity=0.5))
+    # The key: from high up behind the cow and to the camera's right, so its shadow falls on the
+    # floor in front of the cow, towards the camera's lower left, where nothing hides it.
+    scene.add_light(DirectionalLight(direction=(0.8, -1.0, -0.3), intensity=0.7, cast_shadows=True))
     scene.add_light(PointLight(position=(2.0, 2.0, -2.5), intensity=(1.0, 0.9, 0.8), attenuation=(1.0, 0.05, 0.05)))
     scene.add_light(
         SpotLight(
@@ -43,6 +56,20 @@ def default_scene(width: int = 640, height: int = 480) -> tuple[Scene, Camera]:
     )
     camera = Camera(eye=(2.3, 1.1, -2.6), target=(0.0, 0.0, 0.1), fov=35.0, width=width, height=height)
     return scene, camera
+
+
+def _shipped_obj(name: str) -> list:
+    path = resources.files("phongtrace") / "data" / name
+    with resources.as_file(path) as p:
+        return load_obj(p)
+
+
+@lru_cache(maxsize=1)
+def _spot_texture() -> Texture:
+    """The shipped Spot texture, decoded once per process (a Texture is immutable, so it is shared)."""
+    path = resources.files("phongtrace") / "data" / "spot_texture.png"
+    with resources.as_file(path) as p:
+        return Texture(p)
 
 
 def frame_camera(scene: Scene, width: int, height: int, fov: float = 35.0) -> Camera:
