@@ -1,5 +1,6 @@
 """Accuracy against time: error falls with samples on the default and a thin-geometry scene, the
-report's measures, and ``accuracy_report`` / ``phongtrace accuracy`` end to end on tiny scenes."""
+report's measures, the texture filters on the checkerboard, and ``accuracy_report`` /
+``phongtrace accuracy`` end to end on tiny scenes."""
 
 from __future__ import annotations
 
@@ -13,7 +14,8 @@ import pytest
 from PIL import Image
 
 import phongtrace as pt
-from phongtrace.accuracy import errors, translated
+from phongtrace.accuracy import errors, filtered, translated
+from phongtrace.checkerboard import checkerboard_scene
 from phongtrace.report import pareto
 
 
@@ -245,3 +247,95 @@ def test_report_rows_of_f64_and_the_far_scene(tmp_path):
         "spp 1": "f64 spp 1", "far f32 spp 1": "f64 spp 1", "far f64 spp 1": "f64 spp 1"}
     assert 0 < pairs["spp 1"]["max_abs"] < 1e-5  # float32 rounding, and nothing more
     assert pairs["far f64 spp 1"]["max_abs"] < 1e-9
+
+
+TEXTURE_ROWS = ("nearest spp 1", "bilinear spp 1", "trilinear spp 1")
+
+
+def test_default_rows_have_each_filter_at_spp_1():
+    rows = {s.label: s for s in pt.ACCURACY_SETTINGS if s.kind == "texture"}
+    assert set(TEXTURE_ROWS) <= set(rows)
+    assert [(rows[k].filter, rows[k].spp) for k in TEXTURE_ROWS] == [(f, 1) for f in ("nearest", "bilinear",
+                                                                                      "trilinear")]
+    assert pt.Setting("x", filter="trilinear").knobs() == {}  # a scene change, not a render argument
+
+
+def test_trilinear_does_not_alias_on_the_checkerboard(tmp_path):
+    # 48 x 36 (0.3 s in all). Measured there: RMSE nearest 0.161, bilinear 0.153, trilinear 0.061
+    # (0.38x and 0.40x; 0.38x to 0.45x from 32 x 24 to 160 x 120).
+    lines = []
+    settings = [s for s in pt.ACCURACY_SETTINGS if s.kind == "texture"]
+    report = pt.accuracy_report(*thin_bars(48, 36), settings, out_dir=tmp_path, reference_spp=256, repeat=1,
+                                progress=lines.append)
+    rows = {r["label"]: r for r in report.rows}
+    assert all(rows[k]["kind"] == "texture" and rows[k]["samples"] == 48 * 36 for k in TEXTURE_ROWS)
+    nearest, bilinear, trilinear = (rows[k]["rmse"] for k in TEXTURE_ROWS)
+    assert trilinear < 0.5 * nearest and trilinear < 0.5 * bilinear, (nearest, bilinear, trilinear)
+    assert rows["trilinear spp 1"]["max_abs"] < 0.7 * rows["nearest spp 1"]["max_abs"]
+    # Only the texture reference is rendered (no row needs the scene's own), on the checkerboard.
+    assert report.reference == {} and report.texture_scene == "the checkerboard scene"
+    assert report.texture_reference["label"] == "reference: f64 nearest spp 256"
+    assert lines[0].startswith("reference   reference: f64 nearest spp 256") and len(lines) == 1 + len(settings) + 1
+    assert report.plot_skipped == "only texture rows" and "plot" not in report.paths
+    # The files: the CSV says each row's filter; one error image per row; the rows side by side.
+    with open(report.paths["csv"]) as f:
+        parsed = {p["label"]: p for p in csv.DictReader(f)}
+    assert parsed["bilinear spp 1"]["filter"] == "bilinear" and parsed["bilinear spp 1"]["kind"] == "texture"
+    assert all(Image.open(report.paths[f"error:{k}"]).size == (48, 36) for k in rows)
+    assert Image.open(report.paths["textures"]).size == ((48 + 4) * (1 + len(rows)) - 4, 36)
+    assert "## Texture filters" in report.markdown and "| trilinear spp 1 | trilinear | 1728 |" in report.markdown
+    assert "- trilinear spp 1: RMSE 0.3" in report.markdown and "Plot skipped: only texture rows." in report.markdown
+
+
+def test_trilinear_converges_to_the_mean_grey_where_the_reference_does():
+    scene, camera = checkerboard_scene(48, 36)
+    grey = scene.background[0]  # the checks' mean radiance, and the sky's
+    reference = pt.render(filtered(scene, "nearest"), camera, spp=256, seed=1, precision="f64").color
+    # The sky, and the plane where the checks are far below a pixel: 49% of the pixels. There
+    # nearest and bilinear are up to 0.34 off the grey (single texels), trilinear up to 0.045.
+    far = np.abs(reference - grey).max(axis=-1) < 0.05
+    assert 0.3 < far.mean() < 0.7
+    deviation = {f: np.abs(pt.render(filtered(scene, f), camera).color - grey).max(axis=-1)[far].max()
+                 for f in ("nearest", "bilinear", "trilinear")}
+    assert deviation["nearest"] > 0.3 and deviation["bilinear"] > 0.3  # single texels: light or dark checks
+    assert deviation["trilinear"] < 0.1, deviation
+
+
+def test_filter_knob_shares_the_image_and_leaves_the_scene_alone(tmp_path):
+    scene, camera = checkerboard_scene(24, 18, filter="bilinear")
+    (mesh, material, _), = scene.instances
+    texture = material.diffuse
+    copy = filtered(scene, "nearest")
+    (copy_mesh, copy_material, _), = copy.instances
+    assert copy_material.diffuse.filter == "nearest" and copy_mesh is mesh
+    assert copy_material.diffuse._image is texture._image  # with_options: the decoded image is shared
+    assert copy.background == scene.background and copy.lights == scene.lights
+    report = pt.accuracy_report(scene, camera, [pt.Setting("spp 1"), pt.Setting("trilinear", filter="trilinear")],
+                                out_dir=tmp_path, reference_spp=16, repeat=1, texture_scene=(scene, camera))
+    assert report.texture_scene == "this scene" and report.reference["label"] == "reference: f64 spp 16"
+    (_, after, _), = scene.instances
+    assert after is material and after.diffuse is texture and texture.filter == "bilinear"
+    # spp 1 renders the scene's own filter, bilinear: the same image as a plain render.
+    rows = {r["label"]: r for r in report.rows}
+    assert rows["spp 1"]["kind"] == "sampling" and rows["trilinear"]["kind"] == "texture"
+    assert "| trilinear | trilinear | 432 |" in report.markdown and "| spp 1 | 432 |" in report.markdown
+    assert "error:spp 1" in report.paths and "error:trilinear" in report.paths
+
+
+def test_texture_rows_need_a_texture(tmp_path):
+    with pytest.raises(ValueError, match="texture rows need a texture_scene with a texture"):
+        pt.accuracy_report(*thin_bars(8, 6), [pt.Setting("t", filter="nearest")], out_dir=tmp_path,
+                           texture_scene=thin_bars(8, 6))
+
+
+def test_cli_texture_rows_render_the_checkerboard(tmp_path):
+    out = tmp_path / "acc"
+    r = subprocess.run([sys.executable, "-m", "phongtrace", "accuracy", "-o", str(out), "--width", "40", "--height",
+                        "30", "--rows", "spp 1,nearest spp 1,trilinear spp 1", "--reference-spp", "64", "--repeat",
+                        "1"], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    assert "## Texture filters" in r.stdout and "the checkerboard scene" in r.stdout and "wrote textures:" in r.stdout
+    with open(out / "accuracy.csv") as f:
+        parsed = {p["label"]: p for p in csv.DictReader(f)}
+    assert [parsed[k]["kind"] for k in parsed] == ["sampling", "texture", "texture"]
+    assert float(parsed["trilinear spp 1"]["rmse"]) < 0.5 * float(parsed["nearest spp 1"]["rmse"])

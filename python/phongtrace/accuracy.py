@@ -3,6 +3,12 @@ measures the error of each image against a high-sample reference and the time it
 a Markdown and CSV table, a log-log plot of error against time and the error images of the worst
 settings.
 
+The texture rows (:attr:`Setting.filter`) render a scene of their own, by default
+:func:`~phongtrace.checkerboard.checkerboard_scene` (a plane of checks to the horizon: minified
+textures, which is where the filters differ), with every texture's filter replaced, against a
+reference of their own: ``nearest`` at the reference's samples, the box-filtered pixel integral
+of the texels as stored.
+
 Errors are on linear RGB as rendered (not clamped), in float64: RMSE over every channel of every
 pixel, the largest absolute channel error, PSNR for a peak of 1 and the share of pixels whose
 largest channel error is over ``threshold``. Times are medians of ``repeat`` renders with the BVH
@@ -25,10 +31,12 @@ import numpy as np
 
 from . import report as files
 from .camera import Camera
+from .checkerboard import checkerboard_scene
 from .light import DirectionalLight
 from .render import OUTPUTS, Frame, render
 from .report import COLUMNS, pareto
 from .scene import BVH_PRESETS, Scene
+from .texture import FILTERS
 
 #: How far :attr:`Setting.far` rows move the scene, camera and lights (along x, y and z).
 FAR_OFFSET = 1e5
@@ -40,7 +48,9 @@ class Setting:
 
     ``bvh=None`` keeps the scene's BVH preset. ``far=True`` renders the same scene, camera and
     lights translated by ``far_offset`` on every axis: the image is the same in exact arithmetic,
-    so its error shows what float32 loses far from the origin.
+    so its error shows what float32 loses far from the origin. ``filter`` (``"nearest"``,
+    ``"bilinear"`` or ``"trilinear"``) makes a texture row: every texture of the texture scene
+    looked up with that filter (:func:`filtered`); None keeps the scene's own.
     """
 
     label: str
@@ -51,6 +61,7 @@ class Setting:
     bvh: str | None = None
     far: bool = False
     layout: str = "bvh2"
+    filter: str | None = None
 
     def knobs(self) -> dict[str, object]:
         """The render keyword arguments this row sets beyond ``spp`` (only those off their default)."""
@@ -67,7 +78,10 @@ class Setting:
 
     @property
     def kind(self) -> str:
-        """Which part of the report the row belongs to: ``"bvh"``, ``"precision"`` or ``"sampling"``."""
+        """Which part of the report the row belongs to: ``"texture"``, ``"bvh"``, ``"precision"`` or
+        ``"sampling"``."""
+        if self.filter is not None:
+            return "texture"
         if self.bvh is not None or self.layout != "bvh2":
             return "bvh"
         if self.precision != "f32" or self.far:
@@ -76,7 +90,8 @@ class Setting:
 
 
 #: The rows of the default report: uniform stratified spp, the random sampler at equal spp,
-#: adaptive sampling, float64 at spp 1, the scene far from the origin, and every BVH preset.
+#: adaptive sampling, float64 at spp 1, the scene far from the origin, every BVH preset, and each
+#: texture filter at spp 1 (with nearest at spp 16: what supersampling alone needs).
 ACCURACY_SETTINGS: tuple[Setting, ...] = (
     *(Setting(f"spp {n}", n) for n in (1, 4, 16, 64)),
     *(Setting(f"random spp {n}", n, sampler="random") for n in (4, 16, 64)),
@@ -86,6 +101,8 @@ ACCURACY_SETTINGS: tuple[Setting, ...] = (
     Setting("far f64 spp 1", 1, precision="f64", far=True),
     *(Setting(f"bvh {p}", 1, bvh=p) for p in BVH_PRESETS),
     Setting("cwbvh, single rays", 1, layout="cwbvh"),
+    *(Setting(f"{f} spp 1", 1, filter=f) for f in FILTERS),
+    Setting("nearest spp 16", 16, filter="nearest"),
 )
 
 
@@ -96,7 +113,10 @@ class AccuracyReport:
     ``rows`` holds one dict per setting rendered (the :data:`COLUMNS`); ``reference`` describes the
     reference image; ``skipped`` is empty (every setting renders; kept for old callers);
     ``paths`` maps ``"markdown"``, ``"csv"``, ``"plot"``, ``"error:<label>"`` and (adaptive rows)
-    ``"samples:<label>"`` to the files written; ``plot_skipped`` says why there is no plot, if there is none.
+    ``"samples:<label>"`` to the files written, and for texture rows ``"textures"`` (the reference
+    and each texture row side by side); ``plot_skipped`` says why there is no plot, if there is
+    none. ``texture_reference`` describes the texture rows' reference (None without texture rows)
+    and ``texture_scene`` says which scene they rendered.
     """
 
     rows: list[dict]
@@ -108,6 +128,8 @@ class AccuracyReport:
     machine: str = ""
     precision_pairs: list[dict] = field(default_factory=list)
     far_offset: float = FAR_OFFSET
+    texture_reference: dict | None = None
+    texture_scene: str = ""
 
 
 def machine() -> str:
@@ -143,6 +165,25 @@ def translated(scene: Scene, camera: Camera, offset: float) -> tuple[Scene, Came
     return moved, cam
 
 
+def filtered(scene: Scene, filter: str) -> Scene:
+    """A new scene with ``scene``'s meshes, transforms, lights and background whose materials look
+    every texture up with ``filter``: ``texture.with_options(filter=...)``, which shares the decoded
+    image; ``scene`` and its textures are left as they were."""
+    copy = Scene(bvh=scene.bvh)
+    copy.background = scene.background
+    for mesh, material, transform in scene.instances:
+        maps = {name: getattr(material, name).with_options(filter=filter) for name in material.textured}
+        copy.add_mesh(mesh, dataclasses.replace(material, **maps) if maps else material, transform)
+    for light in scene.lights:
+        copy.add_light(light)
+    return copy
+
+
+def has_textures(scene: Scene) -> bool:
+    """Whether any material of ``scene`` has a coefficient given as a texture."""
+    return any(material.textured for _, material, _ in scene.instances)
+
+
 def errors(image: np.ndarray, reference: np.ndarray, threshold: float) -> dict[str, float]:
     """RMSE, max abs error, PSNR (peak 1) and the share of pixels over ``threshold`` of ``image``."""
     diff = np.asarray(image, np.float64) - np.asarray(reference, np.float64)
@@ -157,26 +198,31 @@ def errors(image: np.ndarray, reference: np.ndarray, threshold: float) -> dict[s
 
 
 class _Renderer:
-    """Renders the rows of one report. Each BVH preset (and the far scene) gets its own copy of the
-    scene, built once, so rows can be timed in turns without rebuilding between them."""
+    """Renders the rows of one scene of a report. Each BVH preset, texture filter (and the far
+    scene) gets its own copy of the scene, built once, so rows can be timed in turns without
+    rebuilding between them."""
 
     def __init__(self, scene: Scene, camera: Camera, seed: int, threads: int | None, repeat: int,
                  far_offset: float) -> None:
         self.preset = scene.bvh
-        self.scenes = {(False, scene.bvh): (scene, camera)}
+        self.scenes = {(False, scene.bvh, None): (scene, camera)}
         self.seed, self.threads, self.repeat, self.far_offset = seed, threads, repeat, far_offset
         self.build_times: dict[tuple[bool, str], float] = {}
 
-    def scene(self, far: bool, preset: str) -> tuple[Scene, Camera]:
-        """The scene (moved far from the origin, or not) with ``preset``'s BVH built."""
-        key = (far, preset)
+    def scene(self, far: bool, preset: str, filter: str | None = None) -> tuple[Scene, Camera]:
+        """The scene (moved far from the origin, or not; its textures looked up with ``filter``,
+        or its own) with ``preset``'s BVH built."""
+        key = (far, preset, filter)
         if key not in self.scenes:
-            base, camera = self.scenes[(False, self.preset)]
+            base, camera = self.scenes[(False, self.preset, None)]
             if far:
                 base, camera = translated(base, camera, self.far_offset)
-            copy = pickle.loads(pickle.dumps(base))  # without the BVH (see Scene.__getstate__)
-            copy.bvh = preset
-            self.scenes[key] = (copy, camera)
+            if filter is not None:
+                base = filtered(base, filter)
+            if base is self.scenes[(False, self.preset, None)][0]:
+                base = pickle.loads(pickle.dumps(base))  # without the BVH (see Scene.__getstate__)
+            base.bvh = preset
+            self.scenes[key] = (base, camera)
         scene, camera = self.scenes[key]
         scene._native.build(preset, self.threads or 0)  # renders are timed with the BVH built
         return scene, camera
@@ -195,7 +241,7 @@ class _Renderer:
 
     def render(self, s: Setting, seed: int | None = None) -> tuple[Frame, float]:
         """The frame of setting ``s`` and its render seconds."""
-        scene, camera = self.scene(s.far, s.bvh or self.preset)
+        scene, camera = self.scene(s.far, s.bvh or self.preset, s.filter)
         # Adaptive rows also map where their samples went.
         outputs = ["color", "sample_count"] if s.tolerance is not None and "sample_count" in OUTPUTS else ["color"]
         frame = render(scene, camera, spp=s.spp, outputs=outputs, seed=self.seed if seed is None else seed,
@@ -219,6 +265,7 @@ def accuracy_report(
     plot: bool = True,
     command: str | None = None,
     progress: Callable[[str], object] | None = None,
+    texture_scene: tuple[Scene, Camera] | None = None,
 ) -> AccuracyReport:
     """Renders ``scene`` through ``camera`` at each setting (default :data:`ACCURACY_SETTINGS`; a
     setting may also be a dict of :class:`Setting` fields) and measures error against a reference
@@ -230,6 +277,13 @@ def accuracy_report(
 
     The reference is ``reference_spp`` stratified samples in float64 (``precision="f64"``).
     ``progress`` is called with one line of text per rendered row (the CLI prints it).
+
+    Texture rows (``filter`` set) render ``texture_scene``, a scene and camera (pass ``(scene,
+    camera)`` for the scene's own textures); by default
+    :func:`~phongtrace.checkerboard.checkerboard_scene` at the camera's size. Their reference is
+    the same but with ``filter="nearest"``: the stratified samples then integrate the texels as
+    stored over the pixel's box. Texture rows also get an error image each and ``textures.png``,
+    the reference and the rows side by side.
     """
     given = ACCURACY_SETTINGS if settings is None else settings
     rows_in = [s if isinstance(s, Setting) else Setting(**s) for s in given]
@@ -243,31 +297,61 @@ def accuracy_report(
     say = progress or (lambda line: None)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    r = _Renderer(scene, camera, seed, threads, repeat, far_offset)
-    ref_setting = Setting(f"reference: f64 spp {reference_spp}", reference_spp, precision="f64")
     t0 = time.perf_counter()
-    # A seed apart from the rows' so the reference's samples are not the rows' own samples.
-    ref_frame, ref_s = r.render(ref_setting, seed=seed + 1)
-    reference_image = ref_frame.color.astype(np.float64)
-    reference = {
-        "label": ref_setting.label, "spp": reference_spp, "precision": "f64", "time_s": ref_s,
-        "note": "",
-    }
-    say(f"reference   {ref_setting.label:28} {ref_s:8.3f} s")
+    r = _Renderer(scene, camera, seed, threads, repeat, far_offset)
+    # A seed apart from the rows' so the references' samples are not the rows' own samples.
+    references: dict[str, np.ndarray] = {}  # by row kind group: "scene", "texture"
+    reference: dict = {}
+    if any(s.filter is None for s in rows_in):
+        ref_setting = Setting(f"reference: f64 spp {reference_spp}", reference_spp, precision="f64")
+        ref_frame, ref_s = r.render(ref_setting, seed=seed + 1)
+        references["scene"] = ref_frame.color.astype(np.float64)
+        reference = {"label": ref_setting.label, "spp": reference_spp, "precision": "f64", "time_s": ref_s,
+                     "note": ""}
+        say(f"reference   {ref_setting.label:28} {ref_s:8.3f} s")
+    tr, texture_reference, texture_what, strips = r, None, "", {}
+    if any(s.filter is not None for s in rows_in):
+        if texture_scene is None:
+            texture_scene = checkerboard_scene(camera.width, camera.height)
+            texture_what = "the checkerboard scene"
+        else:
+            texture_what = "this scene" if texture_scene[0] is scene else "the given texture scene"
+        if not has_textures(texture_scene[0]):
+            raise ValueError("texture rows need a texture_scene with a texture, got one without")
+        tr = _Renderer(*texture_scene, seed, threads, repeat, far_offset)
+        tex_setting = Setting(f"reference: f64 nearest spp {reference_spp}", reference_spp, precision="f64",
+                              filter="nearest")
+        tex_frame, tex_s = tr.render(tex_setting, seed=seed + 1)
+        references["texture"] = tex_frame.color.astype(np.float64)
+        strips[tex_setting.label.removeprefix("reference: ")] = tex_frame.to_srgb8()
+        tex_scene = texture_scene[0]
+        texture_reference = {"label": tex_setting.label, "spp": reference_spp, "precision": "f64",
+                             "filter": "nearest", "time_s": tex_s, "triangles": tex_scene.triangle_count,
+                             "lights": len(tex_scene.lights), "width": texture_scene[1].width,
+                             "height": texture_scene[1].height}
+        say(f"reference   {tex_setting.label:28} {tex_s:8.3f} s  ({texture_what})")
+
+    def renderer(s: Setting) -> _Renderer:
+        return tr if s.filter is not None else r
+
+    def reference_of(s: Setting) -> np.ndarray:
+        return references["texture" if s.filter is not None else "scene"]
 
     # The first round renders every row (its image, and its first time); the later rounds time
     # the rows again in the same order, so a change in the machine's load falls on all rows alike.
     images, counts, times, samples, identical = {}, {}, {}, {}, {}
     own_preset: dict[tuple, np.ndarray] = {}  # images with the scene's own preset, by the other options
     for i, s in enumerate(rows_in):
-        frame, seconds = r.render(s)
+        frame, seconds = renderer(s).render(s)
         images[s.label], times[s.label], samples[s.label] = frame.color, [seconds], frame.stats["samples"]
         if frame.sample_count is not None:
             counts[s.label] = frame.sample_count
+        if s.filter is not None:
+            strips[s.label] = frame.to_srgb8()
         # BVH rows (a preset, or the other camera-ray layout) must reproduce the image of the
         # scene's own preset and the default layout with the same other options.
         options = (s.spp, s.far, tuple(sorted((k, v) for k, v in s.knobs().items() if k != "layout")))
-        if s.bvh in (None, r.preset) and s.layout == "bvh2":
+        if s.bvh in (None, r.preset) and s.layout == "bvh2" and s.filter is None:
             own_preset.setdefault(options, frame.color)
         check = ""
         if s.kind == "bvh":
@@ -275,37 +359,49 @@ def accuracy_report(
                 own_preset[options] = r.render(dataclasses.replace(s, bvh=None, layout="bvh2"))[0].color
             identical[s.label] = bool(np.array_equal(frame.color, own_preset[options]))
             check = f"  image {'identical' if identical[s.label] else 'DIFFERS'} to {r.preset}'s"
-        rmse = errors(frame.color, reference_image, threshold)["rmse"]
+        rmse = errors(frame.color, reference_of(s), threshold)["rmse"]
         say(f"row {i + 1:2}/{len(rows_in):<2} {s.label:28} {seconds:8.3f} s  RMSE {rmse:.3e}{check}")
     for round_ in range(2, repeat + 1):
         say(f"timing round {round_}/{repeat} of all rows")
         for s in rows_in:
-            times[s.label].append(r.render(s)[1])
+            times[s.label].append(renderer(s).render(s)[1])
 
     rows = []
     for s in rows_in:
+        rs = renderer(s)
         seconds = statistics.median(times[s.label])
-        build_s = r.build_s(s.far, s.bvh or r.preset)
+        build_s = rs.build_s(s.far, s.bvh or rs.preset)
         rows.append({
             "label": s.label, "kind": s.kind, "spp": s.spp, "sampler": s.sampler, "tolerance": s.tolerance,
-            "precision": s.precision, "bvh": s.bvh or r.preset, "layout": s.layout, "far": s.far,
-            "samples": samples[s.label],
+            "precision": s.precision, "bvh": s.bvh or rs.preset, "layout": s.layout, "far": s.far,
+            "filter": s.filter, "samples": samples[s.label],
             "time_s": seconds, "build_s": build_s, "total_1_s": build_s + seconds,
-            "total_100_s": build_s + 100 * seconds, **errors(images[s.label], reference_image, threshold),
+            "total_100_s": build_s + 100 * seconds, **errors(images[s.label], reference_of(s), threshold),
             "identical": identical.get(s.label),
         })
 
-    pairs = _precision_pairs(rows, images)
+    scene_rows = [row for row in rows if row["kind"] != "texture"]
+    texture_rows = [row for row in rows if row["kind"] == "texture"]
+    pairs = _precision_pairs(scene_rows, images)
     paths: dict[str, Path] = {"csv": out / "accuracy.csv"}
     files.write_csv(paths["csv"], rows)
-    for label, path in files.error_images(out, rows, images, reference_image, worst).items():
-        paths[f"error:{label}"] = path
+    if scene_rows:
+        for label, path in files.error_images(out, scene_rows, images, references["scene"], worst).items():
+            paths[f"error:{label}"] = path
+    if texture_rows:
+        # Every texture row's error, on one scale of their own.
+        for label, path in files.error_images(out, texture_rows, images, references["texture"],
+                                              len(texture_rows)).items():
+            paths[f"error:{label}"] = path
+        paths["textures"] = files.strip_image(out / "textures.png", list(strips.values()))
     for label, path in files.sample_images(out, counts, rows_in).items():
         paths[f"samples:{label}"] = path
     plot_skipped = None
-    if plot:
+    if not scene_rows:
+        plot_skipped = "only texture rows"
+    elif plot:
         try:
-            paths["plot"] = files.plot(out / "accuracy.png", rows, reference["label"])
+            paths["plot"] = files.plot(out / "accuracy.png", scene_rows, reference["label"])
         except ImportError:
             plot_skipped = "matplotlib is not installed (pip install 'phongtrace[plot]')"
     else:
@@ -314,8 +410,9 @@ def accuracy_report(
         say(f"plot skipped: {plot_skipped}")
     paths["markdown"] = out / "accuracy.md"
     info = machine()
-    h, w = reference_image.shape[:2]
-    report = AccuracyReport(rows, reference, [], paths, "", plot_skipped, info, pairs, far_offset)
+    h, w = camera.height, camera.width
+    report = AccuracyReport(rows, reference, [], paths, "", plot_skipped, info, pairs, far_offset,
+                            texture_reference, texture_what)
     report.markdown = files.markdown(report, scene, w, h, threshold, repeat, command, time.perf_counter() - t0, out)
     paths["markdown"].write_text(report.markdown)
     return report
@@ -342,4 +439,4 @@ def _precision_pairs(rows: list[dict], images: dict[str, np.ndarray]) -> list[di
 
 
 __all__ = ["COLUMNS", "ACCURACY_SETTINGS", "FAR_OFFSET", "AccuracyReport", "Setting", "accuracy_report", "errors",
-           "machine", "pareto", "translated"]
+           "filtered", "has_textures", "machine", "pareto", "translated"]

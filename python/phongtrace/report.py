@@ -1,5 +1,6 @@
 """The files of an accuracy report (see :mod:`phongtrace.accuracy`): the CSV and Markdown
-tables, the log-log plot of error against time with its Pareto front, and the error images."""
+tables, the log-log plot of error against time with its Pareto front, the error images and the
+texture rows' images side by side."""
 
 from __future__ import annotations
 
@@ -17,8 +18,8 @@ if TYPE_CHECKING:
 
 #: The CSV columns, in order (also the keys of each row dict).
 COLUMNS = (
-    "label", "kind", "spp", "sampler", "tolerance", "precision", "bvh", "layout", "far", "samples", "time_s", "build_s",
-    "total_1_s", "total_100_s", "rmse", "max_abs", "psnr_db", "over_threshold", "identical",
+    "label", "kind", "spp", "sampler", "tolerance", "precision", "bvh", "layout", "far", "filter", "samples", "time_s",
+    "build_s", "total_1_s", "total_100_s", "rmse", "max_abs", "psnr_db", "over_threshold", "identical",
 )
 
 
@@ -67,7 +68,7 @@ def error_images(out: Path, rows: list[dict], images: dict[str, np.ndarray], ref
     groups: dict[tuple, list[dict]] = {}
     for r in rows:
         if r["rmse"] > 0 and r["kind"] != "bvh":
-            groups.setdefault((r["spp"], r["sampler"], r["tolerance"]), []).append(r)
+            groups.setdefault((r["spp"], r["sampler"], r["tolerance"], r.get("filter")), []).append(r)
     ranked = sorted(groups.values(), key=lambda g: -max(r["rmse"] for r in g))[:worst]
     chosen = [next((r for r in g if r["kind"] == "sampling"), g[0]) for g in ranked]
     maps = {r["label"]: np.abs(images[r["label"]].astype(np.float64) - reference).max(axis=-1) for r in chosen}
@@ -94,6 +95,17 @@ def sample_images(out: Path, counts: dict[str, np.ndarray], settings: list) -> d
         Image.fromarray(np.round(level * 255).astype(np.uint8), mode="L").save(path)
         paths[label] = path
     return paths
+
+
+def strip_image(path: Path, images: list[np.ndarray]) -> Path:
+    """A PNG of ``images`` (uint8 RGB, one height) side by side, 4 black pixels between them."""
+    from PIL import Image
+
+    h = images[0].shape[0]
+    gap = np.zeros((h, 4, 3), np.uint8)
+    parts = [part for image in images for part in (gap, image)][1:]
+    Image.fromarray(np.concatenate(parts, axis=1), mode="RGB").save(path)
+    return path
 
 
 def plot(path: Path, rows: list[dict], reference_label: str) -> Path:
@@ -176,26 +188,30 @@ def _fmt(value: object, digits: int = 3) -> str:
 def markdown(report: AccuracyReport, scene: Scene, width: int, height: int, threshold: float, repeat: int,
               command: str | None, elapsed: float, out: Path) -> str:
     ref = report.reference
-    lines = [
-        "# Accuracy and time",
-        "",
-        f"Scene: {scene.triangle_count} triangles, {len(scene.lights)} lights, {width}x{height}. "
-        f"Machine: {report.machine}. phongtrace {_version()}.",
-        f"Reference: {ref['label'].removeprefix('reference: ')} ({ref['time_s']:.3f} s)"
-        + (f", {ref['note']}" if ref["note"] else "") + ".",
-        f"Times: median of {repeat} renders with the BVH built; build: median of {repeat} fresh builds. "
-        f"Over threshold: share of pixels with a channel error over {threshold:.4g}.",
-    ]
+    scene_rows = [r for r in report.rows if r["kind"] != "texture"]
+    lines = ["# Accuracy and time", ""]
+    if scene_rows:
+        lines += [
+            f"Scene: {scene.triangle_count} triangles, {len(scene.lights)} lights, {width}x{height}. "
+            f"Machine: {report.machine}. phongtrace {_version()}.",
+            f"Reference: {ref['label'].removeprefix('reference: ')} ({ref['time_s']:.3f} s)"
+            + (f", {ref['note']}" if ref["note"] else "") + ".",
+        ]
+    else:
+        lines.append(f"Machine: {report.machine}. phongtrace {_version()}.")
+    lines.append(f"Times: median of {repeat} renders with the BVH built; build: median of {repeat} fresh builds. "
+                 f"Over threshold: share of pixels with a channel error over {threshold:.4g}.")
     if command:
         lines += ["", f"Command: `{command}` ({elapsed:.0f} s in all)"]
-    lines += ["", "| setting | samples | time s | RMSE | max abs | PSNR dB | over threshold |",
-              "|---|---|---|---|---|---|---|"]
-    for r in report.rows:
+    if scene_rows:
+        lines += ["", "| setting | samples | time s | RMSE | max abs | PSNR dB | over threshold |",
+                  "|---|---|---|---|---|---|---|"]
+    for r in scene_rows:
         if r["kind"] != "bvh":
             lines.append(f"| {r['label']} | {r['samples']} | {_fmt(r['time_s'])} | {_fmt(r['rmse'])} | "
                          f"{_fmt(r['max_abs'])} | {r['psnr_db']:.1f} | {100 * r['over_threshold']:.1f}% |")
-    lines += _adaptive_lines(report.rows)
-    bvh = [r for r in report.rows if r["kind"] == "bvh"]
+    lines += _adaptive_lines(scene_rows)
+    bvh = [r for r in scene_rows if r["kind"] == "bvh"]
     if bvh:
         cheapest = min(bvh, key=lambda r: r["build_s"])
         lines += ["", "BVH presets and camera-ray layouts (the image must not change; a slower build pays off "
@@ -223,17 +239,56 @@ def markdown(report: AccuracyReport, scene: Scene, width: int, height: int, thre
         lines.append(f"Plot: ![RMSE against time]({report.paths['plot'].name})")
     else:
         lines.append(f"Plot skipped: {report.plot_skipped}.")
-    errs = [(k.removeprefix("error:"), p) for k, p in report.paths.items() if k.startswith("error:")]
-    if errs:
-        shown = max(r["max_abs"] for r in report.rows if f"error:{r['label']}" in report.paths)
-        lines += ["", f"Error images of the worst settings (largest channel error per pixel, log scale: black "
-                  f"{ERROR_FLOOR:g} or less, white the largest among them, {shown:.3g}): "
-                  + ", ".join(f"[{label}]({p.name})" for label, p in errs)]
+    lines += _error_lines(report, scene_rows, "Error images of the worst settings")
     maps = [(k.removeprefix("samples:"), p) for k, p in report.paths.items() if k.startswith("samples:")]
     if maps:
         lines += ["", "Samples per pixel of the adaptive rows (black 0, white the row's spp): "
                   + ", ".join(f"[{label}]({p.name})" for label, p in maps)]
+    lines += _texture_section(report)
     return "\n".join(lines) + "\n"
+
+
+def _error_lines(report: AccuracyReport, rows: list[dict], title: str) -> list[str]:
+    """The links to the error images of ``rows``, with their common scale."""
+    shown = [r for r in rows if f"error:{r['label']}" in report.paths]
+    if not shown:
+        return []
+    top = max(r["max_abs"] for r in shown)
+    return ["", f"{title} (largest channel error per pixel, log scale: black {ERROR_FLOOR:g} or less, white the "
+            f"largest among them, {top:.3g}): "
+            + ", ".join(f"[{r['label']}]({report.paths['error:' + r['label']].name})" for r in shown)]
+
+
+def _texture_section(report: AccuracyReport) -> list[str]:
+    """The texture rows' table, their time and error against the nearest-filter row, and their images."""
+    rows = [r for r in report.rows if r["kind"] == "texture"]
+    t = report.texture_reference
+    if not rows or t is None:
+        return []
+    what = report.texture_scene
+    if what == "the checkerboard scene":
+        what += " (`phongtrace.checkerboard`: a plane of one-unit checks to the horizon, seen from 1 unit above)"
+    lines = ["", "## Texture filters", "",
+             f"Scene: {what}, {t['triangles']} triangles, {t['lights']} light{'s' if t['lights'] != 1 else ''}, "
+             f"{t['width']}x{t['height']}; every texture looked up with the row's filter.",
+             f"Reference: {t['label'].removeprefix('reference: ')} ({t['time_s']:.3f} s): the texels as stored, "
+             "integrated over each pixel's box by the stratified samples.", "",
+             "| setting | filter | samples | time s | RMSE | max abs | PSNR dB | over threshold |",
+             "|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        lines.append(f"| {r['label']} | {r['filter']} | {r['samples']} | {_fmt(r['time_s'])} | {_fmt(r['rmse'])} | "
+                     f"{_fmt(r['max_abs'])} | {r['psnr_db']:.1f} | {100 * r['over_threshold']:.1f}% |")
+    base = next((r for r in rows if r["filter"] == "nearest" and r["spp"] == 1), None)
+    if base is not None and base["rmse"] > 0:
+        lines += ["", f"Against {base['label']} (one texel per sample, no filtering):", ""]
+        lines += [f"- {r['label']}: RMSE {r['rmse'] / base['rmse']:.2f}x, in {r['time_s'] / base['time_s']:.2f}x "
+                  "the time" for r in rows if r is not base]
+    if "textures" in report.paths:
+        names = [t["label"].removeprefix("reference: "), *(r["label"] for r in rows)]
+        lines += ["", f"Images, left to right: {', '.join(names)}: "
+                  f"![the texture rows]({report.paths['textures'].name})"]
+    lines += _error_lines(report, rows, "Error images")
+    return lines
 
 
 def _break_even(row: dict, cheapest: dict) -> str:
