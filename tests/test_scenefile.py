@@ -7,6 +7,7 @@ import copy
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -100,7 +101,8 @@ def test_each_example_renders_from_the_cli(example, tmp_path):
 def test_examples_ship_only_redistributable_meshes():
     for example in EXAMPLES:
         for mesh in json.loads(example.read_text())["meshes"].values():
-            assert "vertices" in mesh or (example.parent / mesh["obj"]).resolve() == SPOT.resolve(), example
+            shipped = "obj" in mesh and (example.parent / mesh["obj"]).resolve() == SPOT.resolve()
+            assert "vertices" in mesh or "sphere" in mesh or shipped, example
 
 
 def test_cli_reports_a_malformed_scene_file(tmp_path):
@@ -152,7 +154,7 @@ MALFORMED = [
     ('d["materials"]["red"]["preset"] = "velvet"', "materials.red: preset name must be one of"),
     ('d["meshes"]["tri"]["faces"] = [[0, 1, 5]]', "meshes.tri.faces: face 0 uses vertex 5, but the mesh has 3"),
     ('d["meshes"]["tri"]["vertices"] = [[0, 0], [1, 0], [0, 1]]', "meshes.tri.vertices: must have shape (N, 3)"),
-    ('del d["meshes"]["tri"]["faces"]', 'meshes.tri: needs "obj" (a path) or inline "vertices" and "faces"'),
+    ('del d["meshes"]["tri"]["faces"]', 'meshes.tri: needs "obj" (a path), "sphere" or inline "vertices" and "faces"'),
     ('d["instances"][0]["mesh"] = "quad"', "instances[0].mesh: no mesh named 'quad' in meshes (have ['tri'])"),
     ('d["instances"][0]["material"] = "blue"', "instances[0].material: no material named 'blue'"),
     ('d["instances"][0]["transform"] = [[1, 0, 0], [0, 1, 0]]', "instances[0].transform: must be 4 rows of 4"),
@@ -241,3 +243,175 @@ def test_save_rejects_wrong_types(tmp_path):
         pt.save_scene(tmp_path / "x.json", scene, None)  # type: ignore[arg-type]
     with pytest.raises(TypeError, match="scene must be a phongtrace.Scene"):
         pt.save_scene(tmp_path / "x.json", copy.copy(camera), camera)  # type: ignore[arg-type]
+
+
+# --- Textures, uvs and colours, spheres -------------------------------------------------------
+
+
+def write_png(path, codes) -> None:
+    from PIL import Image
+
+    path.parent.mkdir(parents=True, exist_ok=True)
+    Image.fromarray(np.asarray(codes, dtype=np.uint8)).save(path)
+
+
+CHECKER = [[[255, 0, 0], [0, 255, 0]], [[0, 0, 255], [255, 255, 255]]]  # 2 x 2: red green / blue white
+
+
+def textured_doc() -> dict:
+    doc = small_doc()
+    doc["materials"]["red"] = {"ambient": {"texture": "maps/checker.png", "scale": 0.1},
+                               "diffuse": {"texture": "maps/checker.png", "filter": "nearest", "wrap": "clamp",
+                                           "scale": [0.9, 0.8, 0.7], "uv_scale": [2, 1], "uv_offset": [-0.5, 0]},
+                               "specular": 0}
+    doc["meshes"]["tri"].update(uvs=[[0, 0], [1, 0], [0.5, 1]], colors=[[1, 1, 1], [0.5, 0.5, 0.5], [1, 0.9, 0.8]])
+    doc["meshes"]["ball"] = {"sphere": {"radius": 0.3, "segments": 16, "rings": 8}}
+    doc["instances"].append({"mesh": "ball", "material": "red", "translate": [0.6, 0.4, 0.5]})
+    return doc
+
+
+@pytest.fixture
+def textured_file(tmp_path):
+    folder = tmp_path / "scenes"
+    write_png(folder / "maps" / "checker.png", CHECKER)
+    path = folder / "textured.json"
+    path.write_text(json.dumps(textured_doc()))
+    return path
+
+
+def test_texture_paths_are_relative_to_the_scene_file(textured_file, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)  # not the scene file's folder
+    loaded = pt.load_scene(textured_file)
+    (tri, material, _), (ball, same, _) = loaded.scene.instances
+    assert same is material and material.textured == ["ambient", "diffuse"]
+    kd, ka = material.diffuse, material.ambient
+    assert Path(kd.path) == textured_file.parent / "maps" / "checker.png"
+    assert (kd.filter, kd.wrap, kd.scale, kd.uv_scale, kd.uv_offset) == (
+        "nearest", "clamp", (0.9, 0.8, 0.7), (2.0, 1.0), (-0.5, 0.0))
+    assert (ka.filter, ka.wrap, ka.scale, ka.color_space) == ("bilinear", "repeat", (0.1, 0.1, 0.1), "srgb")
+    assert ka._image is kd._image  # one file, one decoded image
+    assert tri.uvs.tolist() == [[0, 0], [1, 0], [0.5, 1]] and tri.colors[1].tolist() == [0.5, 0.5, 0.5]
+    assert ball.triangle_count == 2 * 16 * 7 and ball.uvs is not None
+    frame = loaded.render(outputs=["color", "albedo"])
+    assert np.all(np.isfinite(frame.color)) and frame.stats["textures"] == 1
+
+
+def test_textured_round_trip_gives_the_same_image(textured_file, tmp_path):
+    loaded = pt.load_scene(textured_file)
+    elsewhere = tmp_path / "out" / "deeper"
+    elsewhere.mkdir(parents=True)
+    loaded.save(elsewhere / "copy.json")
+    doc = json.loads((elsewhere / "copy.json").read_text())
+    red = doc["materials"]["red"]
+    assert red["diffuse"] == {"texture": "../../scenes/maps/checker.png", "filter": "nearest", "wrap": "clamp",
+                              "scale": [0.9, 0.8, 0.7], "uv_scale": [2.0, 1.0], "uv_offset": [-0.5, 0.0]}
+    assert red["ambient"] == {"texture": "../../scenes/maps/checker.png", "scale": [0.1, 0.1, 0.1]}
+    assert doc["meshes"]["ball"] == {"sphere": {"radius": 0.3, "segments": 16, "rings": 8}}
+    assert "uvs" in doc["meshes"]["tri"] and "colors" in doc["meshes"]["tri"]
+    again = pt.load_scene(elsewhere / "copy.json")
+    outputs = [*ALL, "uv", "albedo"]
+    a, b = loaded.render(outputs=outputs), again.render(outputs=outputs)
+    assert_same_frames(a, b, [name for name in outputs if name != "uv"])
+    assert np.array_equal(a.uv, b.uv, equal_nan=True)
+    again.save(elsewhere / "again.json")
+    assert (elsewhere / "again.json").read_text() == (elsewhere / "copy.json").read_text()
+
+
+def test_an_obj_with_mtl_textures_saves_them_as_paths(tmp_path):
+    write_png(tmp_path / "models" / "wood.png", CHECKER)
+    (tmp_path / "models" / "m.mtl").write_text("newmtl wood\nKd 0.8 0.8 0.8\nmap_Kd wood.png\n")
+    (tmp_path / "models" / "m.obj").write_text("mtllib m.mtl\nv -1 -1 0\nv 1 -1 0\nv 0 1 0\nvt 0 0\nvt 1 0\n"
+                                               "vt 0.5 1\nusemtl wood\nf 1/1 2/2 3/3\n")
+    doc = small_doc()
+    doc["meshes"] = {"tri": {"obj": "models/m.obj"}}
+    doc["instances"] = [{"mesh": "tri"}]
+    (tmp_path / "s.json").write_text(json.dumps(doc))
+    loaded = pt.load_scene(tmp_path / "s.json")
+    loaded.save(tmp_path / "copy.json")
+    (written,) = json.loads((tmp_path / "copy.json").read_text())["materials"].values()
+    assert written["diffuse"] == {"texture": "models/wood.png", "scale": [float(np.float32(0.8))] * 3}  # MTL's Kd
+    outputs = ["color", "albedo"]
+    assert_same_frames(pt.load_scene(tmp_path / "copy.json").render(outputs=outputs), loaded.render(outputs=outputs),
+                       outputs)
+
+
+def test_saving_a_texture_made_from_an_array_names_the_material_and_the_slot(tmp_path):
+    scene, camera = mixed_scene()
+    scene.set_material(1, pt.Material(specular=pt.Texture(np.ones((2, 2, 3)), color_space="linear")))
+    with pytest.raises(ValueError, match=r"x\.json: the material of instances\[1\]: specular is a texture made "
+                                         r"from an array.* pass its path to pt\.Texture"):
+        pt.save_scene(tmp_path / "x.json", scene, camera)
+    named = pt.SceneFile(scene, camera, material_names={scene.instances[1][1]: "skin"})
+    with pytest.raises(ValueError, match=r"x\.json: material 'skin': specular is a texture made from an array"):
+        named.save(tmp_path / "x.json")
+    assert not (tmp_path / "x.json").exists()  # nothing half-written
+
+
+TEXTURE_ERRORS = [
+    ('d["materials"]["red"]["diffuse"]["wrp"] = "clamp"', "materials.red.diffuse.wrp: unknown key; expected one of"),
+    ('d["materials"]["red"]["diffuse"]["wrap"] = "tile"', "materials.red.diffuse.wrap: must be one of 'repeat'"),
+    ('d["materials"]["red"]["diffuse"]["filter"] = 3', "materials.red.diffuse.filter: must be one of"),
+    ('d["materials"]["red"]["diffuse"]["texture"] = 3', "materials.red.diffuse.texture: must be a path string, got "
+                                                        "a number"),
+    ('d["materials"]["red"]["diffuse"]["color_space"] = "rgb"', "materials.red.diffuse.color_space: must be one of "
+                                                                "['srgb', 'linear'], got 'rgb'"),
+    ('d["materials"]["red"]["diffuse"]["scale"] = -1', "materials.red.diffuse.scale: must be >= 0"),
+    ('d["materials"]["red"]["diffuse"]["uv_scale"] = [1]', "materials.red.diffuse.uv_scale: must have 2 components"),
+    ('d["materials"]["red"]["diffuse"]["uv_offset"] = [0, "x"]', "materials.red.diffuse.uv_offset[1]: must be a real "
+                                                                 "number"),
+    ('del d["materials"]["red"]["diffuse"]["texture"]', "materials.red.diffuse: missing required key 'texture'"),
+    ('d["materials"]["red"]["shininess"] = {"texture": "maps/checker.png"}', "materials.red.shininess: takes a "
+                                                                             "one-channel texture, got 3 channels"),
+    ('d["materials"]["red"] = {"preset": "planet", "color": {"texture": "maps/checker.png", "wrap": 1}}',
+     "materials.red.color.wrap: must be one of"),
+    ('d["meshes"]["tri"]["uvs"] = [[0, 0], [1, 0]]', "meshes.tri.uvs: must have one row per vertex"),
+    ('d["meshes"]["tri"]["colors"][0] = [1, -1, 1]', "meshes.tri.colors: must be linear RGB >= 0"),
+    ('d["meshes"]["ball"]["sphere"]["segments"] = 2', "meshes.ball.sphere.segments: must be >= 3, got 2"),
+    ('d["meshes"]["ball"]["sphere"]["radius"] = "1"', "meshes.ball.sphere.radius: must be a real number"),
+    ('d["meshes"]["ball"]["sphere"]["radiu"] = 1', "meshes.ball.sphere.radiu: unknown key; expected one of"),
+    ('d["meshes"]["ball"]["sphere"] = 1', "meshes.ball.sphere: must be an object {...}, got a number"),
+    ('d["meshes"]["ball"]["faces"] = [[0, 1, 2]]', 'meshes.ball.faces: does not go with "sphere"'),
+]
+
+
+@pytest.mark.parametrize("change, message", TEXTURE_ERRORS, ids=[m[1].split(":")[0] for m in TEXTURE_ERRORS])
+def test_bad_textures_uvs_and_spheres_name_the_file_and_the_key(textured_file, change, message):
+    doc = textured_doc()
+    edit(doc, change)
+    textured_file.write_text(json.dumps(doc))
+    with pytest.raises(ValueError) as info:
+        pt.load_scene(textured_file)
+    assert str(info.value).startswith(f"{textured_file}: ")
+    assert message in str(info.value)
+
+
+def test_missing_or_broken_image_files(textured_file):
+    doc = textured_doc()
+    doc["materials"]["red"]["diffuse"]["texture"] = "maps/absent.png"
+    textured_file.write_text(json.dumps(doc))
+    with pytest.raises(OSError, match=r"textured\.json: materials\.red\.diffuse\.texture: no such file: .*absent\.png"):
+        pt.load_scene(textured_file)
+    (textured_file.parent / "maps" / "broken.png").write_bytes(b"not a png")
+    doc["materials"]["red"]["diffuse"]["texture"] = "maps/broken.png"
+    textured_file.write_text(json.dumps(doc))
+    with pytest.raises(ValueError, match=r"textured\.json: materials\.red\.diffuse\.texture: cannot decode image "
+                                         r"file .*broken\.png"):
+        pt.load_scene(textured_file)
+
+
+def test_planet_example_is_the_earth_on_a_uv_sphere_under_a_sun():
+    loaded = pt.load_scene(ROOT / "examples" / "planet.json")
+    ((globe, earth, _),) = loaded.scene.instances
+    assert globe.triangle_count == 2 * 128 * 63 and loaded.scene.background == (0.0, 0.0, 0.0)
+    assert earth.textured == ["ambient", "diffuse"] and earth.specular == (0.0, 0.0, 0.0)
+    assert earth.ambient.scale == pytest.approx((0.1,) * 3) and earth.diffuse.scale == pytest.approx((0.9,) * 3)
+    assert Path(earth.diffuse.path).name == "earth_natural_earth_720x360.png"
+    assert {type(light) for light in loaded.scene.lights} == {pt.AmbientLight, pt.DirectionalLight}
+    camera = pt.Camera(loaded.camera.eye, loaded.camera.target, loaded.camera.up, loaded.camera.fov, 64, 48)
+    frame = pt.render(loaded.scene, camera, outputs=["color", "albedo", "uv"])
+    assert np.all(np.isfinite(frame.color)) and np.all(frame.color[0, 0] == 0)
+    # The camera looks at longitude 12 E, latitude 22 N: the Sahara, sandy (red over blue).
+    lon, lat = 360 * frame.uv[24, 32, 0] - 180, 180 * frame.uv[24, 32, 1] - 90
+    assert lon == pytest.approx(12, abs=3) and lat == pytest.approx(22, abs=3)
+    red, _, blue = frame.albedo[24, 32]
+    assert red > blue

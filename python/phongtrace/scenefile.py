@@ -7,9 +7,14 @@ writes a float as its shortest round-tripping ``repr``, so ``save -> load`` give
 float32 vertices and float64 parameters bit for bit, hence the identical image. The format is
 described key by key in the README ("Scene files"); ``version`` grows when a key changes meaning.
 
+A material coefficient may be a texture, ``{"texture": "maps/earth.png", "wrap": ...}`` (the
+arguments of :class:`Texture`), and a mesh a formula, ``{"sphere": {"radius": 1}}``
+(:func:`uv_sphere`); image and OBJ paths are relative to the scene file. Textures are written
+back as their image paths, so a texture made from an array cannot be saved.
+
 Errors in a file raise ValueError naming the file, the key and the problem
 (``scene.json: lights[2].cutoff: must be in [0, 180] degrees, got 200.0``); a file that cannot
-be read (the scene file or an OBJ it names) raises OSError.
+be read (the scene file, or an OBJ or image it names) raises OSError.
 """
 
 from __future__ import annotations
@@ -26,10 +31,12 @@ import numpy as np
 from .camera import Camera
 from .defaults import frame_camera
 from .light import AmbientLight, DirectionalLight, PointLight, SpotLight
-from .material import Material
+from .material import TEXTURABLE, Material
 from .mesh import Mesh, load_obj
 from .render import Frame, render
 from .scene import Scene
+from .shapes import uv_sphere
+from .texture import COLOR_SPACES, Texture
 
 #: The value of the ``format`` key of every scene file.
 FORMAT = "phongtrace.scene"
@@ -45,6 +52,11 @@ _LIGHTS: dict[str, type] = {
 # Read from the classes, so a field added to Material or a light is read and written too.
 _MATERIAL_KEYS = tuple(f.name for f in fields(Material))
 _CAMERA_KEYS = ("eye", "target", "up", "fov", "width", "height")
+#: The options of a texture entry besides its path, with the values a written file leaves out.
+_TEXTURE_DEFAULTS: dict[str, Any] = {"color_space": "srgb", "wrap": "repeat", "filter": "bilinear",
+                                     "scale": (1.0, 1.0, 1.0), "uv_scale": (1.0, 1.0), "uv_offset": (0.0, 0.0)}
+_SPHERE_KEYS = ("radius", "segments", "rings")
+_INLINE_KEYS = ("vertices", "faces", "normals", "uvs", "colors")
 
 
 @dataclass
@@ -52,8 +64,8 @@ class SceneFile:
     """What a scene file holds: the scene, its camera and its render options.
 
     Unpacks as ``scene, camera = pt.load_scene(path)``. ``sources`` remembers which meshes came
-    from which OBJ file, so that :meth:`save` writes references to them again rather than inline
-    arrays; ``material_names`` keeps the materials' names.
+    from which OBJ file (or sphere formula), so that :meth:`save` writes references to them again
+    rather than inline arrays; ``material_names`` keeps the materials' names.
     """
 
     scene: Scene
@@ -89,6 +101,8 @@ class _Reader:
     def __init__(self, path: Path) -> None:
         self.path = path
         self.name = os.fspath(path)
+        # One decoded image per (file, colour space); other options share it (Texture.with_options).
+        self.images: dict[tuple[Path, str], Texture] = {}
 
     def fail(self, key: str, problem: str) -> NoReturn:
         raise ValueError(f"{self.name}: {key}: {problem}")
@@ -138,8 +152,8 @@ def _json_type(value: object) -> str:
 def load_scene(path: str | os.PathLike) -> SceneFile:
     """Reads a scene file; returns a :class:`SceneFile` (``scene, camera = load_scene(path)``).
 
-    OBJ paths in the file are relative to the file's folder. Raises OSError when a file cannot be
-    read and ValueError, naming the file and the key, when the content is wrong.
+    OBJ and image paths in the file are relative to the file's folder. Raises OSError when a file
+    cannot be read and ValueError, naming the file and the key, when the content is wrong.
     """
     path = Path(os.fspath(path))
     r = _Reader(path)
@@ -216,12 +230,45 @@ def _read_materials(r: _Reader, table: object) -> tuple[dict[str, Material], dic
 def _read_material(r: _Reader, key: str, entry: object) -> Material:
     r.table(entry, key, ("preset", "color", *_MATERIAL_KEYS))
     assert isinstance(entry, dict)
+    args = {k: _read_texture(r, f"{key}.{k}", v) if isinstance(v, dict) and k in (*TEXTURABLE, "color") else v
+            for k, v in entry.items() if k != "preset"}
     if "preset" in entry:
-        args = {k: v for k, v in entry.items() if k != "preset"}
         return r.build(key, Material.preset, **{"name": entry["preset"], **args})
     if "color" in entry:
         r.fail(f"{key}.color", 'only goes with "preset"')
-    return r.build(key, Material, **entry)
+    return r.build(key, Material, **args)
+
+
+def _read_texture(r: _Reader, key: str, entry: dict) -> Texture:
+    """``{"texture": path, ...options}``: the image decoded once per file and colour space."""
+    r.table(entry, key, ("texture", *_TEXTURE_DEFAULTS), required=("texture",))
+    if not isinstance(entry["texture"], str):
+        r.fail(f"{key}.texture", f"must be a path string, got {_json_type(entry['texture'])}")
+    path = (r.path.parent / entry["texture"]).resolve()
+    options = {k: v for k, v in entry.items() if k not in ("texture", "color_space")}
+    space = entry.get("color_space", _TEXTURE_DEFAULTS["color_space"])
+    r.build(key, _check_space, color_space=space)
+    shared = r.images.get((path, space))
+    if shared is None:
+        try:
+            shared = Texture(path, color_space=space)
+        except OSError as exc:
+            raise OSError(f"{r.name}: {key}.texture: {_without_data(exc)}") from None
+        except ValueError as exc:
+            raise ValueError(f"{r.name}: {key}.texture: {_without_data(exc)}") from None
+        r.images[(path, space)] = shared
+    return r.build(key, shared.with_options, **options)
+
+
+def _check_space(color_space: object) -> None:
+    if not isinstance(color_space, str) or color_space not in COLOR_SPACES:
+        raise ValueError(f"color_space must be one of {list(COLOR_SPACES)}, got {color_space!r:.60}")
+
+
+def _without_data(exc: Exception) -> str:
+    """A Texture's message without its ``data: `` head (the key says which texture)."""
+    message = str(exc)
+    return message[len("data: "):] if message.startswith("data: ") else message
 
 
 def _read_meshes(r: _Reader, table: object) -> tuple[dict[str, Mesh], list, dict[str, Material]]:
@@ -233,9 +280,17 @@ def _read_meshes(r: _Reader, table: object) -> tuple[dict[str, Mesh], list, dict
     loaded: dict[Path, list[tuple[Mesh, Material]]] = {}
     for name, entry in table.items():
         key = f"meshes.{name}"
-        r.table(entry, key, ("obj", "object", "smooth_normals", "vertices", "faces", "normals"))
-        if "obj" in entry:
-            extra = sorted(set(entry) & {"vertices", "faces", "normals"})
+        r.table(entry, key, ("obj", "object", "smooth_normals", "sphere", *_INLINE_KEYS))
+        if "sphere" in entry:
+            extra = sorted(set(entry) - {"sphere"})
+            if extra:
+                r.fail(f"{key}.{extra[0]}", 'does not go with "sphere" (a sphere is its own vertices, smooth normals '
+                                            'and uvs)')
+            params = r.table(entry["sphere"], f"{key}.sphere", _SPHERE_KEYS)
+            mesh = r.build(f"{key}.sphere", uv_sphere, **params)
+            sources.append((mesh, name, {"sphere": dict(params)}))
+        elif "obj" in entry:
+            extra = sorted(set(entry) & set(_INLINE_KEYS))
             if extra:
                 r.fail(f"{key}.{extra[0]}", 'give either "obj" or inline "vertices" and "faces", not both')
             if not isinstance(entry["obj"], str):
@@ -268,12 +323,11 @@ def _read_meshes(r: _Reader, table: object) -> tuple[dict[str, Mesh], list, dict
             obj_materials[name] = obj_material
         else:
             if "vertices" not in entry or "faces" not in entry:
-                r.fail(key, 'needs "obj" (a path) or inline "vertices" and "faces"')
+                r.fail(key, 'needs "obj" (a path), "sphere" or inline "vertices" and "faces"')
             if "object" in entry or "smooth_normals" in entry:
                 bad = "object" if "object" in entry else "smooth_normals"
                 r.fail(f"{key}.{bad}", 'only goes with "obj"')
-            mesh = r.build(key, Mesh, vertices=entry["vertices"], faces=entry["faces"],
-                           normals=entry.get("normals"))
+            mesh = r.build(key, Mesh, **{k: entry.get(k) for k in _INLINE_KEYS})
             sources.append((mesh, name, {}))
         meshes[name] = mesh
     return meshes, sources, obj_materials
@@ -363,10 +417,14 @@ def save_scene(
 ) -> None:
     """Writes ``scene``, ``camera`` and the render options as a scene file.
 
-    Meshes that :func:`load_scene` read from an OBJ file (given in ``sources``, as a
-    :class:`SceneFile` holds them) are written as references to it, relative to ``path``; every
-    other mesh is written inline, its float32 values exactly. Loading the file renders the
-    identical image.
+    Meshes that :func:`load_scene` read from an OBJ file or made as a sphere (given in
+    ``sources``, as a :class:`SceneFile` holds them) are written as references to the file,
+    relative to ``path``, or as the sphere's parameters; every other mesh is written inline, its
+    float32 values exactly. Textures are written as the paths of their image files, relative to
+    ``path``, with their options. Loading the file renders the identical image.
+
+    Raises ValueError, naming the material and the coefficient, for a texture made from an array:
+    it has no file to refer to (save the image with Pillow and make the texture from that file).
     """
     if not isinstance(scene, Scene):
         raise TypeError(f"scene must be a phongtrace.Scene, got {type(scene).__name__}")
@@ -379,13 +437,16 @@ def save_scene(
     materials: dict[str, dict] = {}
     instances = []
     known = {id(mesh): (name, spec) for mesh, name, spec in sources}
-    for mesh, material, transform in scene.instances:
+    for i, (mesh, material, transform) in enumerate(scene.instances):
         if id(mesh) not in mesh_names:
             name, spec = known.get(id(mesh), (f"mesh{len(meshes)}", {}))
             name = _unique(name, meshes)
             mesh_names[id(mesh)] = name
             meshes[name] = _mesh_entry(mesh, spec, path.parent)
-        material_name, written = material_names.get(material), _material_entry(material)
+        material_name = material_names.get(material)
+        where = f"{path}: " + (f"material {material_name!r}" if material_name is not None
+                               else f"the material of instances[{i}]")
+        written = _material_entry(material, where, path.parent)
         if material_name is None or materials.get(material_name, written) != written:
             material_name = material_names[material] = _unique(f"material{len(materials)}", materials)
         materials[material_name] = written
@@ -415,20 +476,29 @@ def _unique(name: str, taken: dict) -> str:
     return candidate
 
 
+def _relative(path: str | os.PathLike, folder: Path) -> str:
+    """``path`` relative to ``folder``, with forward slashes."""
+    try:
+        rel = os.path.relpath(Path(path).resolve(), folder.resolve())
+    except ValueError:  # another drive on Windows: no relative path exists
+        rel = os.fspath(Path(path).resolve())
+    return Path(rel).as_posix()
+
+
 def _mesh_entry(mesh: Mesh, spec: dict, folder: Path) -> dict:
-    if spec:
-        try:
-            obj = os.path.relpath(spec["obj"], folder.resolve())
-        except ValueError:  # another drive on Windows: no relative path exists
-            obj = os.fspath(spec["obj"])
-        entry: dict[str, Any] = {"obj": Path(obj).as_posix(), "object": spec["object"]}
+    if "sphere" in spec:
+        return {"sphere": dict(spec["sphere"])}
+    if "obj" in spec:
+        entry: dict[str, Any] = {"obj": _relative(spec["obj"], folder), "object": spec["object"]}
         if spec["smooth_normals"]:
             entry["smooth_normals"] = True
         return entry
     # float32 -> float64 is exact, and json writes the shortest repr that reads back to it.
     entry = {"vertices": mesh.vertices.astype(np.float64).tolist(), "faces": mesh.faces.tolist()}
-    if mesh.normals is not None:
-        entry["normals"] = mesh.normals.astype(np.float64).tolist()
+    for name in ("normals", "uvs", "colors"):
+        values = getattr(mesh, name)
+        if values is not None:
+            entry[name] = values.astype(np.float64).tolist()
     return entry
 
 
@@ -437,9 +507,23 @@ def _camera_entry(camera: Camera) -> dict:
     return {k: list(v) if isinstance(v, tuple) else v for k, v in values.items()}
 
 
-def _material_entry(material: Material) -> dict:
+def _material_entry(material: Material, where: str, folder: Path) -> dict:
     values = {k: getattr(material, k) for k in _MATERIAL_KEYS}
-    return {k: list(v) if isinstance(v, tuple) else v for k, v in values.items()}
+    return {k: _texture_entry(v, f"{where}: {k}", folder) if isinstance(v, Texture) else list(v) if isinstance(v, tuple)
+            else v for k, v in values.items()}
+
+
+def _texture_entry(texture: Texture, where: str, folder: Path) -> dict:
+    """``{"texture": relative path, ...options that differ from the defaults}``."""
+    if texture.path is None:
+        raise ValueError(f"{where} is a texture made from an array, and a scene file refers to textures by their "
+                         f"image files: save the image (e.g. with Pillow) and pass its path to pt.Texture")
+    entry: dict[str, Any] = {"texture": _relative(texture.path, folder)}
+    for option, default in _TEXTURE_DEFAULTS.items():
+        value = getattr(texture, option)
+        if value != default:
+            entry[option] = list(value) if isinstance(value, tuple) else value
+    return entry
 
 
 def _light_entry(light: object) -> dict:
