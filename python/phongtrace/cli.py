@@ -41,8 +41,9 @@ class _ProgressLine:
             self.stream.flush()
 
 
-#: The default image size of ``phongtrace accuracy``: the default scene's full report then takes
-#: about 45 s on a 2-core machine (the 2-minute budget of issue 4, with room for a busy machine).
+#: The default image size of ``phongtrace accuracy`` (and of its texture rows' checkerboard): the
+#: default scene's full report then takes about 1 minute on a 2-core machine shared with other
+#: jobs, 9 s of it the texture rows (the 2-minute budget of issue 4).
 ACCURACY_SIZE = (480, 360)
 
 
