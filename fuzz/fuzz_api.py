@@ -40,7 +40,7 @@ import phongtrace as pt  # noqa: E402
 NAME = "api"
 MAX_PIXELS = 16 * 16  # renders larger than this are skipped (the camera is still constructed)
 MAX_SPP = 8
-TIED = ({"eye", "target", "up"}, {"vertices", "faces", "normals"})
+TIED = ({"eye", "target", "up"}, {"vertices", "faces", "normals", "uvs", "colors"})
 
 
 class Sentinel(Exception):
@@ -172,11 +172,30 @@ def v_mesh(rng, npr) -> dict:
         n = npr.normal(size=v.shape)
         if rng.random() < 0.3 and len(n):  # unusable normals: zero, NaN, huge
             n[rng.randrange(len(n))] = rng.choice((0.0, np.nan, 1e30, -np.inf))
+    # Texture coordinates far outside [0, 1] (wrap modes) and vertex colours, sometimes.
+    uv = npr.normal(size=(len(v), 2)) * rng.choice((1.0, 10.0, 1e6)) if rng.random() < 0.4 else None
+    colors = npr.random((len(v), 3)) * rng.choice((1.0, 1e3)) if rng.random() < 0.3 else None
     return {
         "vertices": _layout(rng, v, ("f4", "f8", "f2", "i8", "g")) if kind != 4 else _layout(rng, v, ("f4", "f8")),
         "faces": _layout(rng, f, ("i4", "i8", "u4", "u8", "u2")),
         "normals": None if n is None else _layout(rng, n, ("f4", "f8")),
+        "uvs": None if uv is None else _layout(rng, uv, ("f4", "f8")),
+        "colors": None if colors is None else _layout(rng, colors, ("f4", "f8")),
     }
+
+
+def v_texture(rng, npr, channels: int) -> pt.Texture:
+    """A small valid texture with random options (its argument checks are fuzz_texture's)."""
+    h, w = rng.choice((1, 2, 7, 16)), rng.choice((1, 3, 16))
+    data = npr.random((h, w, 3) if channels == 3 else (h, w))
+    if rng.random() < 0.5:
+        data = (data * 255).astype(np.uint8)
+        space = rng.choice(("srgb", "linear"))
+    else:
+        data, space = data.astype(np.float32) * rng.choice((1.0, 100.0)), "linear"
+    return pt.Texture(data, color_space=space, wrap=rng.choice(("repeat", "clamp", "mirror")),
+                      filter=rng.choice(("nearest", "bilinear", "trilinear")), scale=rng.choice((1.0, 0.5, 1e30)),
+                      uv_scale=rng.choice(((1.0, 1.0), (8.0, -3.0), (1e-6, 1e6))))
 
 
 def v_transform(rng, npr):
@@ -196,7 +215,7 @@ def v_material(rng, npr) -> dict:
     if rng.random() < 0.2:
         name = rng.choice(sorted(pt.PRESETS))
         return {"preset": name, "color": rng.choice(((1.0, 1.0, 1.0), 0.5, (0.2, 0.7, 0.1), 0.0))}
-    return {
+    args = {
         "emissive": v_rgb(rng, npr, 1e30) if rng.random() < 0.2 else 0.0,
         "ambient": v_rgb(rng, npr, 10.0),
         "diffuse": v_rgb(rng, npr, 10.0),
@@ -204,6 +223,10 @@ def v_material(rng, npr) -> dict:
         "shininess": rng.choice((0.0, 1.0, 32.0, 1e4, _log_uniform(rng, 1e-3, 1e4))),
         "specular_model": rng.choice(("blinn", "phong")),
     }
+    for slot in ("emissive", "ambient", "diffuse", "specular", "shininess"):
+        if rng.random() < 0.15:
+            args[slot] = v_texture(rng, npr, 1 if slot == "shininess" else rng.choice((1, 3)))
+    return args
 
 
 def v_attenuation(rng, npr):
@@ -268,7 +291,7 @@ def _maybe_wild(rng, npr, args: dict, kinds: dict, p: float) -> set:
     return replaced
 
 
-MESH_KINDS = {"vertices": "array", "faces": "array", "normals": "array"}
+MESH_KINDS = {"vertices": "array", "faces": "array", "normals": "array", "uvs": "array", "colors": "array"}
 MATERIAL_KINDS = {
     "emissive": "rgb", "ambient": "rgb", "diffuse": "rgb", "specular": "rgb", "shininess": "real",
     "specular_model": "any",
@@ -434,6 +457,8 @@ def _check_frame(run: _Run, frame, names, camera, scene, meshes_by_instance, spp
         ("color", (h, w, 3), np.float32),
         ("depth", (h, w), np.float32),
         ("normal", (h, w, 3), np.float32),
+        ("uv", (h, w, 2), np.float32),
+        ("albedo", (h, w, 3), np.float32),
         ("instance_id", (h, w), np.int32),
         ("primitive_id", (h, w), np.int32),
     ):
@@ -483,6 +508,15 @@ def _check_frame(run: _Run, frame, names, camera, scene, meshes_by_instance, spp
                 raise Violation(f"render: color < 0 on a hit [{tag}]", f"{c[~miss].min()}; {detail}")
             if miss.any() and np.any(c[miss] != np.float32(scene.background)):
                 raise Violation("render: color on a miss is not the background", f"{c[miss][:2]} {scene.background}")
+    if frame.uv is not None and miss is not None and not np.isnan(frame.uv[miss]).all():
+        raise Violation("render: uv not NaN on a miss", detail)
+    if frame.albedo is not None:
+        a = frame.albedo
+        if miss is not None:
+            if not (np.isfinite(a[~miss]).all() and (a[~miss] >= 0).all()):
+                raise Violation(f"render: albedo not finite >= 0 on a hit [{tag}]", detail)
+            if np.any(a[miss] != np.float32(scene.background)):
+                raise Violation("render: albedo on a miss is not the background", detail)
     if frame.normal is not None:
         n = frame.normal
         if not np.isfinite(n).all():
@@ -583,7 +617,9 @@ def check(case: dict, workdir: Path | None = None) -> str:
         args["material"] = _resolve(args["material"], materials, "material", b["wild"])
         if args["material"] is None and "material" not in b["wild"]:
             args["material"] = pt.Material()
-        out = run.call("brdf", pt.brdf, args, b["wild"])
+        # brdf takes constant materials only (documented): a textured one is a refusal to expect.
+        wild = b["wild"] | ({"material"} if getattr(args["material"], "textured", None) else set())
+        out = run.call("brdf", pt.brdf, args, wild)
         if out is not None and (not np.isfinite(out).all() or (out < 0).any()):
             raise Violation("brdf: not finite >= 0", f"{out}; accepted wild: {run.accepted_wild}")
     return f"{'rendered' if rendered else 'no render'}, {'some calls refused' if run.refused else 'all calls accepted'}"

@@ -301,3 +301,19 @@ def test_camera_inside_a_closed_mesh_sees_its_inside():
     d = pt.Camera(eye=(0.1, 0.0, 0.0), target=(1.0, 0.2, 0.3), fov=150, width=64, height=48).ray_directions()
     assert np.all(np.sum(f.normal * d, axis=-1) < 0)
     assert np.all(f.color > BASE.min())
+
+
+@pytest.mark.parametrize("outputs", [["color"], ["color", "emissive"]])
+@pytest.mark.parametrize("spp", [2, 4])
+def test_saturated_samples_average_to_a_saturated_pixel_not_inf(spp, outputs):
+    # Each sample saturates at the largest float32; their sum must too (it was inf above 1 spp).
+    big = np.finfo(np.float32).max
+    scene = pt.Scene()
+    scene.add_mesh(corner_triangle(), pt.Material(emissive=big * 0.9, ambient=0.0, diffuse=0.0, specular=0.0))
+    scene.background = (big * 0.9, 0.0, 0.0)
+    f = pt.render(scene, pt.Camera(eye=(0.2, 0.2, 3.0), target=(0.2, 0.2, 0.0), fov=60.0, width=4, height=4),
+                  spp=spp, outputs=outputs)
+    assert np.isfinite(f.color).all()
+    assert f.color[..., 0].min() >= np.float32(big * 0.9)
+    for name in outputs[1:]:
+        assert np.isfinite(f[name]).all()

@@ -45,9 +45,9 @@ class Frame:
       (where a ray escapes, the background counts as ``emissive``)
     - ``stats``: seconds per phase (``build_s``, ``trace_s``, ``shade_s`` summed over threads,
       ``render_s`` wall clock), rays by kind (``camera_rays``, ``shadow_rays``,
-      ``reflection_rays``), ``samples`` (colour samples taken), triangles, threads, ``textures`` and ``texture_bytes`` (distinct
-      images read and their memory with mip levels: an image shared by materials counts once), and
-      ``effects``: what was simulated
+      ``reflection_rays``), ``samples`` (colour samples taken), triangles, threads, ``textures``
+      and ``texture_bytes`` (distinct images read and their memory with mip levels: an image
+      shared by materials counts once), and ``effects``: what was simulated
     """
 
     def __init__(self, arrays: dict) -> None:

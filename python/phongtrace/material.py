@@ -3,10 +3,9 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Union
 
 import numpy as np
-
-from typing import Union
 
 from . import _core
 from ._validate import float_array, number, rgb

@@ -36,18 +36,20 @@ impl Default for PixelSum {
 }
 
 impl PixelSum {
-    /// Adds one colour sample.
+    /// Adds one colour sample; the sum saturates at the largest float, as every colour does.
     #[inline(always)]
     pub(crate) fn add(&mut self, color: Vec3A) {
-        self.sum += color;
+        self.sum = (self.sum + color).min(Vec3A::splat(f32::MAX));
         self.lo = self.lo.min(color);
         self.hi = self.hi.max(color);
         self.taken += 1;
     }
 
-    /// The mean of the samples taken.
+    /// The mean of the samples taken; where the sum saturated, the largest sample (itself
+    /// near the largest float), so a pixel of saturated samples stays saturated, not inf.
     pub(crate) fn mean(&self) -> Vec3A {
-        self.sum / self.taken.max(1) as f32
+        let mean = self.sum / self.taken.max(1) as f32;
+        Vec3A::select(self.sum.cmpge(Vec3A::splat(f32::MAX)), self.hi, mean)
     }
 }
 

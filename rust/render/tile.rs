@@ -151,11 +151,10 @@ pub(crate) fn background_tile(
 ) {
     let outputs = &plan.outputs;
     let spp = if any_color { plan.spp } else { 0 };
-    let sum = PixelSum {
-        sum: (0..spp).fold(Vec3A::ZERO, |s, _| s + plan.background),
-        taken: spp,
-        ..PixelSum::default()
-    };
+    let mut sum = PixelSum::default();
+    for _ in 0..spp {
+        sum.add(plan.background);
+    }
     let mean = sum.mean();
     let count = tile.count;
     for i in 0..count {
@@ -279,7 +278,7 @@ pub(crate) fn run_pass<K: Kernel>(
                 .iter_mut()
                 .zip(&buf.sample_terms)
             {
-                *acc += *t;
+                *acc = saturate(*acc + *t);
             }
         }
     }

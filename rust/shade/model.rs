@@ -52,8 +52,10 @@ pub fn shading_point<R: Real, V: Vector<R = R>>(
     let w0 = R::c(1.0).sub(u).sub(v);
     let point = v0.scale(w0).add(v1.scale(u)).add(v2.scale(v));
     let to_eye = dir.neg();
-    // Never zero: degenerate triangles are not in any BVH.
-    let geometric = v1.sub(v0).cross(v2.sub(v0)).normalize();
+    // Degenerate triangles are not in any BVH, but a shared mesh's triangle, placed per hit,
+    // can round to zero area in render space (fuzz_api): its normal is then the view's.
+    let g = v1.sub(v0).cross(v2.sub(v0));
+    let geometric = V::select(g.dot(g).gt(zero), g.normalize(), to_eye);
     let away = geometric.dot(to_eye).lt(zero);
     let geometric = V::select(away, geometric.neg(), geometric);
     let mut normal = geometric;
