@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -14,6 +16,9 @@ AMB = pt.AmbientLight(0.2)
 
 def test_no_secondary_rays_without_shadows_or_mirrors():
     scene, camera = pt.default_scene(64, 48)
+    # The default scene's key light casts a shadow: without it, nothing traces a secondary ray.
+    scene.lights = [dataclasses.replace(light, cast_shadows=False) if hasattr(light, "cast_shadows") else light
+                    for light in scene.lights]
     f = pt.render(scene, camera)
     assert f.stats["shadow_rays"] == 0 and f.stats["reflection_rays"] == 0
     assert f.stats["camera_rays"] == 64 * 48 and f.stats["rays"] == 64 * 48

@@ -72,11 +72,9 @@ def test_default_scene_round_trip_keeps_the_obj_reference(tmp_path):
     assert (sub / doc["meshes"]["spot"]["obj"]).resolve() == SPOT.resolve()
     assert len((sub / "copy.json").read_text()) < 10_000  # a reference, not 3k inline vertices
     assert_same_frames(pt.load_scene(sub / "copy.json").render(outputs=ALL), example.render(outputs=ALL))
-    # And it is the built-in default scene's geometry and camera, written as a file (its materials
-    # and lights are those of before the default scene took the texture and the key light's shadow).
+    # And it is the built-in default scene, texture and shadow included, written as a file.
     scene, camera = pt.default_scene(640, 480)
-    geometry = ["depth", "normal", "instance_id", "primitive_id"]
-    assert_same_frames(pt.render(scene, camera, outputs=geometry), example.render(outputs=geometry), geometry)
+    assert_same_frames(pt.render(scene, camera, outputs=ALL, spp=2), example.render(outputs=ALL))
 
 
 def test_load_scene_unpacks_to_scene_and_camera():
@@ -110,6 +108,7 @@ def test_cli_reports_a_malformed_scene_file(tmp_path):
     doc["lights"][3]["cutoff"] = 200
     (tmp_path / "spot.obj").write_bytes(SPOT.read_bytes())
     doc["meshes"]["spot"]["obj"] = "spot.obj"
+    doc["materials"]["cow"]["color"]["texture"] = str(SPOT.parent / "spot_texture.png")
     bad = tmp_path / "bad.json"
     bad.write_text(json.dumps(doc))
     r = subprocess.run([sys.executable, "-m", "phongtrace", "render", str(bad), "-o", str(tmp_path / "x.png")],

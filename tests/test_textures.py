@@ -176,6 +176,17 @@ def test_uv_and_albedo_outputs_on_misses_and_meshes_without_uvs():
     np.testing.assert_array_equal(frame.albedo[~miss], np.broadcast_to(np.float32([0.3, 0.4, 0.5]), ((~miss).sum(), 3)))
 
 
+@pytest.mark.parametrize("precision", ["f32", "f64"])
+def test_uv_output_without_any_texture(precision):
+    # The mesh has uvs but nothing is textured: the uv output still interpolates them.
+    scene = lit_scene(pt.Material(), square(uvs=np.array([[0, 0], [2, 0], [2, 3], [0, 3]], dtype=float)))
+    got = pt.render(scene, CAMERA, outputs=["uv", "instance_id"], precision=precision)
+    assert "textures" not in got.stats["effects"]
+    ref = reference.render(scene, CAMERA)
+    hit = (got.instance_id >= 0) & (ref["margin"] > 1e-4)
+    np.testing.assert_allclose(got.uv[hit], ref["uv"][hit], rtol=RTOL, atol=1e-6)
+
+
 def test_a_scene_without_textures_runs_no_texture_kernel_and_explain_lists_what_is_textured():
     plain = lit_scene(pt.Material(), square())
     frame = pt.render(plain, CAMERA)

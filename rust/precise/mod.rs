@@ -417,7 +417,8 @@ pub fn render(
                     auxes.push(geometry.closest_hit(&r).map(|hit| {
                         let s = geometry.surface(&r, &hit);
                         let width = plan.spread * hit.t;
-                        let uv = shader.resolve(&s, &r, &hit, width).and_then(|v| v.uv);
+                        let mesh = &geometry.meshes[s.instance];
+                        let uv = varying::uv_at(mesh, s.face, (hit.u, hit.v));
                         let albedo = shader.material(&s, &r, &hit, width).diffuse;
                         (hit, s, uv, albedo)
                     }));

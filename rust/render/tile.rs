@@ -21,6 +21,7 @@ use crate::shade::batch::{self as shade, Batch};
 use crate::shade::kernel::Kernel;
 use crate::shade::model::saturate;
 use crate::shade::point::{surface, Ctx, HitOn, Secondary, Surface};
+use crate::shade::varying;
 
 /// Side of a square tile in pixels; also the height of a band.
 pub const TILE: usize = 8;
@@ -297,8 +298,15 @@ fn write_auxiliary<K: Kernel>(
 ) {
     let plan = ctx.plan;
     let o = &plan.outputs;
-    if o.uv || o.albedo {
-        let resolved = ctx.resolve(&HitOn {
+    if o.uv {
+        let mesh = ctx.geometry.mesh(surf.instance);
+        let bary = (f64::from(hit.u), f64::from(hit.v));
+        if let Some([u, v]) = varying::uv_at(mesh, surf.face, bary) {
+            band.uv[2 * p..2 * p + 2].copy_from_slice(&[u as f32, v as f32]);
+        }
+    }
+    if o.albedo {
+        let m = ctx.material(&HitOn {
             instance: surf.instance,
             face: surf.face,
             tri: &ctx.geometry.vertices(hit),
@@ -306,18 +314,7 @@ fn write_auxiliary<K: Kernel>(
             dir: ray.direction,
             width: plan.spread * hit.t,
         });
-        if o.uv {
-            if let Some([u, v]) = resolved.and_then(|r| r.uv) {
-                band.uv[2 * p..2 * p + 2].copy_from_slice(&[u as f32, v as f32]);
-            }
-        }
-        if o.albedo {
-            let m = match resolved {
-                Some(r) => r.material(&plan.materials[surf.instance]),
-                None => plan.materials[surf.instance],
-            };
-            band.albedo[3 * p..3 * p + 3].copy_from_slice(&m.diffuse.to_array());
-        }
+        band.albedo[3 * p..3 * p + 3].copy_from_slice(&m.diffuse.to_array());
     }
     if o.depth {
         band.depth[p] = hit.t * plan.depth_scale;

@@ -105,10 +105,7 @@ pub fn footprint(uvs: [[f64; 2]; 3], tri: [DVec3; 3], dir: DVec3, width: f64) ->
 pub fn resolve(varying: &Varying, at: &At) -> Resolved {
     let mesh = at.mesh;
     let f = mesh.faces[at.face];
-    let uvs = mesh
-        .uvs
-        .as_ref()
-        .map(|t| f.map(|i| t[i as usize].as_dvec2().to_array()));
+    let uvs = face_uvs(mesh, at.face);
     let uv = uvs.map(|t| blend(t, at.uv));
     let tint = mesh
         .colors
@@ -126,6 +123,20 @@ pub fn resolve(varying: &Varying, at: &At) -> Resolved {
         }
     }
     Resolved { uv, values, tint }
+}
+
+/// The texture coordinates of a face's vertices, if the mesh has them.
+#[inline(always)]
+fn face_uvs(mesh: &Mesh, face: usize) -> Option<[[f64; 2]; 3]> {
+    let f = mesh.faces[face];
+    let t = mesh.uvs.as_ref()?;
+    Some(f.map(|i| t[i as usize].as_dvec2().to_array()))
+}
+
+/// The texture coordinate at barycentrics `bary` of `mesh`'s face `face` (the `uv` output,
+/// whether or not anything is textured); `None` for a mesh without them.
+pub fn uv_at(mesh: &Mesh, face: usize, bary: (f64, f64)) -> Option<[f64; 2]> {
+    face_uvs(mesh, face).map(|t| blend(t, bary))
 }
 
 /// The coefficient of one slot: the map's value where there is one, else the constant.
