@@ -261,19 +261,6 @@ def test_a_bad_line_is_named_with_its_number(tmp_path, text, line):
 # MTL texture maps (issue 13)
 
 
-def _material_takes_textures() -> bool:
-    texture = getattr(pt, "Texture", None)
-    if texture is None:
-        return False
-    try:
-        pt.Material(diffuse=texture(np.zeros((1, 1, 3), np.float32)))
-    except TypeError:
-        return False
-    return True
-
-
-needs_textures = pytest.mark.skipif(not _material_takes_textures(),
-                                    reason="pt.Material does not take a pt.Texture yet (issue 13)")
 
 QUAD = "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nvt 0 0\nvt 1 0\nvt 1 1\nvt 0 1\n"
 
@@ -293,7 +280,6 @@ def _load_quiet(path):
     return result, [str(w.message) for w in caught]
 
 
-@needs_textures
 def test_each_map_is_read_with_its_constant_as_scale_and_its_path_relative_to_the_mtl(tmp_path):
     # The MTL sits in a sub-folder; its maps are relative to it, not to the OBJ.
     tex = tmp_path / "materials" / "tex"
@@ -320,7 +306,6 @@ def test_each_map_is_read_with_its_constant_as_scale_and_its_path_relative_to_th
     np.testing.assert_allclose(mat.shininess.sample([[0.5, 0.5]]), [[64 * 76 / 255] * 3], rtol=1e-5)
 
 
-@needs_textures
 def test_an_rgb_shininess_map_is_read_as_grey(tmp_path):
     _png(tmp_path / "ns.png", "RGB", (2, 2), (255, 0, 0))
     (tmp_path / "m.mtl").write_text("newmtl a\nmap_Ns ns.png\n")
@@ -331,7 +316,6 @@ def test_an_rgb_shininess_map_is_read_as_grey(tmp_path):
     np.testing.assert_allclose(mat.shininess.sample([[0.5, 0.5]]), [[76 / 255] * 3], rtol=1e-5)
 
 
-@needs_textures
 def test_s_o_and_clamp_options_are_honoured_and_names_may_have_spaces(tmp_path):
     _png(tmp_path / "wood grain.png", "RGB", (2, 2), (10, 20, 30))
     (tmp_path / "m.mtl").write_text("newmtl a\nmap_Kd -s 2 3 1 -o 0.5 0.25 -clamp on wood grain.png\n")
@@ -343,7 +327,6 @@ def test_s_o_and_clamp_options_are_honoured_and_names_may_have_spaces(tmp_path):
     assert t.path == str(tmp_path / "wood grain.png")
 
 
-@needs_textures
 def test_an_unsupported_map_option_is_skipped_with_one_warning(tmp_path):
     _png(tmp_path / "t.png", "RGB", (1, 1), (10, 20, 30))
     (tmp_path / "m.mtl").write_text("newmtl a\nmap_Kd -bm 0.5 -imfchan r t.png\nnewmtl b\nmap_Kd -bm 2 t.png\n")
@@ -355,7 +338,6 @@ def test_an_unsupported_map_option_is_skipped_with_one_warning(tmp_path):
                               f'{mtl}: material "a": map option -imfchan is not supported; ignored']
 
 
-@needs_textures
 @pytest.mark.parametrize("content", [None, b"not an image"])
 def test_a_missing_or_unreadable_texture_warns_with_its_path_and_renders_the_constant(tmp_path, content):
     if content is not None:
@@ -374,7 +356,6 @@ def test_a_missing_or_unreadable_texture_warns_with_its_path_and_renders_the_con
     np.testing.assert_allclose(frame.color, np.broadcast_to(mat.ambient, frame.color.shape), rtol=1e-6)
 
 
-@needs_textures
 def test_two_materials_with_the_same_map_share_one_image(tmp_path):
     _png(tmp_path / "t.png", "RGB", (2, 2), (10, 20, 30))
     (tmp_path / "m.mtl").write_text("newmtl a\nKd 1 1 1\nmap_Kd t.png\nnewmtl b\nKd 0.5 0.5 0.5\nmap_Kd -s 2 2 t.png\n"
@@ -387,7 +368,6 @@ def test_two_materials_with_the_same_map_share_one_image(tmp_path):
     assert (mat_a.diffuse.uv_scale, mat_b.diffuse.uv_scale) == ((1.0, 1.0), (2.0, 2.0))
 
 
-@needs_textures
 def test_a_textured_material_on_an_object_without_vt_warns(tmp_path):
     _png(tmp_path / "t.png", "RGB", (1, 1), (10, 20, 30))
     (tmp_path / "m.mtl").write_text("newmtl a\nmap_Kd t.png\n")

@@ -48,7 +48,7 @@ def test_srgb_decoding_of_every_uint8_code_is_the_standard_formula():
 
 
 def test_srgb_decoding_matches_colour_science():
-    colour = pytest.importorskip("colour")
+    import colour  # colour-science, in the test extra: never skipped there
     x = np.arange(256) / 255
     np.testing.assert_allclose(srgb_to_linear(np.arange(256, dtype=np.uint8)), colour.cctf_decoding(x, "sRGB"),
                                rtol=1e-12, atol=1e-15)
