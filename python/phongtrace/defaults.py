@@ -16,7 +16,8 @@ from .scene import Scene
 from .texture import Texture
 
 #: Samples per pixel of ``phongtrace render`` without a file: a 2 x 2 stratified grid smooths the
-#: cow's silhouette and the key light's shadow edge; 800x600 renders in about 0.2 s on 2 cores (0.54 s for the whole command).
+#: cow's silhouette and the key light's shadow edge; 800x600 renders in about 0.2 s on 2 cores
+#: (0.54 s for the whole command).
 #: (A ``tolerance`` would not help: budgets below 16 are taken whole.)
 DEFAULT_SPP = 4
 
