@@ -317,3 +317,17 @@ def test_saturated_samples_average_to_a_saturated_pixel_not_inf(spp, outputs):
     assert f.color[..., 0].min() >= np.float32(big * 0.9)
     for name in outputs[1:]:
         assert np.isfinite(f[name]).all()
+
+
+def test_a_texel_times_a_huge_scale_saturates_instead_of_inf():
+    # 2.0 x 3e38 is beyond float32: the coefficient saturates, and so does the colour.
+    big = float(np.finfo(np.float32).max)
+    tex = pt.Texture(np.full((2, 2, 3), 2.0, np.float32), color_space="linear", scale=big)
+    mesh = pt.Mesh(corner_triangle().vertices, corner_triangle().faces, uvs=np.zeros((3, 2)))
+    for slot in ("emissive", "ambient", "diffuse", "specular"):
+        m = pt.Material(**{slot: tex})
+        f = single(mesh, m, AMBIENT, pt.DirectionalLight(direction=(0.0, 0.0, -1.0)), outputs=("color", "albedo"))
+        assert np.isfinite(f.color).all() and np.isfinite(f.albedo).all(), slot
+        assert f.color.max() >= 1e38, slot  # saturated coefficient (times Ia = 0.5 for ambient)
+        if slot == "diffuse":
+            assert f.albedo.max() == np.finfo(np.float32).max

@@ -159,7 +159,8 @@ impl Resolved {
         ([pick(ke, e), pick(ka, a), kd, pick(ks, s)], ns)
     }
 
-    /// `m` with what varies put in (`apply` in f64, each value rounded to f32 once).
+    /// `m` with what varies put in (`apply` in f64, each value rounded to f32 once and
+    /// saturated at the largest f32: a texel times a huge `scale` is never inf).
     #[inline]
     pub fn material(&self, m: &Material) -> Material {
         let w = |v: Vec3A| v.to_array().map(f64::from);
@@ -167,13 +168,14 @@ impl Resolved {
             [w(m.emissive), w(m.ambient), w(m.diffuse), w(m.specular)],
             f64::from(m.shininess),
         );
-        let f = |v: [f64; 3]| Vec3A::new(v[0] as f32, v[1] as f32, v[2] as f32);
+        let max = f64::from(f32::MAX);
+        let f = |v: [f64; 3]| Vec3A::from_array(v.map(|c| c.min(max) as f32));
         Material {
             emissive: f(ke),
             ambient: f(ka),
             diffuse: f(kd),
             specular: f(ks),
-            shininess: ns as f32,
+            shininess: ns.min(max) as f32,
             ..*m
         }
     }
