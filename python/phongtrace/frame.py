@@ -17,7 +17,8 @@ if TYPE_CHECKING:
     from PIL import Image
 
 #: The outputs a Frame holds as attributes (the terms are in ``Frame.terms``).
-_FIXED = ("color", "depth", "normal", "uv", "albedo", "instance_id", "primitive_id", "sample_count")
+_FIXED = ("color", "depth", "depth_z", "position", "normal", "uv", "albedo", "alpha", "instance_id", "primitive_id",
+          "sample_count")
 
 
 def _srgb_encode(linear: np.ndarray) -> np.ndarray:
@@ -31,11 +32,16 @@ class Frame:
     - ``color``: (H, W, 3) float32 linear RGB, not clamped (float64, as depth and normal, when
       rendered with ``precision="f64"``)
     - ``depth``: (H, W) float32 distance from the eye along the unit ray, ``inf`` on a miss
+    - ``depth_z``: (H, W) float32 planar depth, the distance along the camera's viewing axis (what
+      depth sensors report; ``depth * cos(angle to the axis)``), ``inf`` on a miss
+    - ``position``: (H, W, 3) float32 world point of the hit, NaN on a miss
     - ``normal``: (H, W, 3) float32 world-space unit shading normal facing the viewer, zeros on a miss
     - ``uv``: (H, W, 2) float32 texture coordinates at the hit (OBJ convention, v up), NaN on a miss
       or on a mesh without ``uvs``
     - ``albedo``: (H, W, 3) float32 diffuse coefficient ``kd`` at the hit after textures and vertex
       colours, the background on a miss
+    - ``alpha``: (H, W) float32 coverage: the fraction of the pixel's colour samples that hit
+      geometry (0 or 1 at spp 1, anti-aliased above)
     - ``instance_id``: (H, W) int32 instance id, -1 on a miss
     - ``primitive_id``: (H, W) int32 face index within its mesh, -1 on a miss
     - ``sample_count``: (H, W) int32 colour samples taken per pixel (``spp`` unless adaptive)
@@ -55,7 +61,10 @@ class Frame:
         self.terms: dict[str, np.ndarray] = {k: v for k, v in arrays.items() if k not in _FIXED}
         self.color: np.ndarray | None = arrays.get("color")
         self.depth: np.ndarray | None = arrays.get("depth")
+        self.depth_z: np.ndarray | None = arrays.get("depth_z")
+        self.position: np.ndarray | None = arrays.get("position")
         self.normal: np.ndarray | None = arrays.get("normal")
+        self.alpha: np.ndarray | None = arrays.get("alpha")
         self.uv: np.ndarray | None = arrays.get("uv")
         self.albedo: np.ndarray | None = arrays.get("albedo")
         self.instance_id: np.ndarray | None = arrays.get("instance_id")
@@ -69,11 +78,19 @@ class Frame:
         c = np.clip(np.nan_to_num(self.color, nan=0.0), 0.0, 1.0)
         return np.round(_srgb_encode(c) * 255.0).astype(np.uint8)
 
-    def save(self, path: str | os.PathLike) -> None:
-        """Writes the colour as an 8-bit sRGB PNG (clamped to [0, 1])."""
+    def save(self, path: str | os.PathLike, alpha: bool = False) -> None:
+        """Writes the colour as an 8-bit sRGB PNG (clamped to [0, 1]); with ``alpha=True`` an RGBA
+        PNG whose alpha is the ``alpha`` output (render with ``outputs=["color", "alpha"]``)."""
         from PIL import Image
 
-        Image.fromarray(self.to_srgb8(), mode="RGB").save(os.fspath(path), format="PNG")
+        rgb = self.to_srgb8()
+        if not alpha:
+            Image.fromarray(rgb, mode="RGB").save(os.fspath(path), format="PNG")
+            return
+        if self.alpha is None:
+            raise ValueError('save(alpha=True) needs the alpha output; render with outputs=["color", "alpha"]')
+        a = np.round(np.clip(self.alpha, 0.0, 1.0) * 255.0).astype(np.uint8)
+        Image.fromarray(np.dstack([rgb, a]), mode="RGBA").save(os.fspath(path), format="PNG")
 
     # The exports to other tools are the functions below; these are their entry points.
     def to_pil(self):  # -> PIL.Image.Image (Pillow is imported only when called)

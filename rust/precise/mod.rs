@@ -107,6 +107,8 @@ pub struct PrecisePlan {
     pub varying: Vec<Option<Varying>>,
     /// A camera sample's ray-cone spread (`Plan::spread`).
     pub spread: f64,
+    /// World position of render space's origin and the render-space length of a world unit.
+    pub world: (DVec3, f64),
     /// Background colour.
     pub background: DVec3,
 }
@@ -128,6 +130,12 @@ pub struct PreciseFrame {
     pub uv: Vec<f64>,
     /// `3 W H` albedo (`kd` after textures and vertex colours), background on a miss.
     pub albedo: Vec<f64>,
+    /// `W H` planar depths (along the viewing axis), inf on a miss.
+    pub depth_z: Vec<f64>,
+    /// `3 W H` world points, NaN on a miss.
+    pub position: Vec<f64>,
+    /// `W H` shares of the colour samples that hit.
+    pub alpha: Vec<f64>,
     /// `W H` samples per pixel.
     pub sample_count: Vec<i32>,
     /// Camera, shadow and reflection rays traced.
@@ -367,6 +375,9 @@ pub fn render(
         instance_id: vec![-1; take(o.instance_id, w * h)],
         primitive_id: vec![-1; take(o.primitive_id, w * h)],
         uv: vec![f64::NAN; take(o.uv, 2 * w * h)],
+        depth_z: vec![f64::INFINITY; take(o.depth_z, w * h)],
+        position: vec![f64::NAN; take(o.position, 3 * w * h)],
+        alpha: vec![0.0; take(o.alpha, w * h)],
         albedo: plan.background.to_array().repeat(take(o.albedo, w * h)),
         sample_count: vec![plan.spp as i32; take(o.sample_count, w * h)],
         rays: [0; 3],
@@ -389,28 +400,38 @@ pub fn render(
             .into(),
         tmax: f64::INFINITY,
     };
+    let forward = c.forward();
     let rows: Vec<[u64; 3]> = (0..h)
         .into_par_iter()
         .map(|row| {
             let mut counts = Counts::default();
             let mut out = Vec::with_capacity(if o.color { 3 * w } else { 0 });
             let mut auxes = Vec::with_capacity(if aux { w } else { 0 });
+            let mut alphas = Vec::with_capacity(if o.alpha { w } else { 0 });
             if progress.cancel.load(Ordering::Relaxed) {
-                return ([0; 3], out, auxes);
+                return ([0; 3], out, auxes, alphas);
             }
             for col in 0..w {
-                if o.color {
-                    let mut sum = DVec3::ZERO;
+                if o.color || o.alpha {
+                    let (mut sum, mut hits) = (DVec3::ZERO, 0u32);
                     for s in 0..plan.spp {
                         let p = sample::pattern(plan.seed, (row * w + col) as u64);
                         let (dx, dy) = sample::sampled_offset(plan.sampler, s, plan.spp, p);
                         let r = ray(col as f64 + f64::from(dx), row as f64 + f64::from(dy));
                         sum += match geometry.closest_hit(&r) {
-                            Some(hit) => shader.shade(&r, &hit, (0, 0.0), &mut counts).0,
+                            Some(hit) => {
+                                hits += 1;
+                                shader.shade(&r, &hit, (0, 0.0), &mut counts).0
+                            }
                             None => plan.background,
                         };
                     }
-                    out.extend((sum / f64::from(plan.spp)).to_array());
+                    if o.color {
+                        out.extend((sum / f64::from(plan.spp)).to_array());
+                    }
+                    if o.alpha {
+                        alphas.push(f64::from(hits) / f64::from(plan.spp));
+                    }
                 }
                 if aux {
                     let r = ray(col as f64 + 0.5, row as f64 + 0.5);
@@ -425,15 +446,24 @@ pub fn render(
                 }
             }
             progress.rows_done.fetch_add(1, Ordering::Relaxed);
-            let camera = u64::from(o.color) * w as u64 * u64::from(plan.spp) + auxes.len() as u64;
-            ([camera, counts.shadow, counts.reflection], out, auxes)
+            let sampled = o.color || o.alpha;
+            let camera = u64::from(sampled) * w as u64 * u64::from(plan.spp) + auxes.len() as u64;
+            (
+                [camera, counts.shadow, counts.reflection],
+                out,
+                auxes,
+                alphas,
+            )
         })
         .collect::<Vec<_>>()
         .into_iter()
         .enumerate()
-        .map(|(row, (rays, out, auxes))| {
+        .map(|(row, (rays, out, auxes, alphas))| {
             if o.color && !out.is_empty() {
                 frame.color[3 * row * w..3 * (row + 1) * w].copy_from_slice(&out);
+            }
+            if o.alpha && !alphas.is_empty() {
+                frame.alpha[row * w..(row + 1) * w].copy_from_slice(&alphas);
             }
             for (col, found) in auxes.into_iter().enumerate() {
                 let Some((hit, s, uv, albedo)) = found else {
@@ -442,6 +472,15 @@ pub fn render(
                 let p = row * w + col;
                 if o.depth {
                     frame.depth[p] = hit.t / geometry.scale;
+                }
+                if o.depth_z {
+                    let along = ray(col as f64 + 0.5, row as f64 + 0.5).dir.dot(forward);
+                    frame.depth_z[p] = hit.t / geometry.scale * along;
+                }
+                if o.position {
+                    let (origin, scale) = plan.world;
+                    let world = origin + DVec3::from(s.at.point) / scale;
+                    frame.position[3 * p..3 * p + 3].copy_from_slice(&world.to_array());
                 }
                 if o.normal {
                     frame.normal[3 * p..3 * p + 3].copy_from_slice(&s.at.normal.0);

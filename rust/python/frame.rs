@@ -54,7 +54,7 @@ fn put_fixed<F: numpy::Element>(
     out: &Bound<'_, PyDict>,
     outputs: &Outputs,
     (h, w): (usize, usize),
-    [color, depth, normal, uv, albedo]: [Vec<F>; 5],
+    [color, depth, normal, uv, albedo, depth_z, position, alpha]: [Vec<F>; 8],
     [instance_id, primitive_id, sample_count]: [Vec<i32>; 3],
 ) -> PyResult<()> {
     for (on, name, shape, buf) in [
@@ -63,6 +63,9 @@ fn put_fixed<F: numpy::Element>(
         (outputs.normal, "normal", &[h, w, 3][..], normal),
         (outputs.uv, "uv", &[h, w, 2][..], uv),
         (outputs.albedo, "albedo", &[h, w, 3][..], albedo),
+        (outputs.depth_z, "depth_z", &[h, w][..], depth_z),
+        (outputs.position, "position", &[h, w, 3][..], position),
+        (outputs.alpha, "alpha", &[h, w][..], alpha),
     ] {
         if on {
             put(out, name, shape, buf)?;
@@ -100,6 +103,9 @@ pub(crate) fn frame_dict<'py>(
             frame.normal,
             frame.uv,
             frame.albedo,
+            frame.depth_z,
+            frame.position,
+            frame.alpha,
         ],
         [frame.instance_id, frame.primitive_id, frame.sample_count],
     )?;
@@ -131,6 +137,9 @@ pub(crate) fn precise_dict<'py>(
             frame.normal,
             frame.uv,
             frame.albedo,
+            frame.depth_z,
+            frame.position,
+            frame.alpha,
         ],
         [frame.instance_id, frame.primitive_id, frame.sample_count],
     )?;

@@ -22,6 +22,8 @@ pub(crate) struct PixelSum {
     pub(crate) hi: Vec3A,
     /// Samples taken.
     pub(crate) taken: u32,
+    /// Of those, samples whose ray hit geometry (the `alpha` output).
+    pub(crate) hits: u32,
 }
 
 impl Default for PixelSum {
@@ -31,6 +33,7 @@ impl Default for PixelSum {
             lo: Vec3A::INFINITY,
             hi: Vec3A::NEG_INFINITY,
             taken: 0,
+            hits: 0,
         }
     }
 }

@@ -41,7 +41,7 @@ pub(crate) fn render_band<K: Kernel>(
     let slots = if k.terms() { plan.term_count } else { 0 };
     let mut buf = TileBuffers::new(slots);
     let outputs = &plan.outputs;
-    let any_color = outputs.color || k.terms() || outputs.sample_count;
+    let any_color = outputs.any_samples() || k.terms();
     let aux = outputs.any_auxiliary();
     let samples = phase.samples(plan);
     // Pixel positions of the band's full-width tiles, made once (only a last, narrower tile

@@ -32,6 +32,12 @@ pub struct Frame {
     pub uv: Vec<f32>,
     /// `3 W H` diffuse coefficients after textures and vertex colours, background on a miss.
     pub albedo: Vec<f32>,
+    /// `W H` planar depths, infinite on a miss.
+    pub depth_z: Vec<f32>,
+    /// `3 W H` world points, NaN on a miss.
+    pub position: Vec<f32>,
+    /// `W H` shares of the colour samples that hit.
+    pub alpha: Vec<f32>,
     /// `W H` colour samples taken per pixel.
     pub sample_count: Vec<i32>,
     /// Per-term outputs, `3 W H` linear RGB each, named as requested.
@@ -58,6 +64,12 @@ pub struct Band<'a> {
     pub uv: &'a mut [f32],
     /// Albedo of the band's pixels.
     pub albedo: &'a mut [f32],
+    /// Planar depth of the band's pixels.
+    pub depth_z: &'a mut [f32],
+    /// World points of the band's pixels.
+    pub position: &'a mut [f32],
+    /// Coverage of the band's pixels.
+    pub alpha: &'a mut [f32],
     /// Samples taken at the band's pixels.
     pub sample_count: &'a mut [i32],
     /// Per-term outputs of the band's pixels, in `Outputs::terms` order.
@@ -95,6 +107,9 @@ impl Frame {
             instance_id: filled(-1, take(outputs.instance_id, n)),
             primitive_id: filled(-1, take(outputs.primitive_id, n)),
             uv: filled(f32::NAN, take(outputs.uv, 2 * n)),
+            depth_z: filled(f32::INFINITY, take(outputs.depth_z, n)),
+            position: filled(f32::NAN, take(outputs.position, 3 * n)),
+            alpha: filled(0.0, take(outputs.alpha, n)),
             albedo: if outputs.albedo {
                 let mut a = Vec::with_capacity(3 * n);
                 a.par_extend(rayon::iter::repeat_n(background, n).flatten_iter());
@@ -123,6 +138,9 @@ impl Frame {
         let sample_count = split(&mut self.sample_count, w * band_rows, n);
         let mut uv = split(&mut self.uv, 2 * w * band_rows, n).into_iter();
         let mut albedo = split(&mut self.albedo, 3 * w * band_rows, n).into_iter();
+        let mut depth_z = split(&mut self.depth_z, w * band_rows, n).into_iter();
+        let mut position = split(&mut self.position, 3 * w * band_rows, n).into_iter();
+        let mut alpha = split(&mut self.alpha, w * band_rows, n).into_iter();
         let mut terms: Vec<std::vec::IntoIter<&mut [f32]>> = self
             .terms
             .iter_mut()
@@ -149,6 +167,9 @@ impl Frame {
                         primitive_id,
                         uv: uv.next().unwrap_or_default(),
                         albedo: albedo.next().unwrap_or_default(),
+                        depth_z: depth_z.next().unwrap_or_default(),
+                        position: position.next().unwrap_or_default(),
+                        alpha: alpha.next().unwrap_or_default(),
                         sample_count,
                         terms: terms
                             .iter_mut()

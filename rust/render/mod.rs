@@ -54,7 +54,7 @@ pub fn render_with<K: Kernel>(
     let mut frame = Frame::new(width, height, &plan.outputs, plan.background.to_array());
     let mut bands = frame.bands(TILE);
     let cancelled = || progress.cancel.load(Ordering::Relaxed);
-    let any_color = plan.outputs.color || k.terms() || plan.outputs.sample_count;
+    let any_color = plan.outputs.any_samples() || k.terms();
     let run = |bands: &mut [Band], phases: Vec<Phase>, share: fn(usize) -> usize| -> Vec<Stats> {
         bands
             .par_iter_mut()

@@ -49,6 +49,12 @@ pub struct Outputs {
     pub uv: bool,
     /// `kd` at the hit after textures and vertex colours, `(H, W, 3)` f32 (background on a miss).
     pub albedo: bool,
+    /// Distance along the camera's viewing axis (planar depth), `(H, W)` f32 (inf on a miss).
+    pub depth_z: bool,
+    /// World point of the hit, `(H, W, 3)` f32 (NaN on a miss).
+    pub position: bool,
+    /// Fraction of the colour samples that hit geometry, `(H, W)` f32.
+    pub alpha: bool,
     /// Colour samples taken at each pixel, `(H, W)` i32 (varies under adaptive sampling).
     pub sample_count: bool,
     /// Per-term RGB outputs, as `(name, accumulator slot)`, in the order requested.
@@ -57,9 +63,12 @@ pub struct Outputs {
 
 impl Outputs {
     /// The fixed output names users may request (plus `light:<index>`).
-    pub const NAMES: [&'static str; 13] = [
+    pub const NAMES: [&'static str; 16] = [
         "color",
         "depth",
+        "depth_z",
+        "position",
+        "alpha",
         "normal",
         "instance_id",
         "primitive_id",
@@ -103,6 +112,18 @@ impl Outputs {
                     o.uv = true;
                     None
                 }
+                "depth_z" => {
+                    o.depth_z = true;
+                    None
+                }
+                "position" => {
+                    o.position = true;
+                    None
+                }
+                "alpha" => {
+                    o.alpha = true;
+                    None
+                }
                 "albedo" => {
                     o.albedo = true;
                     None
@@ -138,7 +159,7 @@ impl Outputs {
                 }
             }
         }
-        if !(o.color || o.any_auxiliary() || o.sample_count || !o.terms.is_empty()) {
+        if !(o.color || o.any_auxiliary() || o.sample_count || o.alpha || !o.terms.is_empty()) {
             return Err(Error::value("outputs", "must name at least one output"));
         }
         Ok(o)
@@ -146,7 +167,19 @@ impl Outputs {
 
     /// True when anything besides colour terms is requested (taken from the pixel-centre ray).
     pub fn any_auxiliary(&self) -> bool {
-        self.depth || self.normal || self.instance_id || self.primitive_id || self.uv || self.albedo
+        self.depth
+            || self.normal
+            || self.instance_id
+            || self.primitive_id
+            || self.uv
+            || self.albedo
+            || self.depth_z
+            || self.position
+    }
+
+    /// True when colour samples are taken (for the colour itself or what counts them).
+    pub fn any_samples(&self) -> bool {
+        self.color || self.sample_count || self.alpha || !self.terms.is_empty()
     }
 }
 
@@ -264,6 +297,11 @@ pub struct Plan {
     pub background: Vec3A,
     /// World length of one render-space unit (`1 / Geometry::scale`), for the depth output.
     pub depth_scale: f32,
+    /// Unit viewing axis of the camera (render and world space share directions): `depth_z`.
+    pub forward: Vec3A,
+    /// World position of render space's origin and the render-space length of a world unit:
+    /// the `position` output is `origin + p / scale` in f64.
+    pub world: (glam::DVec3, f64),
     /// The effects the kernel simulates.
     pub effects: Effects,
     /// Accumulator slots per sample when `effects.terms` (5 fixed + one per light).
@@ -379,6 +417,8 @@ impl Plan {
                 background[2] as f32,
             ),
             depth_scale: 1.0,
+            forward: Vec3A::NEG_Z,
+            world: (glam::DVec3::ZERO, 1.0),
             effects,
             term_count,
         })

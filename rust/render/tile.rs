@@ -274,6 +274,7 @@ pub(crate) fn run_pass<K: Kernel>(
             continue;
         }
         buf.sums[i].add(color);
+        buf.sums[i].hits += u32::from(buf.hits[j].is_some());
         if k.terms() {
             for (acc, t) in buf.terms[i * slots..(i + 1) * slots]
                 .iter_mut()
@@ -318,6 +319,14 @@ fn write_auxiliary<K: Kernel>(
     }
     if o.depth {
         band.depth[p] = hit.t * plan.depth_scale;
+    }
+    if o.depth_z {
+        band.depth_z[p] = hit.t * plan.depth_scale * ray.direction.dot(plan.forward);
+    }
+    if o.position {
+        let (origin, scale) = plan.world;
+        let world = origin + surf.at.point.as_dvec3() / scale;
+        band.position[3 * p..3 * p + 3].copy_from_slice(&world.as_vec3().to_array());
     }
     if o.normal {
         band.normal[3 * p..3 * p + 3].copy_from_slice(&surf.normal().to_array());
@@ -435,7 +444,9 @@ fn shade_batched<K: Kernel>(
     }
     for (j, job) in jobs.iter().enumerate() {
         if job.sample != CENTRE {
-            buf.sums[job.pixel as usize].add(colors[j]);
+            let sum = &mut buf.sums[job.pixel as usize];
+            sum.add(colors[j]);
+            sum.hits += u32::from(buf.hits[j].is_some());
         }
     }
 }
@@ -459,6 +470,9 @@ pub(crate) fn write_film(
         }
         if outputs.sample_count {
             band.sample_count[p] = sum.taken as i32;
+        }
+        if outputs.alpha {
+            band.alpha[p] = sum.hits as f32 / sum.taken.max(1) as f32;
         }
         let taken = sum.taken.max(1) as f32;
         for ((_, slot), out) in outputs.terms.iter().zip(band.terms.iter_mut()) {

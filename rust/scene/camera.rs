@@ -58,6 +58,8 @@ pub struct Camera {
     du: Vec3A,
     /// Step of the unnormalised direction per pixel down.
     dv: Vec3A,
+    /// Unit viewing axis (through the image centre), rounded once from the f64 basis.
+    forward: Vec3A,
     /// Image width in pixels.
     pub width: u32,
     /// Image height in pixels.
@@ -76,6 +78,12 @@ fn finite3(name: &str, v: [f64; 3]) -> Result<DVec3> {
 }
 
 impl Pinhole {
+    /// The unit viewing axis: the direction through the image centre.
+    pub fn forward(&self) -> DVec3 {
+        let (w, h) = (f64::from(self.width), f64::from(self.height));
+        (self.top_left + self.du * (w / 2.0) + self.dv * (h / 2.0)).normalize()
+    }
+
     /// Validates the description and computes the basis.
     pub fn new(
         eye: [f64; 3],
@@ -167,9 +175,15 @@ impl Camera {
             top_left: f(p.top_left),
             du: f(p.du),
             dv: f(p.dv),
+            forward: f(p.forward()),
             width,
             height,
         })
+    }
+
+    /// The unit viewing axis (planar depth is the distance along it).
+    pub fn forward(&self) -> Vec3A {
+        self.forward
     }
 
     /// The angle a pixel subtends at the image centre, in radians (the spread of its ray cone:

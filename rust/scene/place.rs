@@ -357,6 +357,8 @@ pub fn place(spec: &RenderSpec, geometry: &Geometry) -> Result<(Camera, Plan)> {
     )?
     .with_varying(varying);
     plan.depth_scale = (1.0 / geometry.scale()) as f32;
+    plan.forward = camera.forward();
+    plan.world = (geometry.origin(), geometry.scale());
     // A sample's cone: the pixel's angle, shared among sqrt(spp) x sqrt(spp) samples.
     plan.spread = (camera.pixel_spread() / f64::from(plan.spp).sqrt()) as f32;
     Ok((camera, plan))
@@ -393,6 +395,7 @@ pub fn place_f64(spec: &RenderSpec, geometry: &Geometry) -> Result<(PrecisePlan,
             .map(MaterialSpec::material_f64)
             .collect(),
         varying: plan.varying.clone(),
+        world: (geometry.origin(), geometry.scale()),
         // The fast path's cone, so both resolve the same mip levels.
         spread: f64::from(plan.spread),
         background: d(spec.options.background),
