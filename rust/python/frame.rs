@@ -83,6 +83,28 @@ fn put_fixed<F: numpy::Element>(
     Ok(())
 }
 
+/// `put_fixed` with the buffers of a `Frame` or a `PreciseFrame` (the same fields, f32 or f64).
+macro_rules! put_frame {
+    ($out:expr, $outputs:expr, $size:expr, $frame:ident) => {
+        put_fixed(
+            $out,
+            $outputs,
+            $size,
+            [
+                $frame.color,
+                $frame.depth,
+                $frame.normal,
+                $frame.uv,
+                $frame.albedo,
+                $frame.depth_z,
+                $frame.position,
+                $frame.alpha,
+            ],
+            [$frame.instance_id, $frame.primitive_id, $frame.sample_count],
+        )
+    };
+}
+
 /// The f32 path's outputs, per-term outputs and stats.
 pub(crate) fn frame_dict<'py>(
     py: Python<'py>,
@@ -93,22 +115,7 @@ pub(crate) fn frame_dict<'py>(
 ) -> PyResult<Bound<'py, PyDict>> {
     let out = PyDict::new(py);
     let size = (frame.height, frame.width);
-    put_fixed(
-        &out,
-        outputs,
-        size,
-        [
-            frame.color,
-            frame.depth,
-            frame.normal,
-            frame.uv,
-            frame.albedo,
-            frame.depth_z,
-            frame.position,
-            frame.alpha,
-        ],
-        [frame.instance_id, frame.primitive_id, frame.sample_count],
-    )?;
+    put_frame!(&out, outputs, size, frame)?;
     for ((name, _), (_, buf)) in outputs.terms.iter().zip(frame.terms) {
         put(&out, name, &[size.0, size.1, 3], buf)?;
     }
@@ -127,22 +134,7 @@ pub(crate) fn precise_dict<'py>(
     run: &Run<'_>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let out = PyDict::new(py);
-    put_fixed(
-        &out,
-        outputs,
-        size,
-        [
-            frame.color,
-            frame.depth,
-            frame.normal,
-            frame.uv,
-            frame.albedo,
-            frame.depth_z,
-            frame.position,
-            frame.alpha,
-        ],
-        [frame.instance_id, frame.primitive_id, frame.sample_count],
-    )?;
+    put_frame!(&out, outputs, size, frame)?;
     let [camera_rays, shadow_rays, reflection_rays] = frame.rays;
     let pixels = (size.0 * size.1) as u64;
     let stats = Stats {
