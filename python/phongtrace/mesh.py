@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
+import math
 import os
 import warnings
 
 import numpy as np
 
 from . import _core
-from ._validate import array
+from ._validate import array, number
 from .material import Material
 
 
@@ -79,20 +80,93 @@ class Mesh:
         used = self._vertices[np.unique(self._faces)] if len(self._faces) else self._vertices
         return used.min(axis=0).astype(np.float64), used.max(axis=0).astype(np.float64)
 
-    def with_smooth_normals(self) -> Mesh:
-        """A copy with area-weighted vertex normals (vertices at the same position share one)."""
-        v = self._vertices.astype(np.float64)
-        _, key = np.unique(self._vertices, axis=0, return_inverse=True)
-        key = key.reshape(-1)
+    def with_smooth_normals(self, crease_deg: float | None = None) -> Mesh:
+        """A copy with area-weighted vertex normals: each face adds its normal times its area.
+
+        Without ``crease_deg`` every vertex gets the average over all faces at its position
+        (vertices at the same position share one normal, so UV seams do not show), and the
+        vertices and faces are unchanged.
+
+        With ``crease_deg`` (degrees in [0, 180]), the normal at a face's corner averages only
+        the faces at that position whose normals are within ``crease_deg`` of this face's (the
+        angle itself counts as within), so edges sharper than the crease stay sharp. A vertex
+        whose corners then get different normals is split: the copies keep its position bit
+        for bit, and its uv and colour. A cube stays faceted at 30 (24 vertices), a finely
+        tessellated sphere is smooth, and 180 gives the average without crease. Zero-area faces
+        add nothing and take their position's full average.
+
+        Cost: linear in the corners where all faces at a position are within half the crease of
+        their mean normal; elsewhere, the sum over those positions of (faces there)^2 face
+        pairs. A 1M-triangle UV sphere takes 1.3 s at 30 degrees (0.65 s without crease), a
+        1M-triangle grid of random bumps, every position compared pair by pair, 4.9 s.
+        """
         f = self._faces
+        v = self._vertices.astype(np.float64)
+        key = _position_keys(self._vertices)
         face_n = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])
-        acc = np.zeros((key.max() + 1, 3))
-        for k in range(3):
-            np.add.at(acc, key[f[:, k]], face_n)
-        n = acc[key]
-        length = np.linalg.norm(n, axis=1, keepdims=True)
-        n = np.where(length > 0, n / np.where(length > 0, length, 1), 0.0)
-        return Mesh(self._vertices, self._faces, n, self._uvs, self._colors)
+        # Area-weighted sum per position, in corner order: corner 0 of every face, then 1, then 2.
+        corner_key = key[f.T.reshape(-1)]
+        full = _sums(corner_key, np.tile(face_n, (3, 1)), int(key.max()) + 1 if len(key) else 0)
+        if crease_deg is None:
+            return Mesh(self._vertices, f, _unit(full[key]), self._uvs, self._colors)
+        crease = number("crease_deg", crease_deg)
+        if not 0 <= crease <= 180:
+            raise ValueError(f"crease_deg must be in [0, 180] degrees, got {crease}")
+        return self._creased(key, face_n, full, crease)
+
+    def _creased(self, key: np.ndarray, face_n: np.ndarray, full: np.ndarray, crease: float) -> Mesh:
+        """``with_smooth_normals(crease)`` given the position keys, the face normals (times twice
+        the area) and their sums per position."""
+        f = self._faces
+        nv = len(self._vertices)
+        corner_v = f.reshape(-1)  # corner c belongs to face c // 3
+        corner_f = np.repeat(np.arange(len(f)), 3)
+        corner_k = key[corner_v]
+        unit_f = _unit(face_n)
+        flat = ~np.any(unit_f, axis=1)  # zero-area faces: no direction to compare
+        # Positions where every face is within crease/2 of the mean normal U: any two are then
+        # within the crease of each other (angle(a, b) <= angle(a, U) + angle(U, b)), so every
+        # corner there takes the full average. Only the other positions compare face pairs.
+        slack = 1e-12  # "within" includes the crease angle itself, despite rounding in the dots
+        mean = _unit(full)
+        if crease >= 180:
+            rough = np.zeros(len(full), bool)
+        else:
+            dots = np.einsum("ij,ij->i", unit_f[corner_f], mean[corner_k])
+            near = (dots >= math.cos(math.radians(crease / 2)) - slack) | flat[corner_f]
+            rough = np.bincount(corner_k[~near], minlength=len(full)) > 0
+        normals = _unit(full[key]).astype(np.float32)
+        faces = corner_v.copy()
+        extra = np.zeros(0, np.int64)
+        corners = np.flatnonzero(rough[corner_k])
+        if len(corners):
+            cos_t = math.cos(math.radians(crease)) - slack
+            corners = corners[np.argsort(corner_k[corners], kind="stable")]
+            sums = _pair_sums(corners, corner_f[corners], corner_k[corners], face_n, unit_f, flat, cos_t)
+            n32 = _unit(sums).astype(np.float32)
+            # One vertex per (vertex, normal) pair: the first pair of each vertex keeps its index,
+            # the others become copies appended after the existing vertices.
+            vertex = corner_v[corners]
+            bits = n32.view(np.int32)
+            vbits = nv.bit_length()  # the key's top bits are the vertex, so runs come vertex by vertex
+            pair_key = (vertex.astype(np.uint64) << np.uint64(64 - vbits)) | (_hash(bits) >> np.uint64(vbits))
+            order, start = _runs(pair_key, np.column_stack([vertex, bits]))
+            v_sorted = vertex[order]
+            heads = np.flatnonzero(start)
+            keeps = np.r_[True, v_sorted[heads[1:]] != v_sorted[heads[:-1]]]
+            head_v = v_sorted[heads]
+            index = np.where(keeps, head_v, nv + np.cumsum(~keeps) - 1)
+            faces[corners[order]] = index[np.cumsum(start) - 1]
+            head_n = n32[order[heads]]
+            normals[head_v[keeps]] = head_n[keeps]
+            extra = head_v[~keeps]
+            normals = np.concatenate([normals, head_n[~keeps]])
+
+        def carried(a: np.ndarray | None) -> np.ndarray | None:
+            return None if a is None else np.concatenate([a, a[extra]])
+
+        return Mesh(carried(self._vertices), faces.reshape(-1, 3), normals, carried(self._uvs),
+                    carried(self._colors))
 
     @classmethod
     def from_trimesh(cls, mesh: object, normals: bool = True) -> Mesh:
@@ -135,6 +209,85 @@ class Mesh:
         kind = "smooth" if self._normals is not None else "flat"
         extra = "".join(f", {name}" for name, a in (("uvs", self._uvs), ("colors", self._colors)) if a is not None)
         return f"Mesh({len(self._vertices)} vertices, {len(self._faces)} triangles, {kind}{extra})"
+
+
+
+def _position_keys(vertices: np.ndarray) -> np.ndarray:
+    """(N,) int64: vertices with equal positions share a key (0, 1, ...)."""
+    if not len(vertices):
+        return np.zeros(0, np.int64)
+    bits = (vertices + np.float32(0)).view(np.int32)  # -0.0 + 0 is +0.0: equal values, equal bits
+    order, start = _runs(_hash(bits), bits)
+    key = np.empty(len(vertices), np.int64)
+    key[order] = np.cumsum(start) - 1
+    return key
+
+
+def _hash(bits: np.ndarray) -> np.ndarray:
+    """(n,) uint64 mix of the (n, c) int32 rows (a multiply and xor-shift per column, as splitmix64)."""
+    h = np.zeros(len(bits), np.uint64)
+    for column in bits.T:
+        h = (h ^ column.astype(np.uint32).astype(np.uint64)) * np.uint64(0x9E3779B97F4A7C15)
+        h ^= h >> np.uint64(31)
+    return h
+
+
+def _runs(key: np.ndarray, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """An ``order`` of the rows in which equal rows are adjacent, and ``start`` marking where each
+    run of equal rows begins in it. Sorts the uint64 ``key`` (equal rows have equal keys); if two
+    different rows share a key (a hash collision) it sorts the rows themselves, column 0 first
+    (for 3M rows of a vertex and a normal: 0.4 s for the key's argsort, 2.9 s for the lexsort)."""
+    order = np.argsort(key, kind="stable")
+    k, r = key[order], rows[order]
+    same = k[1:] == k[:-1]
+    if np.any(same & np.any(r[1:] != r[:-1], axis=1)):
+        order = np.lexsort(rows.T[::-1])
+        r = rows[order]
+        same = np.all(r[1:] == r[:-1], axis=1)
+    return order, np.r_[True, ~same]
+
+
+def _sums(key: np.ndarray, values: np.ndarray, count: int) -> np.ndarray:
+    """(count, 3) float64: the rows of ``values`` summed per ``key``, in their order."""
+    return np.stack([np.bincount(key, weights=values[:, i], minlength=count) for i in range(3)], axis=1)
+
+
+def _unit(n: np.ndarray) -> np.ndarray:
+    """Rows scaled to unit length; zero rows stay zero."""
+    length = np.linalg.norm(n, axis=1, keepdims=True)
+    return np.where(length > 0, n / np.where(length > 0, length, 1), 0.0)
+
+
+#: Face pairs compared at once by ``_pair_sums``: about 130 MB of temporaries.
+_PAIR_CHUNK = 1 << 20
+
+
+def _pair_sums(corners: np.ndarray, face: np.ndarray, position: np.ndarray, face_n: np.ndarray,
+               unit_f: np.ndarray, flat: np.ndarray, cos_t: float) -> np.ndarray:
+    """(len(corners), 3): for each corner (sorted by position), the sum of ``face_n`` over the
+    corners at its position whose face normal has a cosine >= ``cos_t`` with its own face's
+    (zero-area faces pass every test), summed in corner order so that corners comparing equal
+    to the same faces get bit-identical sums."""
+    start = np.flatnonzero(np.r_[True, position[1:] != position[:-1]])
+    count = np.diff(np.r_[start, len(position)])
+    group = np.repeat(np.arange(len(start)), count)
+    m = count[group]  # each corner is compared with the m corners at its position
+    ends = np.cumsum(m)
+    out = np.zeros((len(corners), 3))
+    lo = 0
+    while lo < len(corners):
+        # Whole corners per chunk (at least one), so each corner's sum runs in one bincount.
+        hi = max(int(np.searchsorted(ends, (ends[lo - 1] if lo else 0) + _PAIR_CHUNK, "right")), lo + 1)
+        mi = m[lo:hi]
+        i = np.repeat(np.arange(lo, hi), mi)
+        offset = np.arange(len(i)) - np.repeat(np.cumsum(mi) - mi, mi)
+        j = start[group[i]] + offset
+        fi, fj = face[i], face[j]
+        ok = np.einsum("ij,ij->i", unit_f[fi], unit_f[fj]) >= cos_t
+        ok |= flat[fi] | flat[fj]
+        out[lo:hi] = _sums(i[ok] - lo, face_n[fj[ok]], hi - lo)
+        lo = hi
+    return out
 
 
 def _per_vertex(name: str, value: object | None, vertices: np.ndarray, columns: int, *,
