@@ -13,6 +13,7 @@ from .batch import View, orbit_cameras, render_many, render_view, turntable
 from .camera import Camera
 from .defaults import add_default_rig, default_scene, frame_camera
 from .light import AmbientLight, DirectionalLight, PointLight, SpotLight
+from .loading import load
 from .material import PRESETS, Material, brdf
 from .mesh import Mesh, load_obj
 from .render import LAYOUTS, OUTPUTS, PRECISIONS, SAMPLERS, TERMS, Frame, explain, render
@@ -56,6 +57,7 @@ __all__ = [
     "default_scene",
     "explain",
     "frame_camera",
+    "load",
     "load_obj",
     "load_scene",
     "orbit_cameras",

@@ -102,6 +102,31 @@ class Scene:
     def background(self, value: object) -> None:
         self._background = rgb("background", value, nonnegative=False)
 
+    @classmethod
+    def from_trimesh(cls, trimesh_scene_or_mesh: object) -> Scene:
+        """A scene of the triangle geometry of a ``trimesh.Scene`` (or one ``trimesh.Trimesh``).
+
+        Every scene-graph node with geometry becomes an instance with the node's world transform,
+        in ``graph.nodes_geometry`` order; a geometry used by several nodes is one :class:`Mesh`
+        (stored once). Meshes go through :meth:`Mesh.from_trimesh` (uvs, vertex colours; vertex
+        normals only when the file or the caller gave them, else flat shading). Materials:
+        ``SimpleMaterial`` ambient, diffuse, specular and glossiness (shininess), its image as a
+        diffuse :class:`Texture` times the diffuse colour; ``PBRMaterial`` base colour (factor
+        times ``baseColorTexture``) as diffuse and 0.1 x it as ambient, and its emissive factor
+        and texture; metallic, roughness and other maps are not read. 8-bit colour codes are
+        ``code / 255``; images are sRGB. A geometry without a material gets ``Material()``.
+
+        Points and paths are skipped with a warning naming them; ValueError if nothing is left.
+        The scene has no lights (trimesh's are not read): add some, or
+        ``pt.add_default_rig(scene, camera)``; :func:`phongtrace.load` adds that rig.
+        """
+        # loading builds on Scene (and defaults, which imports this module): imported when called.
+        from .loading import add_trimesh
+
+        scene = cls()
+        add_trimesh(scene, trimesh_scene_or_mesh, "trimesh_scene_or_mesh")
+        return scene
+
     def add_mesh(self, mesh: Mesh, material: Material | None = None, transform: object = None) -> int:
         """Places ``mesh`` in the world by the 4x4 affine ``transform`` (object -> world, acting
         on column vectors); returns the instance id reported in ``frame.instance_id``."""
