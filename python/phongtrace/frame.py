@@ -110,7 +110,8 @@ class Frame:
         save_npy(self, path, output)
 
     def save_exr(self, path: str | os.PathLike) -> None:
-        """Writes colour, depth and normal as float32 OpenEXR channels (needs the ``exr`` extra)."""
+        """Writes the float outputs as float32 OpenEXR channels, alpha as ``A`` and planar depth as
+        ``Z`` (see :func:`save_exr`; needs the ``exr`` extra)."""
         save_exr(self, path)
 
     def __getitem__(self, name: str) -> np.ndarray:
@@ -174,26 +175,47 @@ def save_npy(frame: Frame, path: str | os.PathLike, output: str = "color") -> No
     np.save(os.fspath(path), value)
 
 
+#: The vector outputs besides colour: EXR layer name and component names.
+_EXR_LAYERS = (("normal", "N", "XYZ"), ("position", "P", "XYZ"), ("albedo", "albedo", "RGB"), ("uv", "uv", "UV"))
+
+
 def save_exr(frame: Frame, path: str | os.PathLike) -> None:
     """Writes the float outputs to an OpenEXR file (32-bit float channels, ZIP compression).
 
-    Channels: ``R G B`` (linear colour), ``Z`` (depth, ``inf`` on a miss) and ``N.X N.Y N.Z``
-    (normal), for the outputs the frame holds. Needs the ``openexr`` package (extra ``exr``).
+    Channels, for the outputs the frame holds: ``R G B`` (linear colour), ``A`` (alpha),
+    ``Z`` (the planar ``depth_z`` when the frame has it, else the ray distance ``depth``; ``inf``
+    on a miss), ``depth`` (the ray distance, when ``Z`` is ``depth_z``), ``N.X N.Y N.Z``
+    (normal), ``P.X P.Y P.Z`` (position), ``albedo.R albedo.G albedo.B``, ``uv.U uv.V``, and
+    ``<term>.R <term>.G <term>.B`` per term (``light:0`` as ``light_0``). The integer outputs
+    (ids, ``sample_count``) are not written: save them with :meth:`Frame.save_npz`. Needs the
+    ``openexr`` package (extra ``exr``).
     """
     try:
         import OpenEXR
     except ImportError as exc:
         raise ImportError("save_exr needs the openexr package: pip install 'phongtrace[exr]'") from exc
+
+    def f32(a: np.ndarray) -> np.ndarray:
+        return np.ascontiguousarray(a, dtype=np.float32)
+
     channels: dict[str, np.ndarray] = {}
     if frame.color is not None:
-        channels["RGB"] = np.ascontiguousarray(frame.color, dtype=np.float32)
-    if frame.depth is not None:
-        channels["Z"] = np.ascontiguousarray(frame.depth, dtype=np.float32)
-    if frame.normal is not None:
-        for i, axis in enumerate("XYZ"):
-            channels[f"N.{axis}"] = np.ascontiguousarray(frame.normal[..., i], dtype=np.float32)
+        channels["RGB"] = f32(frame.color)
+    if frame.alpha is not None:
+        channels["A"] = f32(frame.alpha)
+    if frame.depth_z is not None:
+        channels["Z"] = f32(frame.depth_z)
+        if frame.depth is not None:
+            channels["depth"] = f32(frame.depth)
+    elif frame.depth is not None:
+        channels["Z"] = f32(frame.depth)
+    layers = [(getattr(frame, output), layer, components) for output, layer, components in _EXR_LAYERS]
+    layers += [(value, name.replace(":", "_"), "RGB") for name, value in getattr(frame, "terms", {}).items()]
+    for value, layer, components in layers:
+        for i, component in enumerate(components if value is not None else ""):
+            channels[f"{layer}.{component}"] = f32(value[..., i])
     if not channels:
-        raise ValueError("this frame has no float output (color, depth or normal) to write")
+        raise ValueError("this frame has no float output (color, alpha, depth, normal...) to write")
     header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage}
     with OpenEXR.File(header, channels) as f:
         f.write(os.fspath(path))
