@@ -73,14 +73,14 @@ fn load_bench() -> Bench {
 fn describe(bench: &Bench) -> RenderSpec {
     let spec = &bench.spec;
     let c = &spec["camera"];
-    let camera = CameraSpec {
-        eye: arr3(&c["eye"]),
-        target: arr3(&c["look_at"]),
-        up: arr3(&c["up"]),
-        fov_deg: c["vfov_deg"].as_f64().unwrap(),
-        width: c["width"].as_u64().unwrap() as u32,
-        height: c["height"].as_u64().unwrap() as u32,
-    };
+    let camera = CameraSpec::look_at(
+        arr3(&c["eye"]),
+        arr3(&c["look_at"]),
+        arr3(&c["up"]),
+        c["vfov_deg"].as_f64().unwrap(),
+        c["width"].as_u64().unwrap() as u32,
+        c["height"].as_u64().unwrap() as u32,
+    );
     let light = |kind, intensity| LightSpec {
         kind,
         intensity,

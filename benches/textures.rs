@@ -72,14 +72,14 @@ fn benches(c: &mut Criterion) {
         cast_shadows: false,
     };
     let spec = RenderSpec {
-        camera: CameraSpec {
-            eye: [2.3, 1.1, -2.6],
-            target: [0.0, 0.0, 0.1],
-            up: [0.0, 1.0, 0.0],
-            fov_deg: 30.0,
-            width: 1920,
-            height: 1080,
-        },
+        camera: CameraSpec::look_at(
+            [2.3, 1.1, -2.6],
+            [0.0, 0.0, 0.1],
+            [0.0, 1.0, 0.0],
+            30.0,
+            1920,
+            1080,
+        ),
         lights: vec![
             light(LightKind::Ambient, [0.15; 3]),
             light(

@@ -123,12 +123,17 @@ def test_empty_scene_renders_background():
     assert np.all(np.isinf(f.depth)) and np.all(f.instance_id == -1)
 
 
-def test_a_camera_float32_cannot_place_beside_far_geometry_is_refused_with_the_reason():
+def test_a_camera_beside_far_geometry_keeps_the_direction_float32_cannot_place():
+    # Eye and target 1e-9 apart are one float32 point in render space beside geometry 1e6
+    # away; the camera's axes come from the world-space description, so the view is exact.
     scene = pt.Scene()
-    scene.add_mesh(quad(), transform=np.diag([1.0, 1.0, 1.0, 1.0]) + np.eye(4, k=3) * 1e6)
-    camera = pt.Camera(eye=(1e-9, 0, 0), target=(0, 0, 0), width=4, height=4)
-    with pytest.raises(ValueError, match="eye must be farther from target: they are 1.000e-9 apart, but float32"):
-        pt.render(scene, camera)
+    scene.add_mesh(pt.Mesh([[1e6, -1, -1], [1e6, 1, -1], [1e6, 1, 1], [1e6, -1, 1]], [[0, 1, 2], [0, 2, 3]]))
+    toward = pt.render(scene, pt.Camera(eye=(0, 0, 0), target=(1e-9, 0, 0), fov=1e-5, width=4, height=4),
+                       outputs=["depth"])
+    np.testing.assert_allclose(toward.depth, 1e6, rtol=1e-6)
+    away = pt.render(scene, pt.Camera(eye=(1e-9, 0, 0), target=(0, 0, 0), fov=1e-5, width=4, height=4),
+                     outputs=["depth"])
+    assert np.isinf(away.depth).all()
 
 
 def test_values_of_the_wrong_type_at_the_native_boundary_raise_type_error():
@@ -139,6 +144,7 @@ def test_values_of_the_wrong_type_at_the_native_boundary_raise_type_error():
     scene.add_mesh(quad())
     args = _native_args(scene, pt.Camera(width=4, height=4), 1, ["color"], 0, 1, None)
     with pytest.raises(TypeError, match="camera"):
-        scene._native.render({**args, "camera": types.SimpleNamespace(**{**vars(args["camera"]), "fov": "wide"})})
+        wide = types.SimpleNamespace(**{**vars(args["camera"]), "_projection": ("fov", ["wide"])})
+        scene._native.render({**args, "camera": wide})
     with pytest.raises(ValueError, match='light: unknown kind "laser"'):
         scene._native.render({**args, "lights": [types.SimpleNamespace(_kind="laser", intensity=(1, 1, 1))]})

@@ -10,7 +10,7 @@ from importlib.metadata import PackageNotFoundError, version
 
 from .accuracy import ACCURACY_SETTINGS, AccuracyReport, Setting, accuracy_report
 from .batch import View, orbit_cameras, render_many, render_view, turntable
-from .camera import Camera
+from .camera import Camera, OrthographicCamera
 from .defaults import add_default_rig, default_scene, frame_camera
 from .light import AmbientLight, DirectionalLight, PointLight, SpotLight
 from .loading import load
@@ -43,6 +43,7 @@ __all__ = [
     "Frame",
     "Material",
     "Mesh",
+    "OrthographicCamera",
     "PointLight",
     "Scene",
     "SceneFile",

@@ -14,7 +14,7 @@ from typing import Any, Protocol, TypedDict, final
 import numpy as np
 import numpy.typing as npt
 
-__all__ = ["MAX_DEPTH", "MAX_SPP", "OUTPUTS", "Image", "Mesh", "Scene", "Texture", "brdf", "load_obj"]
+__all__ = ["MAX_DEPTH", "MAX_SPP", "OUTPUTS", "Image", "Mesh", "Scene", "Texture", "brdf", "camera_frame", "load_obj"]
 
 _Rgb = tuple[float, float, float]
 
@@ -24,11 +24,11 @@ class _Camera(Protocol):
     @property
     def eye(self) -> _Rgb: ...
     @property
-    def target(self) -> _Rgb: ...
+    def _orientation(self) -> tuple[str, Sequence[float]]:
+        """``("look_at", target + up)`` or ``("axes", right + down + forward)``."""
     @property
-    def up(self) -> _Rgb: ...
-    @property
-    def fov(self) -> float: ...
+    def _projection(self) -> tuple[str, Sequence[float]]:
+        """``("fov", [fov])``, ``("intrinsics", [fx, fy, cx, cy])`` or ``("orthographic", [view_height])``."""
     @property
     def width(self) -> int: ...
     @property
@@ -239,6 +239,12 @@ def load_obj(path: str | PathLike[str]) -> tuple[list[_Loaded], list[str]]:
     values clamped into range and its ``map_*`` lines described, not read. OSError for a file
     that cannot be read, ValueError naming the file and line for a malformed one.
     """
+
+def camera_frame(
+    camera: _Camera,
+) -> tuple[tuple[float, float, float, float] | None, tuple[tuple[float, float, float], ...]]:
+    """A camera's intrinsics ``(fx, fy, cx, cy)`` (None when orthographic) and its OpenCV axes
+    ``(right, down, forward)`` in world space, as the core computes them."""
 
 def brdf(
     material: _Material,

@@ -161,8 +161,7 @@ def translated(scene: Scene, camera: Camera, offset: float) -> tuple[Scene, Came
         if hasattr(light, "position") and not isinstance(light, DirectionalLight):
             light = dataclasses.replace(light, position=tuple(np.add(light.position, shift)))
         moved.add_light(light)
-    cam = dataclasses.replace(camera, eye=tuple(np.add(camera.eye, shift)), target=tuple(np.add(camera.target, shift)))
-    return moved, cam
+    return moved, camera.translated(shift)
 
 
 def filtered(scene: Scene, filter: str) -> Scene:

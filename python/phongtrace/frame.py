@@ -17,8 +17,8 @@ if TYPE_CHECKING:
     from PIL import Image
 
 #: The outputs a Frame holds as attributes (the terms are in ``Frame.terms``).
-_FIXED = ("color", "depth", "depth_z", "position", "normal", "uv", "albedo", "alpha", "instance_id", "primitive_id",
-          "sample_count")
+_FIXED = ("color", "depth", "depth_z", "position", "normal", "normal_camera", "uv", "albedo", "alpha", "instance_id",
+          "primitive_id", "sample_count")
 
 
 def _srgb_encode(linear: np.ndarray) -> np.ndarray:
@@ -64,6 +64,7 @@ class Frame:
         self.depth_z: np.ndarray | None = arrays.get("depth_z")
         self.position: np.ndarray | None = arrays.get("position")
         self.normal: np.ndarray | None = arrays.get("normal")
+        self.normal_camera: np.ndarray | None = arrays.get("normal_camera")
         self.alpha: np.ndarray | None = arrays.get("alpha")
         self.uv: np.ndarray | None = arrays.get("uv")
         self.albedo: np.ndarray | None = arrays.get("albedo")

@@ -13,8 +13,11 @@ from .camera import Camera
 from .frame import Frame
 from .scene import Scene
 
+#: Outputs made from a core output after the render, each with the one it needs: the shading
+#: normal rotated into the camera frame (in the camera's convention; zeros stay zeros on a miss).
+_DERIVED = {"normal_camera": "normal"}
 #: Output names ``render`` accepts, besides ``"light:<index>"`` (one light's contribution).
-OUTPUTS = tuple(_core.OUTPUTS)
+OUTPUTS = (*_core.OUTPUTS, *_DERIVED)
 #: The most worker threads a render accepts.
 MAX_THREADS = 1024
 #: How ``render(layout=...)`` traces camera rays: packets over a binary BVH, or single rays over
@@ -77,7 +80,20 @@ def render(
     with _rendering(scene):
         args = _native_args(scene, camera, spp, outputs, seed, max_depth, threads, sampler, tolerance, precision,
                             layout)
-        return Frame(scene._native.render(args, progress=_progress(progress)))
+        arrays = scene._native.render(args, progress=_progress(progress))
+    return Frame(_derive(arrays, args["asked"], camera))
+
+
+def _derive(arrays: dict, asked: list[str], camera: Camera) -> dict:
+    """Adds the derived outputs asked for to a native render's arrays, and drops what the core
+    computed only for them."""
+    if "normal_camera" in asked:
+        rotation = camera.world_from_camera[:3, :3]
+        normal = arrays["normal"]
+        arrays["normal_camera"] = (normal.astype(np.float64) @ rotation).astype(normal.dtype)
+        if "normal" not in asked:
+            del arrays["normal"]
+    return arrays
 
 
 def _rendering(scene: object) -> AbstractContextManager[None]:
@@ -138,12 +154,15 @@ def _native_args(scene: object, camera: object, spp: object, outputs: object, se
             raise ValueError(f"tolerance must be >= 0, got {tolerance}")
         if spp < 2:
             raise ValueError(f"tolerance needs a sample budget spp >= 2 to adapt, got spp={spp}")
+    native = [n for n in names if n not in _DERIVED]
+    native += [need for n, need in _DERIVED.items() if n in names and need not in native]
     return {
         "camera": camera,
         "lights": list(scene.lights),
         "materials": list(scene._materials),
         "background": scene.background,
-        "outputs": names,
+        "outputs": native,
+        "asked": names,
         "spp": spp,
         "seed": seed % (1 << 64),
         "sampler": sampler,

@@ -28,7 +28,7 @@ from typing import Any, Callable, NoReturn
 
 import numpy as np
 
-from .camera import Camera
+from .camera import Camera, OrthographicCamera
 from .defaults import frame_camera
 from .light import AmbientLight, DirectionalLight, PointLight, SpotLight
 from .material import TEXTURABLE, Material
@@ -51,7 +51,10 @@ _LIGHTS: dict[str, type] = {
 }
 # Read from the classes, so a field added to Material or a light is read and written too.
 _MATERIAL_KEYS = tuple(f.name for f in fields(Material))
+#: The keys of each form of a ``camera`` entry: look-at, intrinsics with a pose, orthographic.
 _CAMERA_KEYS = ("eye", "target", "up", "fov", "width", "height")
+_INTRINSICS_KEYS = ("K", "pose", "convention", "width", "height")
+_ORTHOGRAPHIC_KEYS = ("eye", "target", "up", "view_height", "width", "height")
 #: The options of a texture entry besides its path, with the values a written file leaves out.
 _TEXTURE_DEFAULTS: dict[str, Any] = {"color_space": "srgb", "wrap": "repeat", "filter": "bilinear",
                                      "scale": (1.0, 1.0, 1.0), "uv_scale": (1.0, 1.0), "uv_offset": (0.0, 0.0)}
@@ -144,6 +147,41 @@ class _Reader:
         return value
 
 
+def _camera(r: _Reader, entry: object, key: str) -> Camera:
+    """A ``camera`` entry: ``{"eye", "target", "up", "fov", "width", "height"}``,
+    ``{"K", "pose", "convention", "width", "height"}`` or ``{"type": "orthographic", "eye",
+    "target", "up", "view_height", "width", "height"}``."""
+    if not isinstance(entry, dict):
+        r.fail(key, f"must be an object {{...}}, got {_json_type(entry)}")
+    kind = entry.get("type", "perspective")
+    values = {k: v for k, v in entry.items() if k != "type"}
+    if kind == "orthographic":
+        r.table(entry, key, ("type", *_ORTHOGRAPHIC_KEYS), required=("view_height",))
+        return r.build(key, OrthographicCamera, **values)
+    if kind != "perspective":
+        r.fail(f"{key}.type", f"must be 'perspective' (the default) or 'orthographic', got {kind!r}")
+    if "K" in entry:
+        r.table(entry, key, ("type", *_INTRINSICS_KEYS), required=("K", "width", "height"))
+        return r.build(key, Camera.from_intrinsics, **values)
+    r.table(entry, key, ("type", *_CAMERA_KEYS))
+    return r.build(key, Camera, **values)
+
+
+def load_camera(path: str | os.PathLike) -> Camera:
+    """Reads a camera from a JSON file: a ``camera`` entry of a scene file (any of its three
+    forms, e.g. ``{"K": [[...]], "pose": [[...]], "width": 640, "height": 480}``), alone or as
+    the ``camera`` key of a scene file. Errors name the file and the key, as :func:`load_scene`."""
+    path = Path(os.fspath(path))
+    r = _Reader(path)
+    try:
+        doc = json.loads(path.read_text(encoding="utf-8"))
+    except (UnicodeDecodeError, json.JSONDecodeError, RecursionError) as exc:
+        raise ValueError(f"{r.name}: not a camera file: not valid JSON ({exc})") from None
+    if isinstance(doc, dict) and "camera" in doc:
+        return _camera(r, doc["camera"], "camera")
+    return _camera(r, doc, "(top level)")
+
+
 def _json_type(value: object) -> str:
     names = {dict: "an object", list: "an array", str: "a string", bool: "a boolean", type(None): "null"}
     return names.get(type(value), "a number" if isinstance(value, (int, float)) else type(value).__name__)
@@ -211,8 +249,7 @@ def load_scene(path: str | os.PathLike) -> SceneFile:
     spp = r.integer(options.get("spp", 1), "render.spp", 1)
     seed = r.integer(options.get("seed", 0), "render.seed", 0)
     if "camera" in doc:
-        cam = r.table(doc["camera"], "camera", _CAMERA_KEYS)
-        camera = r.build("camera", Camera, **cam)
+        camera = _camera(r, doc["camera"], "camera")
     elif scene.triangle_count:
         camera = frame_camera(scene, 640, 480)
     else:
@@ -503,7 +540,13 @@ def _mesh_entry(mesh: Mesh, spec: dict, folder: Path) -> dict:
 
 
 def _camera_entry(camera: Camera) -> dict:
-    values = {k: getattr(camera, k) for k in _CAMERA_KEYS}
+    if isinstance(camera, OrthographicCamera):
+        values = {"type": "orthographic", **{k: getattr(camera, k) for k in _ORTHOGRAPHIC_KEYS}}
+    elif camera._intrinsics is not None:
+        values = {"K": camera.K.tolist(), "pose": camera.world_from_camera.tolist(), "convention": camera.convention,
+                  "width": camera.width, "height": camera.height}
+    else:
+        values = {k: getattr(camera, k) for k in _CAMERA_KEYS}
     return {k: list(v) if isinstance(v, tuple) else v for k, v in values.items()}
 
 

@@ -217,6 +217,11 @@ impl Bvh {
             && Self::box_may_hit_frustum(self.cwbvh.total_aabb, origin, corners, forward)
     }
 
+    /// The bounds of everything in the tree, if anything is.
+    pub fn bounds(&self) -> Option<Aabb> {
+        (!self.cwbvh.nodes.is_empty()).then_some(self.cwbvh.total_aabb)
+    }
+
     /// `may_hit_frustum` for any box `b`.
     pub fn box_may_hit_frustum(
         b: Aabb,
@@ -244,6 +249,35 @@ impl Bvh {
             box_corners
                 .iter()
                 .all(|p| n.dot(*p) < -1e-6 * len * p.length())
+        })
+    }
+
+    /// `box_may_hit_frustum` for parallel rays: false when no ray with `direction` starting in
+    /// the quadrilateral of `origins` (in order around it) can hit anything in box `b`: the box
+    /// lies wholly outside one side of the prism they sweep, or behind the quadrilateral's
+    /// plane (normal to `direction`). Conservative, with the same margin.
+    pub fn box_may_hit_prism(b: Aabb, origins: [Vec3A; 4], direction: Vec3A) -> bool {
+        let box_corners = [0, 1, 2, 3, 4, 5, 6, 7].map(|i| {
+            Vec3A::new(
+                if i & 1 == 0 { b.min.x } else { b.max.x },
+                if i & 2 == 0 { b.min.y } else { b.max.y },
+                if i & 4 == 0 { b.min.z } else { b.max.z },
+            )
+        });
+        let centre = origins.iter().fold(Vec3A::ZERO, |a, &c| a + c) * 0.25;
+        let mut planes = [(direction, origins[0]); 5];
+        for i in 0..4 {
+            let (a, b) = (origins[i], origins[(i + 1) % 4]);
+            let n = (b - a).cross(direction);
+            planes[i] = (if n.dot(centre - a) < 0.0 { -n } else { n }, a);
+        }
+        // As the pyramid's test, with the margin also covering the rounding of the origins.
+        !planes.iter().any(|&(n, at)| {
+            let len = n.length();
+            box_corners.iter().all(|p| {
+                let d = *p - at;
+                n.dot(d) < -1e-6 * len * (d.length() + at.length())
+            })
         })
     }
 

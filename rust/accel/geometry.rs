@@ -331,6 +331,17 @@ impl Geometry {
             })
     }
 
+    /// True when anything can be hit by rays along `direction` from the quadrilateral of
+    /// `origins` (see `Bvh::box_may_hit_prism`), over the whole scene's bounds. Conservative.
+    pub fn may_hit_prism(&self, origins: [Vec3A; 4], direction: Vec3A) -> bool {
+        let hit = |b| Bvh::box_may_hit_prism(b, origins, direction);
+        self.bvh.bounds().is_some_and(hit)
+            || self
+                .instanced
+                .as_ref()
+                .is_some_and(|i| i.bounds().is_some_and(hit))
+    }
+
     /// World position of the render-space origin (the centre of the geometry's bounds).
     pub fn origin(&self) -> DVec3 {
         self.origin

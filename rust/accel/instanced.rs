@@ -333,14 +333,14 @@ mod tests {
         )
         .unwrap();
         let spec = RenderSpec {
-            camera: CameraSpec {
-                eye: eye.to_array(),
-                target: target.to_array(),
-                up: [0.0, 1.0, 0.0],
-                fov_deg: 40.0,
-                width: 96,
-                height: 72,
-            },
+            camera: CameraSpec::look_at(
+                eye.to_array(),
+                target.to_array(),
+                [0.0, 1.0, 0.0],
+                40.0,
+                96,
+                72,
+            ),
             lights,
             materials: materials.to_vec(),
             options: Options {

@@ -2,7 +2,7 @@
 //!
 //! The fast path stores triangles, lights and materials in f32; this mode measures what that
 //! costs in accuracy (`pt.accuracy_report`). `geometry.rs` holds the f64 triangles and BVH;
-//! this file the f64 plan (camera `Pinhole`, lights and materials as the user gave them, placed
+//! this file the f64 plan (camera `ImagePlane`, lights and materials as the user gave them, placed
 //! by `scene::place::place_f64`) and the render loop: rows in parallel, the fast path's sample
 //! positions, and shading by the one model, `shade::model` over f64, with its f64 guards. The
 //! two paths differ only by rounding. Per-term outputs and adaptive sampling are not part of
@@ -18,7 +18,7 @@ use crate::num::real::{Vector, V3};
 use crate::render::plan::Outputs;
 use crate::render::sample::{self, Sampler};
 use crate::render::Progress;
-use crate::scene::camera::{plane_point, Pinhole};
+use crate::scene::camera::ImagePlane;
 use crate::shade::model::{self, Coefficients, Occluder, Reach, ShadingPoint};
 use crate::shade::point::Surface;
 use crate::shade::varying::{self, At, Resolved, Varying};
@@ -90,7 +90,7 @@ pub struct PrecisePlan {
     /// Requested outputs (no per-term outputs).
     pub outputs: Outputs,
     /// The camera in render space (the fast path's basis, unrounded).
-    pub camera: Pinhole,
+    pub camera: ImagePlane,
     /// Samples per pixel, their placement and seed.
     pub spp: u32,
     /// Sample placement.
@@ -105,8 +105,8 @@ pub struct PrecisePlan {
     pub materials: Vec<MaterialF64>,
     /// What varies over each instance's surface (the fast path's `Plan::varying`).
     pub varying: Vec<Option<Varying>>,
-    /// A camera sample's ray-cone spread (`Plan::spread`).
-    pub spread: f64,
+    /// A camera sample's ray cone (`Plan::cone`).
+    pub cone: (f64, f64),
     /// World position of render space's origin and the render-space length of a world unit.
     pub world: (DVec3, f64),
     /// Background colour.
@@ -313,7 +313,7 @@ impl Shader<'_> {
     ) -> (DVec3, Surface<V3<f64>>) {
         let s = self.geometry.surface(ray, hit);
         let plan = self.plan;
-        let width = cone + plan.spread * hit.t;
+        let width = cone + plan.cone.1 * hit.t;
         let m = &self.material(&s, ray, hit, width);
         let c = Coefficients {
             diffuse: m.diffuse.into(),
@@ -393,14 +393,15 @@ pub fn render(
     };
     let aux = o.any_auxiliary();
     let c = &plan.camera;
-    let ray = |x: f64, y: f64| Ray64 {
-        origin: c.eye,
-        dir: plane_point::<f64, V3<f64>>(c.top_left.into(), c.du.into(), c.dv.into(), x, y)
-            .normalize()
-            .into(),
-        tmax: f64::INFINITY,
+    let ray = |x: f64, y: f64| {
+        let (origin, dir) = c.ray(x, y);
+        Ray64 {
+            origin,
+            dir: V3::from(dir).normalize().into(),
+            tmax: f64::INFINITY,
+        }
     };
-    let forward = c.forward();
+    let forward = c.forward;
     let rows: Vec<[u64; 3]> = (0..h)
         .into_par_iter()
         .map(|row| {
@@ -421,7 +422,7 @@ pub fn render(
                         sum += match geometry.closest_hit(&r) {
                             Some(hit) => {
                                 hits += 1;
-                                shader.shade(&r, &hit, (0, 0.0), &mut counts).0
+                                shader.shade(&r, &hit, (0, plan.cone.0), &mut counts).0
                             }
                             None => plan.background,
                         };
@@ -437,7 +438,7 @@ pub fn render(
                     let r = ray(col as f64 + 0.5, row as f64 + 0.5);
                     auxes.push(geometry.closest_hit(&r).map(|hit| {
                         let s = geometry.surface(&r, &hit);
-                        let width = plan.spread * hit.t;
+                        let width = plan.cone.0 + plan.cone.1 * hit.t;
                         let mesh = &geometry.meshes[s.instance];
                         let uv = varying::uv_at(mesh, s.face, (hit.u, hit.v));
                         let albedo = shader.material(&s, &r, &hit, width).diffuse;

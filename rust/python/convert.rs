@@ -15,6 +15,7 @@ use crate::error::{Error, Result};
 use crate::python::texture::PyTexture;
 use crate::render::plan::{Options, Outputs};
 use crate::render::sample::Sampler;
+use crate::scene::camera::{Orientation, Projection};
 use crate::scene::material::{Maps, Material, SpecularModel};
 use crate::scene::place::{CameraSpec, LightKind, LightSpec, MaterialSpec, RenderSpec};
 use crate::scene::texture::Texture;
@@ -72,13 +73,16 @@ impl RgbArg {
     }
 }
 
-/// A `phongtrace.Camera`, read from its attributes.
+/// A `phongtrace.Camera` (or `OrthographicCamera`), read from its attributes: `_orientation`
+/// is `("look_at", target + up)` or `("axes", right + down + forward)`, `_projection` is
+/// `("fov", [fov])`, `("intrinsics", [fx, fy, cx, cy])` or `("orthographic", [view_height])`.
 #[derive(FromPyObject)]
 pub(crate) struct CameraArg {
     eye: Rgb,
-    target: Rgb,
-    up: Rgb,
-    fov: f64,
+    #[pyo3(attribute("_orientation"))]
+    orientation: (String, Vec<f64>),
+    #[pyo3(attribute("_projection"))]
+    projection: (String, Vec<f64>),
     width: u32,
     height: u32,
 }
@@ -151,16 +155,39 @@ pub(crate) struct Request {
     pub f64: bool,
 }
 
-impl From<CameraArg> for CameraSpec {
-    fn from(c: CameraArg) -> Self {
-        CameraSpec {
+impl TryFrom<CameraArg> for CameraSpec {
+    type Error = Error;
+
+    fn try_from(c: CameraArg) -> Result<Self> {
+        let bad = |what: &str, got: &(String, Vec<f64>)| {
+            Error::value("camera", format!("has an unknown {what} {got:?}"))
+        };
+        let v3 = |v: &[f64]| [v[0], v[1], v[2]];
+        let orientation = match (c.orientation.0.as_str(), c.orientation.1.as_slice()) {
+            ("look_at", v) if v.len() == 6 => Orientation::LookAt {
+                target: v3(v),
+                up: v3(&v[3..]),
+            },
+            ("axes", v) if v.len() == 9 => Orientation::Axes {
+                right: v3(v),
+                down: v3(&v[3..]),
+                forward: v3(&v[6..]),
+            },
+            _ => return Err(bad("orientation", &c.orientation)),
+        };
+        let projection = match (c.projection.0.as_str(), c.projection.1.as_slice()) {
+            ("fov", &[fov]) => Projection::Fov(fov),
+            ("intrinsics", &[fx, fy, cx, cy]) => Projection::Intrinsics { fx, fy, cx, cy },
+            ("orthographic", &[view_height]) => Projection::Orthographic { view_height },
+            _ => return Err(bad("projection", &c.projection)),
+        };
+        Ok(CameraSpec {
             eye: c.eye,
-            target: c.target,
-            up: c.up,
-            fov_deg: c.fov,
+            orientation,
+            projection,
             width: c.width,
             height: c.height,
-        }
+        })
     }
 }
 
@@ -363,7 +390,7 @@ impl TryFrom<RenderArgs> for Request {
         };
         Ok(Request {
             spec: RenderSpec {
-                camera: a.camera.into(),
+                camera: a.camera.try_into()?,
                 lights,
                 materials,
                 options,

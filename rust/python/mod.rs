@@ -27,7 +27,7 @@ use pyo3::prelude::*;
 
 use crate::error::Error;
 use crate::scene::material;
-use crate::scene::place::MaterialSpec;
+use crate::scene::place::{CameraSpec, MaterialSpec};
 
 pub(crate) use mesh::PyMesh;
 pub(crate) use scene::PyScene;
@@ -67,6 +67,16 @@ fn brdf<'py>(
     Ok(out.into_pyarray(py))
 }
 
+/// A camera's frame as the core computes it: its intrinsics `(fx, fy, cx, cy)` (`None` when
+/// orthographic) and its axes `(right, down, forward)` in world space, OpenCV's convention.
+#[pyfunction]
+#[allow(clippy::type_complexity)]
+fn camera_frame(camera: convert::CameraArg) -> PyResult<(Option<[f64; 4]>, [[f64; 3]; 3])> {
+    let spec = CameraSpec::try_from(camera)?;
+    let axes = spec.axes()?.map(|a| a.to_array());
+    Ok((spec.intrinsics()?, axes))
+}
+
 /// The native core of phongtrace.
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
@@ -76,6 +86,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyTexture>()?;
     m.add_function(wrap_pyfunction!(mesh::load_obj, m)?)?;
     m.add_function(wrap_pyfunction!(brdf, m)?)?;
+    m.add_function(wrap_pyfunction!(camera_frame, m)?)?;
     m.add("MAX_SPP", crate::render::plan::MAX_SPP)?;
     m.add("OUTPUTS", crate::render::plan::Outputs::NAMES.to_vec())?;
     m.add("MAX_DEPTH", crate::render::plan::MAX_DEPTH)?;

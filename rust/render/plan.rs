@@ -290,9 +290,10 @@ pub struct Plan {
     /// What varies over each instance's surface (textures, vertex colours); `None` where
     /// nothing does. Empty when no instance varies.
     pub varying: Vec<Option<Varying>>,
-    /// Half-angle spread of a camera sample's ray cone, in radians per unit distance (the
-    /// pixel's angle, over `sqrt(spp)` above one sample): the footprint of trilinear filtering.
-    pub spread: f32,
+    /// A camera sample's ray cone, the footprint of trilinear filtering: its width at the
+    /// camera and its spread per unit distance (`Camera::pixel_cone`, over `sqrt(spp)` above
+    /// one sample); the width at distance `t` is `cone.0 + cone.1 t`.
+    pub cone: (f32, f32),
     /// Colour of rays that hit nothing.
     pub background: Vec3A,
     /// World length of one render-space unit (`1 / Geometry::scale`), for the depth output.
@@ -410,7 +411,7 @@ impl Plan {
             spots,
             materials,
             varying: Vec::new(),
-            spread: 0.0,
+            cone: (0.0, 0.0),
             background: Vec3A::new(
                 background[0] as f32,
                 background[1] as f32,

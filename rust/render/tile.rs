@@ -79,7 +79,8 @@ pub(crate) struct Tile {
 
 impl Tile {
     /// The tile whose left column is `x0` in `band`, with its visibility: the pyramid of its
-    /// outer pixel corners (every sample of every pixel is inside) against the geometry.
+    /// outer pixel corners (every sample of every pixel is inside; the prism of their origins
+    /// for an orthographic camera) against the geometry.
     /// `full` is the layout of a full-width tile and `forward` the view direction through the
     /// image centre, both made once per band.
     pub(crate) fn new(
@@ -100,16 +101,28 @@ impl Tile {
             } else {
                 Tile::layout(tw, band.rows)
             },
-            visible: geometry.may_hit_frustum(
-                camera.eye,
-                [
-                    camera.plane_point(xa, ya),
-                    camera.plane_point(xb, ya),
-                    camera.plane_point(xb, yb),
-                    camera.plane_point(xa, yb),
-                ],
-                forward,
-            ),
+            visible: if camera.shift().is_some() {
+                geometry.may_hit_prism(
+                    [
+                        camera.origin(xa, ya),
+                        camera.origin(xb, ya),
+                        camera.origin(xb, yb),
+                        camera.origin(xa, yb),
+                    ],
+                    camera.forward(),
+                )
+            } else {
+                geometry.may_hit_frustum(
+                    camera.eye,
+                    [
+                        camera.plane_point(xa, ya),
+                        camera.plane_point(xb, ya),
+                        camera.plane_point(xb, yb),
+                        camera.plane_point(xa, yb),
+                    ],
+                    forward,
+                )
+            },
         }
     }
 
@@ -254,8 +267,13 @@ pub(crate) fn run_pass<K: Kernel>(
                 buf.sample_terms.fill(Vec3A::ZERO);
             }
             let surf = if shade {
-                let (c, surf) =
-                    ctx.shade(&buf.rays[j], hit, (0, 0.0), &mut buf.sample_terms, counts);
+                let (c, surf) = ctx.shade(
+                    &buf.rays[j],
+                    hit,
+                    (0, plan.cone.0),
+                    &mut buf.sample_terms,
+                    counts,
+                );
                 color = c;
                 surf
             } else {
@@ -313,7 +331,7 @@ fn write_auxiliary<K: Kernel>(
             tri: &ctx.geometry.vertices(hit),
             bary: (hit.u, hit.v),
             dir: ray.direction,
-            width: plan.spread * hit.t,
+            width: plan.cone.0 + plan.cone.1 * hit.t,
         });
         band.albedo[3 * p..3 * p + 3].copy_from_slice(&m.diffuse.to_array());
     }
@@ -395,7 +413,7 @@ fn shade_batched<K: Kernel>(
                     tri,
                     bary: (hit.u, hit.v),
                     dir: ray.direction,
-                    width: plan.spread * hit.t,
+                    width: plan.cone.0 + plan.cone.1 * hit.t,
                 })
             });
             let m = varied.as_ref().unwrap_or(&plan.materials[instance]);
@@ -421,7 +439,7 @@ fn shade_batched<K: Kernel>(
                     tri: &geometry.vertices(hit),
                     bary: (hit.u, hit.v),
                     dir: ray.direction,
-                    width: plan.spread * hit.t,
+                    width: plan.cone.0 + plan.cone.1 * hit.t,
                 })
             });
             let m = varied.as_ref().unwrap_or(&plan.materials[surf.instance]);

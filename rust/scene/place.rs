@@ -19,27 +19,11 @@ use crate::accel::geometry::Geometry;
 use crate::error::{Error, Result};
 use crate::precise::{LightF64, MaterialF64, PrecisePlan};
 use crate::render::plan::{Options, Plan, SceneLight};
-use crate::scene::camera::{Camera, Pinhole};
+pub use crate::scene::camera::CameraSpec;
+use crate::scene::camera::{Camera, ImagePlane};
 use crate::scene::light::Light;
 use crate::scene::material::{Maps, Material, SpecularModel};
 use crate::shade::varying::Varying;
-
-/// A pinhole camera as described, in world space (`Camera::new`'s arguments).
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct CameraSpec {
-    /// Eye position.
-    pub eye: [f64; 3],
-    /// The point looked at.
-    pub target: [f64; 3],
-    /// Up direction (need not be unit or perpendicular to the view).
-    pub up: [f64; 3],
-    /// Vertical field of view in degrees.
-    pub fov_deg: f64,
-    /// Image width in pixels.
-    pub width: u32,
-    /// Image height in pixels.
-    pub height: u32,
-}
 
 /// What kind of light, with the world-space values only that kind has.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -261,8 +245,7 @@ impl RenderSpec {
     /// Checks the camera, the lights and the materials in world space, and that there is one
     /// material per instance of a scene of `instances`: the checks that need no geometry.
     pub fn validate(&self, instances: usize) -> Result<()> {
-        let c = &self.camera;
-        Camera::new(c.eye, c.target, c.up, c.fov_deg, c.width, c.height)?;
+        Camera::new(&self.camera)?;
         for light in &self.lights {
             light.light(None)?;
         }
@@ -307,25 +290,9 @@ impl RenderSpec {
 /// (lights placed, materials in f32, `depth_scale` set) that `render::render` takes.
 pub fn place(spec: &RenderSpec, geometry: &Geometry) -> Result<(Camera, Plan)> {
     spec.validate(geometry.instance_count())?;
-    let c = &spec.camera;
-    let at = |p: [f64; 3]| geometry.to_render_space(p);
-    // Render space is f32 centred on the geometry: a camera that is valid in world space but
-    // cannot be placed there (eye and target closer than f32 resolves at the geometry's size)
-    // is refused with the reason, not rendered as a degenerate image.
-    let camera =
-        Camera::new(at(c.eye), at(c.target), c.up, c.fov_deg, c.width, c.height).map_err(|e| {
-            let size = 1.0 / geometry.scale();
-            let gap = (DVec3::from_array(c.target) - DVec3::from_array(c.eye)).length();
-            Error::value(
-                "eye",
-                format!(
-                    "must be farther from target: they are {gap:.3e} apart, but float32 positions \
-                     beside geometry of radius ~{size:.3e} step by ~{:.1e}; move the camera back \
-                     or render the part of the scene near it ({e})",
-                    size * 1.2e-7
-                ),
-            )
-        })?;
+    // The camera's axes are the world's (render space only moves and scales), so only the
+    // eye and orthographic lengths are placed.
+    let camera = Camera::of(&image_plane(&spec.camera, geometry)?)?;
     let lights = spec
         .lights
         .iter()
@@ -359,9 +326,16 @@ pub fn place(spec: &RenderSpec, geometry: &Geometry) -> Result<(Camera, Plan)> {
     plan.depth_scale = (1.0 / geometry.scale()) as f32;
     plan.forward = camera.forward();
     plan.world = (geometry.origin(), geometry.scale());
-    // A sample's cone: the pixel's angle, shared among sqrt(spp) x sqrt(spp) samples.
-    plan.spread = (camera.pixel_spread() / f64::from(plan.spp).sqrt()) as f32;
+    // A sample's cone: the pixel's, shared among sqrt(spp) x sqrt(spp) samples.
+    let (width, spread) = camera.pixel_cone();
+    let share = f64::from(plan.spp).sqrt();
+    plan.cone = ((width / share) as f32, (spread / share) as f32);
     Ok((camera, plan))
+}
+
+/// The image plane of `camera` in the render space of `geometry`.
+fn image_plane(camera: &CameraSpec, geometry: &Geometry) -> Result<ImagePlane> {
+    ImagePlane::new(camera, |p| geometry.to_render_space(p), geometry.scale())
 }
 
 /// The double-precision twin of `place`: the `PrecisePlan` of `spec` over the render space of
@@ -370,17 +344,9 @@ pub fn place(spec: &RenderSpec, geometry: &Geometry) -> Result<(Camera, Plan)> {
 pub fn place_f64(spec: &RenderSpec, geometry: &Geometry) -> Result<(PrecisePlan, Plan)> {
     spec.validate_f64(geometry.instance_count())?;
     let (_, plan) = place(spec, geometry)?;
-    let c = &spec.camera;
     let d = DVec3::from_array;
-    // The camera of `place`, from the same render-space eye and target, kept in f64.
-    let camera = Pinhole::new(
-        geometry.to_render_space(c.eye),
-        geometry.to_render_space(c.target),
-        c.up,
-        c.fov_deg,
-        c.width,
-        c.height,
-    )?;
+    // The camera of `place`, kept in f64.
+    let camera = image_plane(&spec.camera, geometry)?;
     let precise = PrecisePlan {
         outputs: plan.outputs.clone(),
         camera,
@@ -397,7 +363,7 @@ pub fn place_f64(spec: &RenderSpec, geometry: &Geometry) -> Result<(PrecisePlan,
         varying: plan.varying.clone(),
         world: (geometry.origin(), geometry.scale()),
         // The fast path's cone, so both resolve the same mip levels.
-        spread: f64::from(plan.spread),
+        cone: (f64::from(plan.cone.0), f64::from(plan.cone.1)),
         background: d(spec.options.background),
     };
     Ok((precise, plan))
@@ -433,14 +399,14 @@ mod tests {
     fn spec_at(centre: DVec3) -> RenderSpec {
         let p = |v: DVec3| (centre + v).to_array();
         RenderSpec {
-            camera: CameraSpec {
-                eye: p(DVec3::new(0.0, 0.0, 5.0)),
-                target: p(DVec3::ZERO),
-                up: [0.0, 1.0, 0.0],
-                fov_deg: 30.0,
-                width: 9,
-                height: 9,
-            },
+            camera: CameraSpec::look_at(
+                p(DVec3::new(0.0, 0.0, 5.0)),
+                p(DVec3::ZERO),
+                [0.0, 1.0, 0.0],
+                30.0,
+                9,
+                9,
+            ),
             lights: vec![
                 LightSpec {
                     kind: LightKind::Ambient,
@@ -517,19 +483,14 @@ mod tests {
     }
 
     #[test]
-    fn a_camera_that_float32_cannot_place_is_refused_with_the_reason() {
-        // Valid in world space, but beside a square 1e6 away its eye and target are one point.
+    fn a_camera_far_from_the_geometry_keeps_its_world_space_direction() {
+        // Beside a square 1e6 away, eye and target 1e-9 apart are one f32 point in render
+        // space; the direction is taken from the world-space description, so it is exact.
         let g = square_at(DVec3::new(1e6, 0.0, 0.0));
         let mut spec = spec_at(DVec3::ZERO);
-        spec.camera.eye = [1e-9, 0.0, 0.0];
-        spec.camera.target = [0.0; 3];
-        spec.validate(1).unwrap();
-        let message = place(&spec, &g).unwrap_err().to_string();
-        assert!(
-            message.starts_with("eye must be farther from target: they are 1.000e-9 apart")
-                && message.contains("float32 positions beside geometry of radius"),
-            "{message}"
-        );
+        spec.camera = CameraSpec::look_at([1e-9, 0.0, 0.0], [0.0; 3], [0.0, 1.0, 0.0], 30.0, 9, 9);
+        let (camera, _) = place(&spec, &g).unwrap();
+        assert_eq!(camera.forward(), Vec3A::NEG_X);
     }
 
     #[test]

@@ -175,7 +175,7 @@ impl<K: Kernel> Ctx<'_, K> {
     ) -> (Vec3A, Surface) {
         let s = surface(self.k, self.geometry, ray, hit);
         let plan = self.plan;
-        let width = cone + plan.spread * hit.t;
+        let width = cone + plan.cone.1 * hit.t;
         let varied = self.k.varying().then(|| {
             self.material(&HitOn {
                 instance: s.instance,

@@ -9,8 +9,9 @@
 //! its maps at uv (0, 0) (OpenGL's default texture coordinate).
 //!
 //! Trilinear filtering needs the pixel's footprint on the surface: a ray cone (Akenine-Moller
-//! et al., Ray Tracing Gems ch. 20, 2019), whose width at distance `t` is `spread * t` for a
-//! camera ray (and grows on along a mirror ray). In uv units its log2 is
+//! et al., Ray Tracing Gems ch. 20, 2019), whose width at distance `t` is `cone.0 + cone.1 t`
+//! for a camera ray (`Plan::cone`: `spread * t` for a perspective camera, a pixel for an
+//! orthographic one) and grows on along a mirror ray. In uv units its log2 is
 //! `0.5 log2(t_a / p_a) + log2(width) - log2|N_g . d|`, with `t_a` and `p_a` the doubled uv and
 //! render-space areas of the face; `Texture::sample` adds the texture's own size. All of it in
 //! f64, so the f32 kernels and the f64 reference resolve the same values.
