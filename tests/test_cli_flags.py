@@ -5,6 +5,7 @@ or one EXR, whose A and Z channels are alpha and depth_z) and their errors (exit
 from __future__ import annotations
 
 import dataclasses
+import json
 import subprocess
 import sys
 
@@ -310,3 +311,88 @@ def test_flags_that_do_not_fit_what_is_loaded_are_refused(capsys, tmp_path, sphe
     r = subprocess.run([sys.executable, "-m", "phongtrace", "render", "--eye", "1,2"], capture_output=True, text=True,
                        timeout=60)
     assert r.returncode == 2 and "argument --eye: expected three comma-separated numbers" in r.stderr
+
+
+def look_at_pose(eye, target, up=(0.0, 1.0, 0.0)) -> np.ndarray:
+    """world_from_camera of an OpenCV camera (x right, y down, z forward) at ``eye`` facing ``target``."""
+    eye, target, up = (np.asarray(v, float) for v in (eye, target, up))
+    forward = (target - eye) / np.linalg.norm(target - eye)
+    right = np.cross(forward, up)
+    right /= np.linalg.norm(right)
+    pose = np.eye(4)
+    pose[:3, :3] = np.column_stack([right, np.cross(forward, right), forward])
+    pose[:3, 3] = eye
+    return pose
+
+
+#: A 30-degree vertical field of view, principal point at the image centre (OpenCV pixel centres).
+FY = (H / 2) / np.tan(np.radians(30) / 2)
+K = [[FY, 0.0, W / 2 - 0.5], [0.0, FY, H / 2 - 0.5], [0.0, 0.0, 1.0]]
+
+
+def test_camera_file_renders_as_camera_from_intrinsics(tmp_path, sphere_obj):
+    pose = look_at_pose((3, 2, -4), (0, 0.2, 0))
+    (tmp_path / "cam.json").write_text(json.dumps({"K": K, "pose": pose.tolist(), "width": W, "height": H}))
+    got = run(tmp_path, str(sphere_obj), "--camera", str(tmp_path / "cam.json"), "--outputs", "color,depth")
+    scene, _ = cli_scene([(flat(icosphere(2)), pt.Material())])
+    want = pt.render(scene, pt.Camera.from_intrinsics(K, W, H, pose=pose), outputs=["color", "depth"])
+    assert np.array_equal(got["color"], want.color) and np.array_equal(got["depth"], want.depth)
+    # K and pose of the look-at camera there: the look-at camera's view.
+    look = pt.render(scene, pt.Camera(eye=(3, 2, -4), target=(0, 0.2, 0), fov=30, width=W, height=H),
+                     outputs=["color", "depth"])
+    assert np.array_equal(np.isfinite(look.depth), np.isfinite(want.depth)) and np.isfinite(look.depth).mean() > 0.1
+    assert np.allclose(look.color, want.color, atol=1e-4)
+    # An OpenGL pose (y up, z back) of the same camera, and a K without a size given --width/--height.
+    gl = pose @ np.diag([1.0, -1.0, -1.0, 1.0])
+    (tmp_path / "gl.json").write_text(json.dumps({"K": K, "pose": gl.tolist(), "convention": "opengl"}))
+    same = run(tmp_path, str(sphere_obj), "--camera", str(tmp_path / "gl.json"), "--outputs", "color", out="gl.png")
+    assert np.array_equal(same["color"], pt.render(scene, pt.Camera.from_intrinsics(K, W, H, gl, "opengl")).color)
+    assert np.allclose(same["color"], want.color, atol=1e-5)
+
+
+def test_camera_file_takes_every_scene_file_camera_form_and_resizes(tmp_path, sphere_obj):
+    scene, _ = cli_scene([(flat(icosphere(2)), pt.Material())])
+    ortho = {"type": "orthographic", "eye": [0, 0, 5], "target": [0, 0, 0], "view_height": 3, "width": 32,
+             "height": 24}
+    (tmp_path / "ortho.json").write_text(json.dumps({"camera": ortho}))  # as a scene file holds it
+    got = run(tmp_path, str(sphere_obj), "--camera", str(tmp_path / "ortho.json"), "--outputs", "color,depth")
+    camera = pt.OrthographicCamera((0, 0, 5), (0, 0, 0), view_height=3, width=32, height=24).with_size(W, H)
+    want = pt.render(scene, camera, outputs=["color", "depth"])
+    assert np.array_equal(got["color"], want.color) and np.array_equal(got["depth"], want.depth)
+    # A K file with a size, rendered at another: the K scales with the image (Camera.with_size).
+    (tmp_path / "k.json").write_text(json.dumps({"K": K, "pose": look_at_pose((0, 1, 4), (0, 0, 0)).tolist(),
+                                                 "width": W, "height": H}))
+    assert main(["render", str(sphere_obj), "-o", str(tmp_path / "big.png"), "--camera", str(tmp_path / "k.json"),
+                 "--width", str(2 * W), "--height", str(2 * H), "--outputs", "color"]) == 0
+    big = pt.Camera.from_intrinsics(K, W, H, pose=look_at_pose((0, 1, 4), (0, 0, 0))).with_size(2 * W, 2 * H)
+    assert np.array_equal(np.load(tmp_path / "big.color.npy"), pt.render(scene, big).color)
+
+
+def test_a_scene_files_k_camera_resizes_and_refuses_look_at_flags(tmp_path, capsys):
+    scene = pt.Scene()
+    scene.add_mesh(icosphere(1))
+    scene.add_light(pt.PointLight((2, 3, 4)))
+    camera = pt.Camera.from_intrinsics(K, W, H, pose=look_at_pose((0, 1, 4), (0, 0, 0)))
+    pt.save_scene(tmp_path / "k.json", scene, camera)
+    assert main(["render", str(tmp_path / "k.json"), "-o", str(tmp_path / "half.png"), "--width", str(W // 2),
+                 "--height", str(H // 2), "--outputs", "color"]) == 0
+    half = camera.with_size(W // 2, H // 2)
+    assert np.array_equal(np.load(tmp_path / "half.color.npy"), pt.render(scene, half).color)
+    err = refused(capsys, "render", str(tmp_path / "k.json"), "--eye", "1,2,3")
+    assert "argument --eye: change a look-at camera" in err and "given by K and a pose" in err
+
+
+@pytest.mark.parametrize("doc, message", [
+    ('{"K": [[10, 0, 4], [0, 10, 3], [0, 0, 1]]}', 'K without "width" and "height"'),
+    ('{"K": [[10, 0, 4], [0, 10, 3], [0, 0, 1]], "width": 8, "fov": 30}', "unknown keys ['fov']"),
+    ('{"K": [[10, 0], [0, 10]], "width": 8, "height": 6}', "K: must be a 3x3 matrix"),
+    ('{"K": [[10, 0, 4], [0, 10, 3], [0, 0, 1]], "pose": [[2, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]],'
+     ' "width": 8, "height": 6}', "pose: must be rigid"),
+    ('{"eye": [0, 0, 5], "view": 3}', "view"),
+    ("[1, 2", "not JSON"),
+])
+def test_bad_camera_files_stop_with_status_2(capsys, tmp_path, sphere_obj, doc, message):
+    (tmp_path / "cam.json").write_text(doc)
+    err = refused(capsys, "render", str(sphere_obj), "-o", str(tmp_path / "x.png"), "--camera",
+                  str(tmp_path / "cam.json"))
+    assert "argument --camera" in err and message in err and "cam.json" in err

@@ -19,13 +19,13 @@ import numpy as np
 from . import __version__
 from .accuracy import ACCURACY_SETTINGS, accuracy_report
 from .batch import turntable
-from .camera import Camera
+from .camera import Camera, OrthographicCamera
 from .defaults import DEFAULT_SPP, add_default_rig, default_scene, frame_camera
 from .material import PRESETS, Material
 from .mesh import load_obj
 from .render import OUTPUTS, render
 from .scene import Scene
-from .scenefile import load_scene
+from .scenefile import load_camera, load_scene
 from .texture import Texture
 
 
@@ -167,7 +167,8 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--camera", default=None, metavar="FILE",
                    help='camera from a JSON file {"K": 3x3 intrinsics in pixels, "pose": 4x4 world_from_camera, '
                         '"convention": "opencv" or "opengl", "width": W, "height": H} (pose, convention optional; '
-                        "--width/--height stand in for or override the file's size)")
+                        "any form of a scene file's camera); --width/--height give a K without a size its size, "
+                        "else resize the camera")
     r.add_argument("--outputs", type=_output_names, default=[], metavar="NAME,...",
                    help=f"also write these outputs beside the image as <stem>.<name>.npy: {', '.join(OUTPUTS)}, "
                         f"light:<index> (written light_<index>)")
@@ -204,8 +205,7 @@ def _load(args: argparse.Namespace, width: int, height: int) -> tuple[Scene, Cam
         loaded = load_scene(args.model)
         scene, camera, spp = loaded.scene, loaded.camera, loaded.spp
         if args.width or args.height:
-            w, h = args.width or camera.width, args.height or camera.height
-            camera = Camera(camera.eye, camera.target, camera.up, camera.fov, w, h)
+            camera = camera.with_size(args.width or camera.width, args.height or camera.height)
         what = f"scene file {args.model}"
     else:
         scene = Scene()
@@ -268,33 +268,49 @@ def _view(args: argparse.Namespace, camera: Camera) -> Camera:
         return _camera_file(args.camera, args.width, args.height)
     if not moved:
         return camera
+    flags = f"--{'/--'.join(moved)}"
+    if isinstance(camera, OrthographicCamera) or camera._intrinsics is not None:
+        raise _FlagError(f"argument {flags}: change a look-at camera, and the scene file's is "
+                         f"{'orthographic' if isinstance(camera, OrthographicCamera) else 'given by K and a pose'} "
+                         f"(edit the file, or give --camera)")
     values = {k: getattr(camera, k) for k in ("eye", "target", "up", "fov")} | moved
     try:
         return Camera(**values, width=camera.width, height=camera.height)
     except ValueError as exc:
-        raise _FlagError(f"argument --{'/--'.join(moved)}: {exc}") from None
+        raise _FlagError(f"argument {flags}: {exc}") from None
 
 
 def _camera_file(path: str, width: int | None, height: int | None) -> Camera:
-    """``Camera.from_intrinsics`` of a JSON camera file (see the ``--camera`` help)."""
+    """The camera of a JSON file in any form of a scene file's ``camera`` (:func:`load_camera`).
+    A K without a size is in the pixels of ``--width --height``; otherwise they resize the camera
+    (``with_size``: a K scales with the image)."""
     try:
         with open(path, encoding="utf-8") as f:
             doc = json.load(f)
     except json.JSONDecodeError as exc:
         raise _FlagError(f"argument --camera: {path} is not JSON: {exc}") from None
-    if not isinstance(doc, dict) or "K" not in doc:
-        raise _FlagError(f'argument --camera: {path} must hold an object with "K" (3x3), got {str(doc)[:60]}')
-    unknown = sorted(set(doc) - set(_CAMERA_FILE_KEYS))
-    if unknown:
-        raise _FlagError(f"argument --camera: {path}: unknown keys {unknown}; it takes {list(_CAMERA_FILE_KEYS)}")
-    w, h = width or doc.get("width"), height or doc.get("height")
-    if w is None or h is None:
-        raise _FlagError(f'argument --camera: {path} gives no "width" and "height"; add them or pass --width and '
-                         f"--height")
+    entry = doc.get("camera", doc) if isinstance(doc, dict) else doc
     try:
-        return Camera.from_intrinsics(doc["K"], w, h, pose=doc.get("pose"), convention=doc.get("convention", "opencv"))
-    except (TypeError, ValueError) as exc:
-        raise _FlagError(f"argument --camera: {path}: {exc}") from None
+        if isinstance(entry, dict) and "K" in entry and not {"width", "height"} <= set(entry):
+            unknown = sorted(set(entry) - set(_CAMERA_FILE_KEYS))
+            if unknown:
+                raise _FlagError(f"argument --camera: {path}: unknown keys {unknown}; a K camera takes "
+                                 f"{list(_CAMERA_FILE_KEYS)}")
+            w, h = width or entry.get("width"), height or entry.get("height")
+            if w is None or h is None:
+                raise _FlagError(f'argument --camera: {path} gives K without "width" and "height"; add them or pass '
+                                 f"--width and --height")
+            try:
+                return Camera.from_intrinsics(entry["K"], w, h, pose=entry.get("pose"),
+                                              convention=entry.get("convention", "opencv"))
+            except (TypeError, ValueError) as exc:
+                raise _FlagError(f"argument --camera: {path}: {exc}") from None
+        camera = load_camera(path)
+    except ValueError as exc:  # load_camera's messages name the file and the key
+        raise _FlagError(f"argument --camera: {exc}") from None
+    if width or height:
+        camera = camera.with_size(width or camera.width, height or camera.height)
+    return camera
 
 
 def _render(args: argparse.Namespace) -> int:
