@@ -209,6 +209,19 @@ def test_load_obj_is_the_scene_phongtrace_render_shows(tmp_path):
     assert bare.lights == [] and bare.background == (0.0, 0.0, 0.0)
 
 
+@pytest.mark.parametrize("suffix", [".glb", ".ply"])
+def test_phongtrace_render_reads_every_model_format_as_pt_load(tmp_path, suffix):
+    path = tmp_path / f"boxes{suffix}"
+    two_boxes().export(path) if suffix == ".glb" else trimesh.creation.box(extents=(1, 2, 3)).export(path)
+    out = tmp_path / "cli.png"
+    r = subprocess.run([sys.executable, "-m", "phongtrace", "render", str(path), "-o", str(out), "--width", "80",
+                        "--height", "60", "--spp", "1"], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    scene = pt.load(path)
+    ours = pt.render(scene, pt.frame_camera(scene, 80, 60), spp=1).to_srgb8()
+    assert np.array_equal(ours, np.asarray(Image.open(out)))
+
+
 def test_from_trimesh_of_one_trimesh_is_one_instance_at_identity():
     box = trimesh.creation.box(extents=(1, 2, 3))
     scene = pt.Scene.from_trimesh(box)

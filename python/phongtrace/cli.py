@@ -20,9 +20,9 @@ from . import __version__
 from .accuracy import ACCURACY_SETTINGS, accuracy_report
 from .batch import turntable
 from .camera import Camera, OrthographicCamera
-from .defaults import DEFAULT_SPP, add_default_rig, default_scene, frame_camera
+from .defaults import BACKGROUND, DEFAULT_SPP, add_default_rig, default_scene, frame_camera
 from .material import PRESETS, Material
-from .mesh import load_obj
+from .loading import SUFFIXES, load
 from .render import OUTPUTS, render
 from .scene import Scene
 from .scenefile import load_camera, load_scene
@@ -132,12 +132,13 @@ def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="phongtrace", description="Blinn-Phong ray tracing of triangle meshes.")
     parser.add_argument("--version", action="version", version=f"phongtrace {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
-    r = sub.add_parser("render", help="render the built-in scene, an OBJ file or a scene file to PNG")
+    r = sub.add_parser("render", help="render the built-in scene, a model file or a scene file to PNG")
     t = sub.add_parser("turntable", help="render a full turn around a scene as an animated GIF (or MP4)")
     a = sub.add_parser("accuracy", help="measure error against a reference and time for each accuracy setting")
     for p, output, size in ((r, "phongtrace.png", "800x600"), (t, "turntable.gif", "320x240"),
                             (a, "accuracy", f"{ACCURACY_SIZE[0]}x{ACCURACY_SIZE[1]}")):
-        p.add_argument("model", nargs="?", help="OBJ file or .json scene file (default: the built-in scene)")
+        p.add_argument("model", nargs="?", help=f"model file ({', '.join(SUFFIXES)}; all but .obj need the trimesh "
+                       "extra) or .json scene file (default: the built-in scene)")
         p.add_argument("-o", "--output", default=output, help="output path (default: %(default)s)")
         p.add_argument("--width", type=_positive, default=None, help=f"default: the scene file's, else {size[:3]}")
         p.add_argument("--height", type=_positive, default=None, help=f"default: the scene file's, else {size[4:]}")
@@ -152,7 +153,7 @@ def _parser() -> argparse.ArgumentParser:
                             f"than CREASE_DEG kept sharp (default {SMOOTH_DEG:g}; 180 smooths every edge)")
         p.add_argument("--shadows", action="store_true", help="every point, spot and directional light casts shadows")
         p.add_argument("--preset", choices=sorted(PRESETS), default=None,
-                       help="material preset for every object of an OBJ model, tinted by its MTL diffuse colour "
+                       help="material preset for every object of a model file, tinted by its diffuse colour "
                             "or texture (white without a material)")
     r.add_argument("--tolerance", type=_tolerance, default=None, metavar="T",
                    help=f"adaptive sampling: only pixels whose first samples differ by more than T take the whole "
@@ -195,7 +196,7 @@ def _load(args: argparse.Namespace, width: int, height: int) -> tuple[Scene, Cam
     spp = 1
     is_obj = args.model is not None and not args.model.lower().endswith(".json")
     if args.preset is not None and not is_obj:
-        raise _FlagError("argument --preset: applies to an OBJ model; a scene file and the built-in scene name "
+        raise _FlagError("argument --preset: applies to a model file; a scene file and the built-in scene name "
                          "their own materials")
     if args.model is None:
         scene, camera = default_scene(args.width or width, args.height or height)
@@ -208,10 +209,11 @@ def _load(args: argparse.Namespace, width: int, height: int) -> tuple[Scene, Cam
             camera = camera.with_size(args.width or camera.width, args.height or camera.height)
         what = f"scene file {args.model}"
     else:
-        scene = Scene()
-        scene.background = (0.05, 0.05, 0.08)
-        for mesh, material in load_obj(args.model):
-            scene.add_mesh(mesh, material if args.preset is None else _preset(args.preset, material))
+        scene = load(args.model, lights=False)
+        scene.background = BACKGROUND
+        if args.preset is not None:
+            for i, (_, material, _) in enumerate(scene.instances):
+                scene.set_material(i, _preset(args.preset, material))
         camera = frame_camera(scene, args.width or width, args.height or height)
         add_default_rig(scene, camera)
         what = args.model

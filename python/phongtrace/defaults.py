@@ -28,6 +28,10 @@ def floor_quad(y: float, half: float) -> Mesh:
     return Mesh(v, [[0, 2, 1], [0, 3, 2]])
 
 
+#: The background of the built-in scene and of a loaded model (``pt.load``, ``phongtrace render model.obj``).
+BACKGROUND = (0.05, 0.05, 0.08)
+
+
 def default_scene(width: int = 640, height: int = 480) -> tuple[Scene, Camera]:
     """Keenan Crane's Spot cow (public domain, shipped) with its texture, on a floor, under one light
     of every type; the key (directional) light casts a hard shadow.
@@ -37,7 +41,7 @@ def default_scene(width: int = 640, height: int = 480) -> tuple[Scene, Camera]:
     """
     (cow, _), *_ = _shipped_obj("spot.obj")
     scene = Scene()
-    scene.background = (0.05, 0.05, 0.08)
+    scene.background = BACKGROUND
     # The OBJ names no MTL: its vt address spot_texture.png, as the diffuse (and ambient) colour.
     scene.add_mesh(cow.with_smooth_normals(), Material.preset("plastic", _spot_texture()))
     scene.add_mesh(floor_quad(-0.7368, 4.0), Material.preset("matte", (0.6, 0.65, 0.7)))

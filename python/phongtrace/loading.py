@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from .defaults import add_default_rig, frame_camera
+from .defaults import BACKGROUND, add_default_rig, frame_camera
 from .material import Material
 from .mesh import Mesh, load_obj
 from .scene import Scene
@@ -25,10 +25,9 @@ from .texture import Texture, _codes
 TRIMESH_SUFFIXES = (".glb", ".gltf", ".ply", ".stl", ".off")
 SUFFIXES = (".obj", *TRIMESH_SUFFIXES)
 
-#: What ``phongtrace render model.obj`` shows an OBJ file with (cli._load): this background, and
+#: What ``phongtrace render model.obj`` shows a model with (cli._load): the defaults' BACKGROUND, and
 #: the default rig placed for the camera that frames the scene at its default 800x600. frame_camera
 #: depends on the aspect ratio only, so every 4:3 framing sees the rig from the same place.
-_BACKGROUND = (0.05, 0.05, 0.08)
 _RIG_VIEW = (800, 600)
 
 
@@ -78,7 +77,7 @@ def load(path: str | os.PathLike, lights: bool = True) -> Scene:
                               f"(or pip install trimesh); {shown}") from exc
         add_trimesh(scene, trimesh.load(shown), shown)
     if lights:
-        scene.background = _BACKGROUND
+        scene.background = BACKGROUND
         add_default_rig(scene, frame_camera(scene, *_RIG_VIEW))
     return scene
 
