@@ -21,8 +21,8 @@ from .accuracy import ACCURACY_SETTINGS, accuracy_report
 from .batch import turntable
 from .camera import Camera, OrthographicCamera
 from .defaults import BACKGROUND, DEFAULT_SPP, add_default_rig, default_scene, frame_camera
-from .material import PRESETS, Material
 from .loading import SUFFIXES, load
+from .material import PRESETS, Material
 from .render import OUTPUTS, render
 from .scene import Scene
 from .scenefile import load_camera, load_scene
