@@ -4,7 +4,8 @@
 //! rows: `trace` (rows of single rays), `trace_tiles_single` (8x8 tiles, one `closest_hit` per
 //! ray) against `trace_tiles_packet_{Avx2,Portable}` (one `closest_hits` packet per tile, in
 //! each compiled copy), `trace_moller_trumbore` (obvhs's own test, the baseline of the
-//! watertight one's cost).
+//! watertight one's cost). `cameras_*`: the benchmark camera as look-at and as the K and pose
+//! it equals (the same image, checked bit for bit), in alternating rounds.
 //!
 //! Run: `cargo bench --bench render` (set `PHONGTRACE_PEERS_DIR` if the shared folder lives
 //! elsewhere). Each bench checks the image before timing it.
@@ -18,6 +19,7 @@ use glam::DMat4;
 use rayon::prelude::*;
 use serde_json::Value;
 
+use phongtrace::scene::camera::{Orientation, Projection};
 use phongtrace::scene::obj;
 use phongtrace::scene::place::{place, CameraSpec, LightKind, LightSpec, MaterialSpec, RenderSpec};
 
@@ -417,6 +419,43 @@ fn benches(c: &mut Criterion) {
         });
         time_render(&mut group, &format!("{name}_general"), threads, || {
             render_with(General(plan.effects), g, camera, plan, &progress).unwrap()
+        });
+    }
+    group.finish();
+
+    // The benchmark camera as K and a pose (the intrinsics and axes the core derives from its
+    // fov and look-at): the same image bit for bit, and it should cost the same.
+    let look = &spec.camera;
+    let [fx, fy, cx, cy] = look.intrinsics().unwrap().unwrap();
+    let [right, down, forward] = look.axes().unwrap().map(|a| a.to_array());
+    let k_spec = RenderSpec {
+        camera: CameraSpec {
+            orientation: Orientation::Axes {
+                right,
+                down,
+                forward,
+            },
+            projection: Projection::Intrinsics { fx, fy, cx, cy },
+            ..*look
+        },
+        ..spec.clone()
+    };
+    let (k_camera, k_plan) = place(&k_spec, &geometry).unwrap();
+    let (k_frame, _) =
+        with_threads(threads, || render(&geometry, &k_camera, &k_plan, &progress)).unwrap();
+    let bits = |f: &Frame| f.color.iter().map(|c| c.to_bits()).collect::<Vec<_>>();
+    assert!(bits(&k_frame) == bits(&frame), "the K camera's image differs");
+    let mut group = c.benchmark_group(format!("cameras_bunny_1080p_t{threads}"));
+    group
+        .sample_size(15)
+        .measurement_time(Duration::from_secs(4))
+        .warm_up_time(Duration::from_secs(1));
+    for round in ["", "_again"] {
+        time_render(&mut group, &format!("look_at{round}"), threads, || {
+            render(&geometry, camera, &plan, &progress).unwrap()
+        });
+        time_render(&mut group, &format!("intrinsics{round}"), threads, || {
+            render(&geometry, &k_camera, &k_plan, &progress).unwrap()
         });
     }
     group.finish();
