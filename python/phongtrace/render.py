@@ -64,9 +64,10 @@ def render(
     ``normal``; per-term outputs and ``tolerance`` are not available there, and
     ``stats["trace_s"]`` is the whole render's time.
 
-    ``layout`` picks how camera rays are traced, never what they hit: ``"bvh2"`` (default) in
-    8x8 packets over a binary BVH, ``"cwbvh"`` one at a time over the compressed 8-wide BVH that
-    shadow and reflection rays always use (about 3.7x slower on the bunny at 1080p).
+    ``layout`` picks how camera and shadow rays are traced, never what they hit: ``"bvh2"``
+    (default) in packets over a binary BVH (an 8x8 tile's camera rays together, then its shadow
+    rays toward each light together), ``"cwbvh"`` one at a time over the compressed 8-wide BVH
+    that reflection rays always use (about 3.7x slower on the bunny at 1080p).
     Only the ``outputs`` named are computed (see :data:`OUTPUTS`). ``threads`` sets the worker
     count (``None`` = one per core); the image is the same for any count. ``progress`` is called
     as ``progress(rows_done, rows_total)`` about 20 times a second. The GIL is released while
@@ -81,6 +82,7 @@ def render(
         args = _native_args(scene, camera, spp, outputs, seed, max_depth, threads, sampler, tolerance, precision,
                             layout)
         arrays = scene._native.render(args, progress=_progress(progress))
+    arrays["background"] = args["background"]
     return Frame(_derive(arrays, args["asked"], camera))
 
 

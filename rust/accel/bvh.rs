@@ -356,6 +356,18 @@ impl Bvh {
         &self.leaf_tris[hit.slot as usize]
     }
 
+    /// `occluded` for each of `rays` into `out`, traced in packets of 64 over the binary BVH
+    /// (the same answers: `PacketBvh::occluded`).
+    pub fn occluded_many(&self, rays: &[Ray], out: &mut [bool]) {
+        self.occluded_many_with(Simd::detect(), rays, out);
+    }
+
+    /// `occluded_many` with a chosen compiled copy, for tests and benchmarks of both.
+    pub fn occluded_many_with(&self, simd: Simd, rays: &[Ray], out: &mut [bool]) {
+        self.packet
+            .occluded(simd, &self.leaf_tris, &self.leaf_ids, rays, out);
+    }
+
     /// True when anything lies along `ray` in `(ray.tmin, ray.tmax]` (early exit on the first hit).
     #[inline]
     pub fn occluded(&self, ray: &Ray) -> bool {
@@ -807,6 +819,43 @@ mod packet_tests {
             })
             .collect();
         assert_eq!(assert_packets_match(&bvh, &rays), rays.len());
+    }
+
+    #[test]
+    fn occlusion_packets_answer_as_single_rays() {
+        // Shadow rays as shading makes them: from points on a sphere of spheres, toward a point
+        // light (ending before it) and along one direction (unbounded), some from inside the
+        // geometry, some ending exactly at a triangle's hit distance.
+        let tris = sphere_tris(24);
+        let bvh = Bvh::build(&tris, BuildQuality::Fast);
+        let mut rng = Rng(7);
+        let light = Vec3A::new(2.5, 3.0, -1.0);
+        let mut rays = Vec::new();
+        for i in 0..700 {
+            let p = Vec3A::new(rng.f32() - 0.5, rng.f32() - 0.5, rng.f32() - 0.5) * 2.6;
+            let (d, tmax) = if i % 3 == 0 {
+                (Vec3A::new(0.3, 1.0, -0.2).normalize(), f32::INFINITY)
+            } else {
+                let to = light - p;
+                (to.normalize(), to.length() * 0.999)
+            };
+            let mut r = new_ray(p, d, 0.0, tmax);
+            if i % 7 == 0 {
+                // End exactly at the first hit, if any: the interval's closed end.
+                if let Some(h) = bvh.closest_hit(&r) {
+                    r = new_ray(p, d, 0.0, h.t);
+                }
+            }
+            rays.push(r);
+        }
+        let single: Vec<bool> = rays.iter().map(|r| bvh.occluded(r)).collect();
+        let blocked = single.iter().filter(|&&o| o).count();
+        assert!(blocked > 100 && blocked < rays.len() - 100, "{blocked}");
+        for simd in copies() {
+            let mut out = vec![false; rays.len()];
+            bvh.occluded_many_with(simd, &rays, &mut out);
+            assert_eq!(out, single, "{simd:?}");
+        }
     }
 
     #[test]

@@ -299,6 +299,17 @@ impl Geometry {
         self.bvh.occluded(ray) || self.instanced.as_ref().is_some_and(|i| i.occluded(ray))
     }
 
+    /// `occluded` for each of `rays` into `out`: the flat part in packets
+    /// (`Bvh::occluded_many`), then the instances ray by ray for the rays still unoccluded.
+    pub fn occluded_many(&self, rays: &[Ray], out: &mut [bool]) {
+        self.bvh.occluded_many(rays, out);
+        if let Some(i) = &self.instanced {
+            for (ray, o) in rays.iter().zip(out.iter_mut()) {
+                *o = *o || i.occluded(ray);
+            }
+        }
+    }
+
     /// The render-space vertices of the triangle `hit` hit (for the hit point and the
     /// geometric normal). A shared mesh's triangle is placed exactly as flattening it would
     /// (f64 transform, then f32), so both layouts shade the same.

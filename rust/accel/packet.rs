@@ -292,6 +292,64 @@ impl PacketBvh {
     }
 }
 
+impl PacketBvh {
+    /// For each of `rays` (any number; traced 64 at a time), whether anything lies along it in
+    /// `(tmin, tmax]`: the answers of `Bvh::occluded` ray by ray (the same triangle test, and a
+    /// ray stops at any hit, as there), into `occluded`.
+    pub(crate) fn occluded(
+        &self,
+        simd: Simd,
+        tris: &[[Vec3A; 3]],
+        ids: &[u32],
+        rays: &[Ray],
+        occluded: &mut [bool],
+    ) {
+        assert_eq!(rays.len(), occluded.len(), "one answer per ray");
+        if self.nodes.is_empty() {
+            occluded.fill(false);
+            return;
+        }
+        let simd = if simd.available() {
+            simd
+        } else {
+            Simd::Portable
+        };
+        let scene = Traversed {
+            bvh: self,
+            tris,
+            ids,
+        };
+        for (rays, out) in rays.chunks(PACKET).zip(occluded.chunks_mut(PACKET)) {
+            simd.run(OcclusionPacket {
+                scene: &scene,
+                rays,
+                out,
+            });
+        }
+    }
+}
+
+/// `occlusion` as code over the lanes.
+struct OcclusionPacket<'a, 's> {
+    scene: &'a Traversed<'s>,
+    rays: &'a [Ray],
+    out: &'a mut [bool],
+}
+
+impl LaneFn for OcclusionPacket<'_, '_> {
+    type Output = ();
+    #[inline(always)]
+    fn run<V: Wide>(self) {
+        let mut p = Packet::new::<V>(self.rays, true);
+        obvhs::fast_stack!((u32, u32), (48, 96), self.scene.bvh.depth + 1, stack, {
+            p.traverse::<V>(self.scene, &mut stack)
+        });
+        for (i, o) in self.out.iter_mut().enumerate() {
+            *o = p.occluded[i / LANES] >> (i % LANES) & 1 != 0;
+        }
+    }
+}
+
 /// What a packet traverses: the tree and the triangles it names.
 struct Traversed<'a> {
     bvh: &'a PacketBvh,
@@ -319,7 +377,7 @@ impl LaneFn for TracePacket<'_, '_> {
 /// One packet, start to finish; inlined into each compiled copy.
 #[inline(always)]
 fn trace<V: Lanes>(scene: &Traversed, rays: &[Ray], hits: &mut [Option<Hit>]) {
-    let mut p = Packet::new::<V>(rays);
+    let mut p = Packet::new::<V>(rays, false);
     obvhs::fast_stack!((u32, u32), (48, 96), scene.bvh.depth + 1, stack, {
         p.traverse::<V>(scene, &mut stack)
     });
@@ -361,6 +419,13 @@ struct Packet<'a> {
     id: [[u32; LANES]; CHUNKS],
     slot: [[u32; LANES]; CHUNKS],
     cull: [F8; CHUNKS],
+    /// Occlusion queries: a lane stops at its first hit (it leaves `valid` for `occluded`), and
+    /// the packet when every lane has.
+    any_hit: bool,
+    occluded: [u32; CHUNKS],
+    /// The box around every ray's segment `[tmin, tmax]` when all are bounded (shadow rays
+    /// toward point and spot lights, which end at the light): a node outside it meets no ray.
+    segments: Option<([f32; 3], [f32; 3])>,
 }
 
 /// The bounding pyramid of a packet whose rays share an origin: in the packet's permuted axes,
@@ -549,7 +614,7 @@ impl<'a> Packet<'a> {
     /// Transposes the rays into lanes; the shears are computed 8 lanes at a time (the same
     /// divisions as `RayShear::new`).
     #[inline(always)]
-    fn new<V: Lanes>(rays: &'a [Ray]) -> Packet<'a> {
+    fn new<V: Lanes>(rays: &'a [Ray], any_hit: bool) -> Packet<'a> {
         debug_assert!(!rays.is_empty() && rays.len() <= PACKET);
         let n = rays.len();
         let perm = RayShear::axes(rays[0].direction);
@@ -579,6 +644,9 @@ impl<'a> Packet<'a> {
             cull: zero,
             frustum: None,
             reach: f32::INFINITY,
+            any_hit,
+            occluded: [0; CHUNKS],
+            segments: None,
         };
         // Permuted directions, for the shears.
         let (mut dx, mut dy, mut dz) = (zero, zero, zero);
@@ -615,6 +683,18 @@ impl<'a> Packet<'a> {
             V::load(&dx[c]).div(dz).store(&mut p.sx[c]);
             V::load(&dy[c]).div(dz).store(&mut p.sy[c]);
             V::splat(1.0).div(dz).store(&mut p.sz[c]);
+        }
+        // The segments' box, widened by a relative margin so rounding never culls a hit.
+        if rays.iter().all(|r| r.tmax.is_finite()) {
+            let (mut lo, mut hi) = (Vec3A::INFINITY, Vec3A::NEG_INFINITY);
+            for r in rays {
+                for t in [r.tmin, r.tmax] {
+                    let p = r.origin + r.direction * t;
+                    (lo, hi) = (lo.min(p), hi.max(p));
+                }
+            }
+            let pad = (hi - lo).max(lo.abs().max(hi.abs())) * 1e-5;
+            p.segments = Some(((lo - pad).to_array(), (hi + pad).to_array()));
         }
         // The pyramid: for one origin, one permutation and no ray starting behind it.
         if one_origin && p.scalar.iter().all(|&m| m == 0) {
@@ -682,6 +762,11 @@ impl<'a> Packet<'a> {
     /// The frustum test runs only when the first chunk misses, before the others are scanned.
     #[inline(always)]
     fn first_active<V: Lanes>(&self, node: &Node, from: usize) -> Option<(usize, u32)> {
+        if let Some((lo, hi)) = &self.segments {
+            if (0..3).any(|k| node.max[k] < lo[k] || node.min[k] > hi[k]) {
+                return None;
+            }
+        }
         let mut c = from / LANES;
         let mut mask = self.slab::<V>(c, node) & (!0u32 << (from % LANES));
         if mask == 0 && self.frustum.is_some_and(|f| self.outside(&f, node)) {
@@ -730,6 +815,9 @@ impl<'a> Packet<'a> {
                 continue;
             }
             // Leaf: its triangles in lanes, then each ray in the box against all of them.
+            if self.any_hit && self.valid[..self.chunks].iter().all(|&v| v == 0) {
+                return;
+            }
             let leaf = LeafLanes::<V>::new(scene, node);
             let c0 = first / LANES;
             for c in c0..self.chunks {
@@ -830,6 +918,11 @@ impl<'a> Packet<'a> {
     /// `closer` than the best so far.
     #[inline(always)]
     fn offer(&mut self, c: usize, l: usize, [t, u, v, cull]: [f32; 4], id: u32, slot: u32) {
+        if self.any_hit {
+            self.valid[c] &= !(1 << l);
+            self.occluded[c] |= 1 << l;
+            return;
+        }
         if closer(t, id, self.t[c][l], self.id[c][l]) {
             self.t[c][l] = t;
             self.u[c][l] = u;

@@ -20,6 +20,7 @@ pub mod film;
 pub mod plan;
 mod pool;
 pub mod sample;
+mod shadows;
 mod stats;
 mod tile;
 

@@ -15,9 +15,10 @@ use crate::render::adaptive::PixelSum;
 use crate::render::film::Band;
 use crate::render::plan::{Plan, TERM_EMISSIVE};
 use crate::render::sample;
+use crate::render::shadows::TileShadows;
 use crate::render::stats::Stats;
 use crate::scene::camera::Camera;
-use crate::shade::batch::{self as shade, Batch};
+use crate::shade::batch::{self as shade, Batch, ShadowLanes};
 use crate::shade::kernel::Kernel;
 use crate::shade::model::saturate;
 use crate::shade::point::{surface, Ctx, HitOn, Secondary, Surface};
@@ -50,6 +51,10 @@ pub(crate) struct TileBuffers {
     pub(crate) terms: Vec<Vec3A>,
     /// One sample's terms.
     sample_terms: Vec<Vec3A>,
+    /// A pass's shading batches and the job of each lane (`shade_batched`), and their shadow
+    /// rays.
+    batches: Vec<(Batch, [usize; shade::WIDTH])>,
+    shadows: TileShadows,
 }
 
 impl TileBuffers {
@@ -61,6 +66,8 @@ impl TileBuffers {
             sums: [PixelSum::default(); TILE_PIXELS],
             terms: vec![Vec3A::ZERO; slots * TILE_PIXELS],
             sample_terms: vec![Vec3A::ZERO; slots],
+            batches: Vec::with_capacity(TILE_PIXELS / shade::WIDTH),
+            shadows: TileShadows::default(),
         }
     }
 }
@@ -359,7 +366,9 @@ fn write_auxiliary<K: Kernel>(
 
 /// `run_pass`'s shading for kernels without per-term outputs or reflections: the hits'
 /// shading points eight at a time through `shade::shade` (the same light sum as `Ctx::shade`
-/// over lanes), then each job's colour into its pixel's sum, in job order.
+/// over lanes), then each job's colour into its pixel's sum, in job order. With shadows and
+/// packets (`Plan::packets`), the pass's shadow rays are traced together between a recording
+/// and a shading pass (`shadows.rs`); without packets, one at a time.
 #[allow(clippy::too_many_arguments)]
 fn shade_batched<K: Kernel>(
     ctx: &Ctx<K>,
@@ -372,21 +381,11 @@ fn shade_batched<K: Kernel>(
     counts: &mut Secondary,
 ) {
     let (k, geometry, plan) = (ctx.k, ctx.geometry, ctx.plan);
-    let mut colors = [plan.background; TILE_PIXELS];
+    let mut batches = std::mem::take(&mut buf.batches);
+    batches.clear();
     let mut batch = Batch::default();
     // The job of each lane.
     let mut slot = [0usize; shade::WIDTH];
-    let mut flush =
-        |batch: &mut Batch, slot: &[usize; shade::WIDTH], colors: &mut [Vec3A; TILE_PIXELS]| {
-            let mut occluded = |point, geometric, to_light, distance| {
-                ctx.occluded(point, geometric, to_light, distance, counts)
-            };
-            let out = shade::shade(ctx.simd, k, plan, batch, &mut occluded);
-            for (l, &j) in slot[..batch.len].iter().enumerate() {
-                colors[j] = saturate(Vec3A::new(out[0][l], out[1][l], out[2][l]));
-            }
-            batch.clear();
-        };
     // Hits on a flat BVH are resolved into shading points in lanes, unless the auxiliary
     // outputs need each one's surface here.
     let flat = geometry.flat_bvh().filter(|_| !aux);
@@ -454,12 +453,48 @@ fn shade_batched<K: Kernel>(
         }
         slot[batch.len - 1] = j;
         if batch.len == shade::WIDTH {
-            flush(&mut batch, &slot, &mut colors);
+            batches.push((std::mem::take(&mut batch), slot));
         }
     }
     if batch.len > 0 {
-        flush(&mut batch, &slot, &mut colors);
+        batches.push((batch, slot));
     }
+    let shadows = &mut buf.shadows;
+    let packets = k.shadows() && plan.packets;
+    if packets {
+        shadows.clear(batches.len(), plan.ambients.len() + plan.lights.len());
+        for (b, (batch, _)) in batches.iter().enumerate() {
+            let mut record = |light, lanes: &ShadowLanes, lit| {
+                shadows.record(ctx, (b, light), lanes, lit, counts);
+                lit
+            };
+            shade::shade(ctx.simd, k, plan, batch, &mut record);
+        }
+        shadows.trace(geometry);
+    }
+    let mut colors = [plan.background; TILE_PIXELS];
+    for (b, (batch, slot)) in batches.iter().enumerate() {
+        // The recorded answers, or (`layout="cwbvh"`) each lit lane's ray alone.
+        let mut replay = |light, _: &ShadowLanes, lit| shadows.unoccluded(b, light, lit);
+        let mut single = |_, lanes: &ShadowLanes, lit: u32| {
+            let (mut bits, mut rest) = (lit, lit);
+            while rest != 0 {
+                let lane = rest.trailing_zeros() as usize;
+                rest &= rest - 1;
+                let (point, geometric, to_light, distance) = lanes.lane(lane);
+                if ctx.occluded(point, geometric, to_light, distance, counts) {
+                    bits &= !(1 << lane);
+                }
+            }
+            bits
+        };
+        let occluded: &mut shade::Occluded = if packets { &mut replay } else { &mut single };
+        let out = shade::shade(ctx.simd, k, plan, batch, occluded);
+        for (l, &j) in slot[..batch.len].iter().enumerate() {
+            colors[j] = saturate(Vec3A::new(out[0][l], out[1][l], out[2][l]));
+        }
+    }
+    buf.batches = batches;
     for (j, job) in jobs.iter().enumerate() {
         if job.sample != CENTRE {
             let sum = &mut buf.sums[job.pixel as usize];

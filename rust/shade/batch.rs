@@ -131,14 +131,6 @@ impl Batch {
         self.glossy = (self.glossy & !bit) | if m.has_specular() { bit } else { 0 };
         self.len += 1;
     }
-
-    /// Empties the batch (lane contents are overwritten by the next pushes); no lane is left
-    /// marked as a hit to resolve, so a batch of resolved points skips the resolve.
-    #[inline(always)]
-    pub(crate) fn clear(&mut self) {
-        self.len = 0;
-        self.raw = 0;
-    }
 }
 
 /// Lane `l` of `dst` set to `v`.
@@ -149,9 +141,34 @@ fn put(dst: &mut [F8; 3], l: usize, v: Vec3A) {
     dst[2][l] = v.z;
 }
 
-/// What an occlusion test gets: the shading point, its geometric normal (facing the viewer),
-/// the unit direction toward the light and the light's distance.
-pub(crate) type Occluded<'a> = dyn FnMut(Vec3A, Vec3A, Vec3A, f32) -> bool + 'a;
+/// The occlusion rays of a batch's lanes toward one light: each lane's shading point, its
+/// geometric normal (facing the viewer), the unit direction toward the light and the light's
+/// distance.
+pub(crate) struct ShadowLanes {
+    point: [F8; 3],
+    geometric: [F8; 3],
+    to_light: [F8; 3],
+    distance: F8,
+}
+
+impl ShadowLanes {
+    /// Lane `l`: `(point, geometric, to_light, distance)`.
+    #[inline(always)]
+    pub(crate) fn lane(&self, l: usize) -> (Vec3A, Vec3A, Vec3A, f32) {
+        let at = |a: &[F8; 3]| Vec3A::new(a[0][l], a[1][l], a[2][l]);
+        (
+            at(&self.point),
+            at(&self.geometric),
+            at(&self.to_light),
+            self.distance[l],
+        )
+    }
+}
+
+/// What shading asks of the shadows: `occluded(light, rays, lit)` gets the scene index of a
+/// shadow-casting light, the lanes' occlusion rays toward it and the lanes lit by it, and
+/// returns those of the lit lanes whose ray reaches the light.
+pub(crate) type Occluded<'a> = dyn FnMut(usize, &ShadowLanes, u32) -> u32 + 'a;
 
 /// Three lanes vectors from structure-of-arrays storage.
 #[inline(always)]
@@ -204,28 +221,24 @@ impl<K: Kernel> LaneFn for ShadeBatch<'_, '_, K> {
     }
 }
 
-/// Shadow queries of a batch: the lit lanes' occlusion rays, one at a time through the
-/// caller's closure.
+/// Shadow queries of a batch: the lit lanes' occlusion rays toward the light being summed
+/// (`light`), through the caller's closure.
 struct Shadows<'a, 'b> {
     occluded: &'a mut Occluded<'b>,
+    light: usize,
 }
 
 impl<V: Wide> Occluder<V3<V>> for Shadows<'_, '_> {
     #[inline(always)]
     fn unoccluded(&mut self, p: &ShadingPoint<V3<V>>, reach: &Reach<V3<V>>, lit: u32) -> u32 {
-        let (ls, ps, gs) = (store(reach.to_light), store(p.point), store(p.geometric));
-        let at = |a: &[F8; 3], l: usize| Vec3A::new(a[0][l], a[1][l], a[2][l]);
-        let mut dist = [0.0; WIDTH];
-        Lanes::store(reach.distance, &mut dist);
-        let (mut bits, mut rest) = (lit, lit);
-        while rest != 0 {
-            let lane = rest.trailing_zeros() as usize;
-            rest &= rest - 1;
-            if (self.occluded)(at(&ps, lane), at(&gs, lane), at(&ls, lane), dist[lane]) {
-                bits &= !(1 << lane);
-            }
-        }
-        bits
+        let mut rays = ShadowLanes {
+            point: store(p.point),
+            geometric: store(p.geometric),
+            to_light: store(reach.to_light),
+            distance: [0.0; WIDTH],
+        };
+        Lanes::store(reach.distance, &mut rays.distance);
+        (self.occluded)(self.light, &rays, lit)
     }
 }
 
@@ -257,12 +270,13 @@ fn shade_lanes<V: Wide, K: Kernel>(
     } else {
         &mut { mixed }
     };
-    let mut shadows = Shadows { occluded };
+    let mut shadows = Shadows { occluded, light: 0 };
     for l in lights {
         let Some(reach) = model::reach(&l.light, s.point, live) else {
             continue;
         };
         let cast = k.shadows() && l.cast_shadows;
+        shadows.light = l.index;
         if let Some(t) = model::light_term(k.specular(), cast, &s, &c, &reach, &mut shadows) {
             color = color.add(V3::select(t.lit, t.sum(), V3::c(0.0)));
         }
@@ -444,7 +458,8 @@ mod tests {
                     },
                 ));
             }
-            let mut never = |_, _, _, _| -> bool { unreachable!("no light casts shadows") };
+            let mut never =
+                |_, _: &ShadowLanes, _| -> u32 { unreachable!("no light casts shadows") };
             let mut copies = vec![shade(
                 Simd::Portable,
                 Fixed::<true, false, false, false, false, false>,

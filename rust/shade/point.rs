@@ -156,10 +156,23 @@ impl<K: Kernel> Ctx<'_, K> {
         counts: &mut Secondary,
     ) -> bool {
         counts.shadow += 1;
-        let (side, tmax) = model::shadow_ray(geometric, to_light, distance);
-        let origin = offset_origin(point, side);
         self.geometry
-            .occluded(&new_ray(origin, to_light, 0.0, tmax))
+            .occluded(&self.shadow_ray(point, geometric, to_light, distance))
+    }
+
+    /// The occlusion ray from `point` (geometric normal `geometric`, facing the viewer) toward
+    /// a light at `distance` along `to_light`: from the offset origin on the light's side, ending
+    /// short of the light.
+    #[inline(always)]
+    pub(crate) fn shadow_ray(
+        &self,
+        point: Vec3A,
+        geometric: Vec3A,
+        to_light: Vec3A,
+        distance: f32,
+    ) -> Ray {
+        let (side, tmax) = model::shadow_ray(geometric, to_light, distance);
+        new_ray(offset_origin(point, side), to_light, 0.0, tmax)
     }
 
     /// Radiance toward the viewer at a hit; `terms` (when the kernel accumulates them) gets each
