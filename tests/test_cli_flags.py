@@ -201,8 +201,12 @@ def test_exr_output_holds_alpha_as_a_and_planar_depth_as_z(tmp_path, sphere_obj)
     assert np.array_equal(channels["A"], want.alpha) and 0 < want.alpha.mean() < 1
     assert np.array_equal(channels["Z"], want.depth_z) and np.isinf(channels["Z"]).any()
     assert np.array_equal(channels["depth"], want.depth) and not np.array_equal(want.depth, want.depth_z)
+    # With A, RGB is premultiplied, as EXR expects: the colour without the background's share.
+    premultiplied = want.color - (1 - want.alpha[..., None]) * np.float32(want.background)
     for i, c in enumerate("RGB"):
-        assert np.array_equal(channels[c], want.color[..., i])
+        assert np.array_equal(channels[c], want.premultiplied()[..., i])
+        np.testing.assert_allclose(channels[c], premultiplied[..., i], atol=1e-7)
+    assert np.all(channels["R"][want.alpha == 0] == 0) and want.background != (0.0, 0.0, 0.0)
 
 
 def test_save_exr_writes_every_float_output(tmp_path):
@@ -217,7 +221,7 @@ def test_save_exr_writes_every_float_output(tmp_path):
     frame.save_exr(tmp_path / "all.exr")
     with openexr.File(str(tmp_path / "all.exr"), separate_channels=True) as exr:
         channels = {name: c.pixels for name, c in exr.channels().items()}
-    want = {"R": frame.color[..., 0], "A": frame.alpha, "Z": frame.depth_z, "depth": frame.depth}
+    want = {"R": frame.premultiplied()[..., 0], "A": frame.alpha, "Z": frame.depth_z, "depth": frame.depth}
     for layer, output, components in (("N", "normal", "XYZ"), ("P", "position", "XYZ"), ("albedo", "albedo", "RGB"),
                                       ("uv", "uv", "UV"), ("specular", "specular", "RGB"),
                                       ("light_2", "light:2", "RGB")):

@@ -89,3 +89,24 @@ def test_alpha_png_and_only_what_is_asked(tmp_path):
         pt.render(scene, CAMERA).save(tmp_path / "b.png", alpha=True)
     alone = pt.render(scene, CAMERA, spp=4, outputs=["alpha"])
     np.testing.assert_array_equal(alone.alpha, frame.alpha)
+
+
+def test_an_rgba_png_holds_the_geometrys_colour_without_the_background(tmp_path):
+    # A flat emissive quad on a blue background: every covered pixel's straight colour is the
+    # quad's, at the edges too (where `color` blends in the background), and EXR's RGB is
+    # premultiplied (the quad's colour times alpha).
+    from PIL import Image
+
+    scene = pt.Scene()
+    scene.background = (0.1, 0.2, 0.9)
+    scene.add_mesh(quad(0.7), pt.Material(emissive=(0.5, 0.25, 0.05), ambient=0.0, diffuse=0.0, specular=0.0))
+    frame = pt.render(scene, CAMERA, spp=16, outputs=["color", "alpha"])
+    edge = (frame.alpha > 0.1) & (frame.alpha < 0.9)
+    assert edge.sum() > 20
+    frame.save(tmp_path / "quad.png", alpha=True)
+    rgba = np.asarray(Image.open(tmp_path / "quad.png"))
+    quad_srgb = pt.Frame({"stats": {}, "color": np.array([[[0.5, 0.25, 0.05]]], np.float32)}).to_srgb8()[0, 0]
+    covered = frame.alpha > 0.05
+    assert np.abs(rgba[covered, :3].astype(int) - quad_srgb).max() <= 1
+    assert np.all(rgba[frame.alpha == 0] == 0)
+    np.testing.assert_allclose(frame.premultiplied()[edge], frame.alpha[edge, None] * [0.5, 0.25, 0.05], atol=1e-6)

@@ -58,6 +58,9 @@ class Frame:
 
     def __init__(self, arrays: dict) -> None:
         self.stats: dict = arrays.pop("stats")
+        #: The scene's background colour (what a sample that misses adds): ``color`` is
+        #: ``alpha * c_hit + (1 - alpha) * background``.
+        self.background: tuple[float, float, float] = tuple(arrays.pop("background", (0.0, 0.0, 0.0)))
         self.terms: dict[str, np.ndarray] = {k: v for k, v in arrays.items() if k not in _FIXED}
         self.color: np.ndarray | None = arrays.get("color")
         self.depth: np.ndarray | None = arrays.get("depth")
@@ -79,19 +82,36 @@ class Frame:
         c = np.clip(np.nan_to_num(self.color, nan=0.0), 0.0, 1.0)
         return np.round(_srgb_encode(c) * 255.0).astype(np.uint8)
 
+    def premultiplied(self) -> np.ndarray:
+        """The colour over a transparent background: ``color - (1 - alpha) * background``, the
+        render's colour without the background's share (``alpha * c_hit``, premultiplied
+        alpha; the colour itself on a black background). Needs the ``alpha`` output."""
+        if self.color is None or self.alpha is None:
+            raise ValueError('premultiplied() needs the color and alpha outputs; render with '
+                             'outputs=["color", "alpha"]')
+        a = self.alpha[..., None].astype(np.float64)
+        # The background as the render stored it (float32 on that path), so a miss gives 0 exactly.
+        background = np.array(self.background, dtype=self.color.dtype).astype(np.float64)
+        return (self.color - (1.0 - a) * background).astype(self.color.dtype)
+
     def save(self, path: str | os.PathLike, alpha: bool = False) -> None:
-        """Writes the colour as an 8-bit sRGB PNG (clamped to [0, 1]); with ``alpha=True`` an RGBA
-        PNG whose alpha is the ``alpha`` output (render with ``outputs=["color", "alpha"]``)."""
+        """Writes the colour as an 8-bit sRGB PNG (clamped to [0, 1]). With ``alpha=True`` an RGBA
+        PNG for compositing (render with ``outputs=["color", "alpha"]``): A is the ``alpha``
+        output and RGB the colour of the geometry alone, ``premultiplied() / alpha`` (PNG's alpha
+        is straight; the background's share is taken out, so edges carry no fringe of it)."""
         from PIL import Image
 
-        rgb = self.to_srgb8()
         if not alpha:
-            Image.fromarray(rgb, mode="RGB").save(os.fspath(path), format="PNG")
+            Image.fromarray(self.to_srgb8(), mode="RGB").save(os.fspath(path), format="PNG")
             return
         if self.alpha is None:
             raise ValueError('save(alpha=True) needs the alpha output; render with outputs=["color", "alpha"]')
-        a = np.round(np.clip(self.alpha, 0.0, 1.0) * 255.0).astype(np.uint8)
-        Image.fromarray(np.dstack([rgb, a]), mode="RGBA").save(os.fspath(path), format="PNG")
+        a = np.clip(self.alpha, 0.0, 1.0)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            straight = np.where(a[..., None] > 0, self.premultiplied() / a[..., None], 0.0)
+        rgb = np.round(_srgb_encode(np.clip(np.nan_to_num(straight, nan=0.0), 0.0, 1.0)) * 255.0).astype(np.uint8)
+        a8 = np.round(a * 255.0).astype(np.uint8)
+        Image.fromarray(np.dstack([rgb, a8]), mode="RGBA").save(os.fspath(path), format="PNG")
 
     # The exports to other tools are the functions below; these are their entry points.
     def to_pil(self):  # -> PIL.Image.Image (Pillow is imported only when called)
@@ -183,7 +203,8 @@ _EXR_LAYERS = (("normal", "N", "XYZ"), ("position", "P", "XYZ"), ("albedo", "alb
 def save_exr(frame: Frame, path: str | os.PathLike) -> None:
     """Writes the float outputs to an OpenEXR file (32-bit float channels, ZIP compression).
 
-    Channels, for the outputs the frame holds: ``R G B`` (linear colour), ``A`` (alpha),
+    Channels, for the outputs the frame holds: ``R G B`` (linear colour; premultiplied by
+    ``A`` as EXR expects when the frame has alpha: :meth:`Frame.premultiplied`), ``A`` (alpha),
     ``Z`` (the planar ``depth_z`` when the frame has it, else the ray distance ``depth``; ``inf``
     on a miss), ``depth`` (the ray distance, when ``Z`` is ``depth_z``), ``N.X N.Y N.Z``
     (normal), ``P.X P.Y P.Z`` (position), ``albedo.R albedo.G albedo.B``, ``uv.U uv.V``, and
@@ -201,7 +222,7 @@ def save_exr(frame: Frame, path: str | os.PathLike) -> None:
 
     channels: dict[str, np.ndarray] = {}
     if frame.color is not None:
-        channels["RGB"] = f32(frame.color)
+        channels["RGB"] = f32(frame.color if frame.alpha is None else frame.premultiplied())
     if frame.alpha is not None:
         channels["A"] = f32(frame.alpha)
     if frame.depth_z is not None:
