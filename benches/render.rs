@@ -444,7 +444,10 @@ fn benches(c: &mut Criterion) {
     let (k_frame, _) =
         with_threads(threads, || render(&geometry, &k_camera, &k_plan, &progress)).unwrap();
     let bits = |f: &Frame| f.color.iter().map(|c| c.to_bits()).collect::<Vec<_>>();
-    assert!(bits(&k_frame) == bits(&frame), "the K camera's image differs");
+    assert!(
+        bits(&k_frame) == bits(&frame),
+        "the K camera's image differs"
+    );
     let mut group = c.benchmark_group(format!("cameras_bunny_1080p_t{threads}"));
     group
         .sample_size(15)
