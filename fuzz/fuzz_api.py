@@ -8,6 +8,15 @@ scaling by 1e-4..1e4 and translating by 1e6, shininess 1e4, NaN or zero vertex n
 non-contiguous arrays of any real dtype) or is *wild* (None, str, bytes, bool, lists of the wrong
 length, numpy arrays of odd dtypes and shapes, nan, inf, 1e308, 10**400, negative, huge ints).
 
+The camera is one of three kinds: look-at ``Camera``, ``Camera.from_intrinsics`` (plausible fx,
+fy, an off-centre principal point, a pose from a random unit quaternion with the eye placed to
+see the scene, OpenCV or OpenGL axes, K and pose as lists, float32, integer or Fortran arrays) or
+``OrthographicCamera`` (``view_height`` about the scene's size). Their wild values are near
+misses of the valid ones: K of the wrong shape, fx zero, negative, NaN or 1e300, skew, a bad
+last row, the transpose; poses scaled or sheared just above and below the 1e-6 tolerance,
+reflected, with a bad last row, NaN or an eye beyond float32; unknown conventions; view_height
+0, negative, inf, 1e300, 1e-300; points of odd shapes for ``camera.project``.
+
 Oracle, per call: it succeeds, or raises TypeError or ValueError (or a subclass) whose message
 names one of the wild arguments of that call (or an argument tied to it by a documented rule:
 ``eye``/``target``/``up``, ``vertices``/``faces``/``normals``); a call whose arguments are all
@@ -16,6 +25,17 @@ colour >= 0 on hits and equal to the background on misses, depth > 0 or inf, uni
 hits and zeros on misses, ids in range and -1 exactly on misses. Anything else (another exception
 type such as OverflowError or IndexError, a ``pyo3_runtime.PanicException``, a crash, a hang) is
 a failure.
+
+Camera oracles: an accepted camera reads back (``K`` and ``world_from_camera`` equal to the K and
+pose given, a look-at camera's axes as documented), its image plane fits float32, and
+``project(eye + t ray_directions())`` is each pixel's centre ``(j, i)`` in f64; ``project`` gives
+``(N, 2)`` float64, NaN exactly behind the camera. In a frame: ``depth_z`` > 0 or inf on exactly
+the misses, ``<= depth`` (perspective) or ``== depth`` (orthographic); ``position`` finite on hits
+and NaN on misses; ``alpha`` in [0, 1] (1 on hits and 0 on misses at 1 spp); ``normal_camera``
+unit on hits, zero on misses, the normal in the camera's axes and facing the camera. At 1 spp,
+``project(position)`` lands on the pixel centre (1e-2 px plus a float32 rounding bound, see
+``_check_projection``), and every pixel's hit or miss and depth agree with an f64 ray-triangle
+reference wherever float32 rounding cannot change the answer (``_reference``).
 
     nice -n 19 python fuzz/fuzz_api.py --duration 600
 """
@@ -68,9 +88,12 @@ def _odd_array(rng, npr, shape_hint=(3,)):
     return npr.normal(size=shape).astype(rng.choice(("f2", "f4", "f8", "i1", "u8", "i8", "g")))
 
 
-def wild(rng, npr, kind: str = "any"):
-    """A value of the wrong type or an out-of-range value; ``kind`` adds near misses of that kind."""
+def wild(rng, npr, kind: str = "any", base=None):
+    """A value of the wrong type or an out-of-range value; ``kind`` adds near misses of that kind
+    (of ``base``, the valid value it replaces, for the camera's K and pose)."""
     r = rng.random()
+    if kind in CAMERA_WILD and r < 0.7:
+        return CAMERA_WILD[kind](rng, npr, base)
     if kind in ("vec3", "dir", "rgb") and r < 0.5:
         base = [float(x) for x in npr.normal(size=3)]
         i = rng.randrange(3)
@@ -95,6 +118,107 @@ def wild(rng, npr, kind: str = "any"):
         range(3), iter([1, 2, 3]), memoryview(b"abc"), _odd_array(rng, npr),
     )  # fmt: skip
     return rng.choice(options)
+
+
+def _wild_k(rng, npr, base):
+    """A near miss of ``base`` (a valid K): wrong shape, bad focal lengths, skew, a bad last row,
+    non-finite or huge entries, odd dtypes. Some are legal but absurd (fx = 1e300, cx = 1e20)."""
+    try:
+        k = np.array(base, dtype=float).reshape(3, 3)
+    except (TypeError, ValueError):
+        k = np.array([[10.0, 0.0, 3.5], [0.0, 10.0, 3.5], [0.0, 0.0, 1.0]])
+    r = rng.randrange(9)
+    if r == 0:
+        return rng.choice((np.hstack([k, np.zeros((3, 1))]), np.pad(k, ((0, 1), (0, 1))), k[:2, :2], k.reshape(-1),
+                           k[:2], k[None], k.tolist()[:2], np.eye(4)[:3]))  # fmt: skip
+    if r == 1:
+        i = rng.randrange(2)
+        k[i, i] = rng.choice((0.0, -0.0, -k[i, i], np.nan, np.inf, -np.inf, 1e300, 1e-300, 1e39, 3.5e38, 1e-46, 1e-30))
+    elif r == 2:
+        k[0, 1] = rng.choice((1e-12, 0.5, -3.0, np.nan, 1e-320))
+    elif r == 3:
+        if rng.random() < 0.5:
+            k[1, 0] = rng.choice((1e-12, 1.0, np.nan))
+        else:
+            rows = ([0, 0, 2], [0, 0, 0], [1e-9, 0, 1], [0, 0, -1], [0, 0, 1 + 1e-15], [k[0, 2], k[1, 2], 1])
+            k[2] = rng.choice(rows)
+    elif r == 4:
+        k[rng.randrange(2), 2] = rng.choice((np.nan, np.inf, -np.inf, 1e300, -1e300, 1e39, 1e20, -1e10))
+    elif r == 5:
+        k = k.T  # the transpose (row-vector convention)
+    elif r == 6:
+        k = k * rng.choice((2.0, -1.0, 0.0))
+    elif r == 7:
+        return rng.choice((k.astype(complex), k.astype(bool), k.astype("f2"), np.array(k.tolist(), dtype=object),
+                           [[10**400, 0, 1], [0, 1, 1], [0, 0, 1]], [[None, 0, 1], [0, 1, 1], [0, 0, 1]],
+                           k.astype("U8"), np.round(k).astype(np.int64), np.ma.masked_array(k, mask=True)))  # fmt: skip
+    else:
+        k[rng.randrange(3), rng.randrange(3)] = rng.choice((np.nan, np.inf, -np.inf))
+    return k.tolist() if rng.random() < 0.3 else k
+
+
+def _wild_pose(rng, npr, base):
+    """A near miss of ``base`` (a valid pose): wrong shape, a scale or shear just above or below
+    the 1e-6 tolerance, a reflection, a bad last row, non-finite or huge entries, odd dtypes."""
+    try:
+        m = np.array(base, dtype=float).reshape(4, 4)
+    except (TypeError, ValueError):
+        m = np.eye(4)
+        m[:3, :3], m[:3, 3] = _rotation(npr), npr.normal(size=3)
+    near = (1e-12, 3e-7, 5e-7, 9e-7, 1e-6, 1.1e-6, 2e-6, 1e-3, 0.5)
+    sign = rng.choice((1.0, -1.0))
+    r = rng.randrange(10)
+    if r == 0:
+        return rng.choice((m[:3], m[:3, :3], m.reshape(-1), m[None], m.T, m[:3].tolist()))
+    if r == 1:  # a uniform scale
+        m[:3, :3] *= 1 + sign * rng.choice(near)
+    elif r == 2:  # one axis scaled
+        m[:3, rng.randrange(3)] *= 1 + sign * rng.choice(near)
+    elif r == 3:  # a shear
+        i, j = rng.sample(range(3), 2)
+        e = np.eye(3)
+        e[i, j] = sign * rng.choice(near)
+        m[:3, :3] = m[:3, :3] @ e
+    elif r == 4:  # noise on every entry of the rotation
+        m[:3, :3] += npr.normal(size=(3, 3)) * rng.choice((1e-8, 1e-7, 3e-7, 1e-6, 1e-5))
+    elif r == 5:  # a reflection
+        if rng.random() < 0.5:
+            m[:3, rng.randrange(3)] *= -1
+        else:
+            m[:3, :3] *= -1
+    elif r == 6:
+        m[3] = rng.choice(([0, 0, 0, 2], [0, 0, 1e-9, 1], [0, 0, 0, 0], [1, 0, 0, 1], [0, 0, 0, -1], [0, 0, 0, np.nan]))
+    elif r == 7:
+        m[rng.randrange(3), rng.randrange(4)] = rng.choice((np.nan, np.inf, -np.inf))
+    elif r == 8:  # the eye beyond float32 (a look-at eye there is refused), or absurdly near the origin
+        m[rng.randrange(3), 3] = rng.choice((1e39, -1e39, 1e300, 3.5e38, 1e30, 1e-300))
+    else:
+        return rng.choice((m.astype(complex), m.astype("f2"), np.round(m).astype(np.int64), m.astype(bool),
+                           np.array(m.tolist(), dtype=object), [[10**400, 0, 0, 0]] + m.tolist()[1:],
+                           [[None] * 4] + m.tolist()[1:], "identity"))  # fmt: skip
+    return m.tolist() if rng.random() < 0.3 else m
+
+
+def _wild_convention(rng, npr, base):
+    return rng.choice(("OpenCV", "opengl ", "gl", "colmap", "pytorch3d", "", None, 0, b"opencv", ["opencv"], "OPENGL"))
+
+
+def _wild_view_height(rng, npr, base):
+    return rng.choice((0, 0.0, -0.0, -1.0, -1e-300, np.inf, -np.inf, np.nan, 1e300, 1e-300, 1e39, 3.5e38, 10**400,
+                       1e-46, "2", None, True, np.float32("nan"), [2.0], np.array([2.0]), complex(2, 0)))  # fmt: skip
+
+
+def _wild_points(rng, npr, base):
+    n = rng.randint(1, 5)
+    return rng.choice((npr.normal(size=3), npr.normal(size=(n, 2)), npr.normal(size=(n, 4)), npr.normal(size=(2, n, 3)),
+                       np.zeros(0), [], [[]], "abc", None, 5.0, [[1.0, 2.0, "a"]], np.zeros((n, 3), complex),
+                       [[10**400, 0, 0]], np.full((n, 3), np.nan), np.full((n, 3), np.inf), np.zeros((n, 3), "U2"),
+                       np.zeros((n, 3), "datetime64[s]"), [[1, 2, 3], [4, 5]], np.zeros((n, 3), bool)))  # fmt: skip
+
+
+#: Near misses for the camera arguments whose wild values depend on a valid one.
+CAMERA_WILD = {"K": _wild_k, "pose": _wild_pose, "convention": _wild_convention,
+               "view_height": _wild_view_height, "points": _wild_points}  # fmt: skip
 
 
 # ---------------------------------------------------------------------------------------------
@@ -272,6 +396,70 @@ def v_camera(rng, npr, target, scale: float) -> dict:
     }
 
 
+def _rotation(npr) -> np.ndarray:
+    """The rotation of a random unit quaternion (uniform over rotations)."""
+    q = npr.normal(size=4)
+    w, x, y, z = q / np.linalg.norm(q)
+    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+                     [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+                     [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])  # fmt: skip
+
+
+def v_intrinsics(rng, npr, target, scale: float) -> dict:
+    """``Camera.from_intrinsics`` arguments: plausible focal lengths, an off-centre principal point
+    (sometimes outside the image), a random rotation, the eye placed so the principal ray meets
+    ``target``."""
+    w, h = rng.randint(1, 16), rng.randint(1, 16)
+    fov = rng.choice((60.0, rng.uniform(5, 150), 1.0, 170.0))
+    fx = (h / 2) / math.tan(math.radians(fov) / 2)
+    fy = fx * rng.choice((1.0, 1.0, rng.uniform(0.5, 2.0)))
+    cx, cy = ((n / 2 - 0.5) + rng.choice((0.0, npr.normal() * n * 0.3, rng.uniform(-n, n), -0.5 * n - 3))
+              for n in (w, h))  # fmt: skip
+    k = np.array([[fx, 0.0, cx], [0.0, fy, cy], [0.0, 0.0, 1.0]])
+    form = rng.randrange(6)
+    if form == 0:
+        k_arg = k.tolist()
+    elif form == 1:
+        k_arg = k.astype(np.float32)
+    elif form == 2 and round(fx) >= 1 and round(fy) >= 1:
+        k_arg = np.round(k).astype(rng.choice(("i8", "i4", "u2")))  # integer pixels, as some datasets store K
+    elif form == 3:
+        k_arg = np.asfortranarray(k)
+    else:
+        k_arg = k
+    args = {"K": k_arg, "width": w, "height": h}
+    convention = rng.choice(("opencv", "opengl"))
+    if rng.random() < 0.1:  # no pose: the identity, the eye at the origin looking along +z (or -z)
+        if convention == "opengl" or rng.random() < 0.5:
+            args["convention"] = convention
+        return args
+    r = _rotation(npr)
+    forward = r[:, 2] if convention == "opencv" else -r[:, 2]
+    m = np.eye(4)
+    m[:3, :3] = r
+    m[:3, 3] = np.asarray(target, float) - forward * scale * rng.choice((3.0, 0.3, 30.0))
+    # Rounded to float32 (a pose read from a float32 file) stays rigid within the 1e-6 tolerance.
+    args["pose"] = rng.choice((m, m, m.tolist(), m.astype(np.float32)))
+    if convention == "opengl" or rng.random() < 0.5:
+        args["convention"] = convention
+    return args
+
+
+def v_orthographic(rng, npr, target, scale: float) -> dict:
+    """``OrthographicCamera`` arguments: a look-at view spanning about the scene's size."""
+    args = v_camera(rng, npr, target, scale)
+    del args["fov"]
+    args["view_height"] = scale * rng.choice((2.0, 4.0, _log_uniform(rng, 0.1, 10.0), 1e-3, 1e3))
+    return args
+
+
+def v_points(rng, npr, target, scale: float):
+    """Points for ``camera.project``: (N, 3) around the target, in any legal form."""
+    n = rng.choice((0, 1, 4, 9))
+    p = np.asarray(target, float) + npr.normal(size=(n, 3)) * scale * rng.choice((1.0, 10.0))
+    return _layout(rng, p, ("f4", "f8", "i8")) if n else np.zeros((0, 3))
+
+
 # ---------------------------------------------------------------------------------------------
 # Cases
 
@@ -281,7 +469,7 @@ def _maybe_wild(rng, npr, args: dict, kinds: dict, p: float) -> set:
     replaced = set()
     for name, kind in kinds.items():
         if rng.random() < p:
-            value = wild(rng, npr, kind)
+            value = wild(rng, npr, kind, args.get(name))
             if name == "threads" and isinstance(value, (int, np.integer)) and not isinstance(value, bool) and value > 2:
                 # Never ask for more than 2 real threads on a shared machine: render(threads=2**63)
                 # tries to start them all (a finding, see README.md); 2**64 takes the overflow path.
@@ -301,6 +489,14 @@ LIGHT_KINDS = {
     "exponent": "real",
 }  # fmt: skip
 CAMERA_KINDS = {"eye": "vec3", "target": "vec3", "up": "vec3", "fov": "real", "width": "int", "height": "int"}
+INTRINSICS_KINDS = {"K": "K", "width": "int", "height": "int", "pose": "pose", "convention": "convention"}
+ORTHOGRAPHIC_KINDS = {**{k: v for k, v in CAMERA_KINDS.items() if k != "fov"}, "view_height": "view_height"}
+#: The three camera constructors: (label, constructor, valid arguments, argument kinds).
+CAMERAS = {
+    "look_at": ("Camera", pt.Camera, v_camera, CAMERA_KINDS),
+    "intrinsics": ("Camera.from_intrinsics", pt.Camera.from_intrinsics, v_intrinsics, INTRINSICS_KINDS),
+    "orthographic": ("OrthographicCamera", pt.OrthographicCamera, v_orthographic, ORTHOGRAPHIC_KINDS),
+}
 RENDER_KINDS = {"spp": "int", "outputs": "any", "seed": "int", "threads": "int", "progress": "any"}
 
 
@@ -347,9 +543,16 @@ def generate(rng) -> dict:
         }
         w = _maybe_wild(rng, npr, args, {"instance_id": "int", "material": "any"}, 2 * p)
         case["set_material"].append({"args": args, "wild": w})
-    cam = v_camera(rng, npr, target, scale)
-    case["camera"] = {"args": cam, "wild": _maybe_wild(rng, npr, cam, CAMERA_KINDS, p)}
+    kind = rng.choice(sorted(CAMERAS))
+    _, _, valid, kinds = CAMERAS[kind]
+    cam = valid(rng, npr, target, scale)
+    case["camera"] = {"kind": kind, "args": cam, "wild": _maybe_wild(rng, npr, cam, {k: v for k, v in kinds.items()
+                                                                                     if k in cam}, p)}
+    points = {"points": v_points(rng, npr, target, scale)}
+    case["camera"]["project"] = {"args": points, "wild": _maybe_wild(rng, npr, points, {"points": "points"}, 2 * p)}
     outputs = rng.sample(pt.OUTPUTS, rng.randint(1, len(pt.OUTPUTS)))
+    if "position" not in outputs and rng.random() < 0.4:  # more hits to project back (at 1 spp)
+        outputs.append("position")
     render = {
         "spp": rng.choice((1, 1, 2, 3, 4, MAX_SPP)),
         "outputs": rng.choice((outputs, tuple(outputs), outputs[0], list(pt.OUTPUTS))),
@@ -448,15 +651,23 @@ def _progress(mode):
     return mode
 
 
-def _check_frame(run: _Run, frame, names, camera, scene, meshes_by_instance, spp: int) -> None:
+def _tag(run: _Run) -> str:
+    return "all-valid" if not run.accepted_wild else "wild accepted"
+
+
+def _check_frame(run: _Run, frame, names, camera, scene, meshes_by_instance, spp: int, rotation) -> None:
     h, w = camera.height, camera.width
-    tag = "all-valid" if not run.accepted_wild else "wild accepted"
+    tag = _tag(run)
     detail = f"accepted wild values: {run.accepted_wild}"
     wanted = {names} if isinstance(names, str) else set(names)
     for name, shape, dtype in (
         ("color", (h, w, 3), np.float32),
         ("depth", (h, w), np.float32),
+        ("depth_z", (h, w), np.float32),
+        ("position", (h, w, 3), np.float32),
+        ("alpha", (h, w), np.float32),
         ("normal", (h, w, 3), np.float32),
+        ("normal_camera", (h, w, 3), np.float32),
         ("uv", (h, w, 2), np.float32),
         ("albedo", (h, w, 3), np.float32),
         ("instance_id", (h, w), np.int32),
@@ -493,6 +704,10 @@ def _check_frame(run: _Run, frame, names, camera, scene, meshes_by_instance, spp
         if pid.min() < -1:
             raise Violation("render: primitive_id < -1", f"{pid.min()}")
         miss = pid == -1 if miss is None else miss
+    if miss is None and frame.depth_z is not None:
+        miss = np.isinf(frame.depth_z)
+    if miss is None and frame.position is not None:
+        miss = np.isnan(frame.position).all(axis=-1)
     if frame.color is not None:
         c = frame.color
         if not np.isfinite(c).all():
@@ -527,6 +742,300 @@ def _check_frame(run: _Run, frame, names, camera, scene, meshes_by_instance, spp
                 raise Violation(f"render: normal not unit on a hit [{tag}]", f"{length[~miss].min()}; {detail}")
             if np.any(n[miss] != 0):
                 raise Violation("render: normal not zero on a miss", detail)
+    ref = _reference(camera, scene) if spp == 1 and miss is not None and scene.instances else None
+    _check_camera_outputs(frame, camera, rotation, miss, spp, scene, ref, tag, detail)
+    if ref is not None:
+        _check_reference(frame, camera, ref, miss, tag, detail)
+
+
+EPS32 = float(np.finfo(np.float32).eps)
+EPS64 = float(np.finfo(np.float64).eps)
+
+
+def _look_at_axes(eye, target, up) -> np.ndarray:
+    """The documented OpenCV axes of a look-at camera as the columns of a 3x3: forward =
+    normalize(target - eye), right = normalize(forward x up), down = forward x right."""
+    forward = np.subtract(target, eye)
+    forward = forward / np.linalg.norm(forward)
+    right = np.cross(forward, up)
+    right = right / np.linalg.norm(right)
+    return np.stack([right, np.cross(forward, right), forward], axis=1)
+
+
+def _ray_error(camera, eps: float):
+    """How far a pixel-centre ray built in arithmetic of unit roundoff ``eps`` can stray, per pixel:
+    ``(px_per_radian, angle)`` for a perspective camera (the angle bounds the rounding of
+    ``top_left + x du + y dv``; one radian moves ``f |d|^2`` pixels at the pixel whose unnormalised
+    direction is ``d``), ``(px_per_unit, None)`` for an orthographic one (rays are parallel)."""
+    k = camera.K
+    fx, fy, cx, cy = k[0, 0], k[1, 1], k[0, 2], k[1, 2]
+    if isinstance(camera, pt.OrthographicCamera):
+        return fx, None
+    w, h = camera.width, camera.height
+    u = (np.arange(w)[None, :] - cx) / fx
+    v = (np.arange(h)[:, None] - cy) / fy
+    n2 = 1 + u * u + v * v
+    span = math.sqrt(1 + ((0.5 + cx) / fx) ** 2 + ((0.5 + cy) / fy) ** 2) + w / fx + h / fy
+    return max(fx, fy) * n2, 16 * eps * span / np.sqrt(n2)
+
+
+def _skew(camera) -> float:
+    """How far ``R^T`` is from inverting the camera's rotation ``R`` (bounds the relative error)."""
+    r = camera._frame()[1]
+    return 3 * float(np.abs(r.T @ r - np.eye(3)).max())
+
+
+def _pixel_tolerance(camera, eps: float, e_pos, depth, select=Ellipsis):
+    """Pixels a point known to ``e_pos`` world units, at ``depth`` along its pixel-centre ray, can
+    project away from that pixel's centre (the pixels ``select`` picks) when the ray is built with
+    unit roundoff ``eps``. ``project`` inverts the rotation by its transpose, so a pose that is
+    rigid only within the 1e-6 tolerance (a float32 pose) moves a point by ``|R^T R - I|`` of its
+    camera-frame coordinates."""
+    scale, angle = _ray_error(camera, eps)
+    skew = _skew(camera)
+    if angle is None:  # orthographic: origins and the axis rounded, then the point
+        vh = camera.view_height
+        e_origin = 16 * eps * vh * (camera.width + camera.height) / camera.height
+        return scale * (e_pos + e_origin + (16 * eps + skew) * (depth + vh * (camera.width + camera.height)))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return scale[select] * (angle[select] + skew + e_pos / depth)
+
+
+def _check_camera(run: _Run, camera, c: dict, tag: str) -> np.ndarray:
+    """Read-backs of an accepted camera (K, pose, axes) and ``project`` against the camera's own
+    f64 rays; returns the camera's rotation (world from camera, in its convention)."""
+    args, wild = c["args"], c["wild"]
+    try:
+        k, pose = camera.K, camera.world_from_camera
+        d = camera.ray_directions()
+        ortho = isinstance(camera, pt.OrthographicCamera)
+        origins = camera.ray_origins() if ortho else np.broadcast_to(np.array(camera.eye), d.shape)
+    except BaseException as exc:  # an accepted camera must read back
+        raise Violation(_harness.signature_of(f"camera read-back raised [{tag}]", exc), repr(exc)) from None
+    if c["kind"] == "intrinsics":
+        if "K" not in wild and not np.array_equal(k, np.asarray(args["K"], dtype=np.float64)):
+            raise Violation("Camera.K differs from the K given", f"{k.tolist()} vs {args['K']!r}")
+        given = np.eye(4) if args.get("pose") is None else np.asarray(args["pose"], dtype=np.float64)
+        if "pose" not in wild and not np.array_equal(pose, given):
+            raise Violation("Camera.world_from_camera differs from the pose given", f"{pose.tolist()}")
+        rotation = given[:3, :3] if "pose" not in wild else pose[:3, :3]
+    else:
+        rotation = _look_at_axes(camera.eye, camera.target, camera.up)
+        if np.abs(pose[:3, :3] - rotation).max() > 1e-9:
+            raise Violation("Camera.world_from_camera is not the documented look-at basis", f"{pose.tolist()}")
+    if not (np.isfinite(d).all() and np.isfinite(origins).all()):
+        raise Violation(f"Camera.ray_directions/ray_origins not finite [{tag}]", f"{camera!r}")
+    if not ortho:
+        # The core stores the image plane (K^-1 in the camera's axes) in float32: a K it cannot hold
+        # renders NaN rays, an image of misses whatever the scene (rust/scene/camera.rs).
+        fx, fy, cx, cy = k[0, 0], k[1, 1], k[0, 2], k[1, 2]
+        with np.errstate(over="ignore"):
+            plane = np.array([1 / fx, 1 / fy, (0.5 + cx) / fx, (0.5 + cy) / fy], dtype=np.float32)
+        if not np.isfinite(plane).all():
+            raise Violation(f"Camera accepted whose float32 image plane overflows [{tag}]",
+                            f"1/fx, 1/fy, (0.5 + cx)/fx, (0.5 + cy)/fy = {plane.tolist()}; {camera!r}")
+    # project(origin + t direction) is the pixel's centre (u, v) = (j, i), in f64 (t as large as the
+    # eye, so that the difference from the eye keeps its digits).
+    h, w = camera.height, camera.width
+    t = max(1.0, float(np.linalg.norm(camera.eye)))
+    uv = camera.project((origins + t * d).reshape(-1, 3)).reshape(h, w, 2)
+    jj, ii = np.meshgrid(np.arange(w), np.arange(h))
+    err = np.hypot(uv[..., 0] - jj, uv[..., 1] - ii)
+    e_pos = 16 * EPS64 * (np.linalg.norm(origins, axis=-1) + t)
+    tol = 1e-6 + _pixel_tolerance(camera, EPS64, e_pos, t)
+    axial = t * np.abs(d @ camera._frame()[1][:, 2])
+    behind = e_pos + _skew(camera) * t >= axial  # within rounding of the eye plane: any pixel, or NaN
+    bad = ~((err <= tol) | behind)
+    if bad.any():
+        where = tuple(np.argwhere(bad)[0])
+        raise Violation(f"Camera.project(ray) is not its pixel centre [{tag}]",
+                        f"pixel {where}: {uv[where].tolist()} (error {err[where]:.3g} px, tolerance {tol[where]:.3g}); "
+                        f"{camera!r}")  # fmt: skip
+    # project of any points: (N, 2) float64, NaN exactly behind the camera (and nowhere else).
+    p = c["project"]
+    uv = run.call("Camera.project", camera.project, p["args"], p["wild"])
+    if uv is not None and "points" not in p["wild"]:
+        pts = np.asarray(p["args"]["points"], dtype=np.float64).reshape(-1, 3)
+        if not (isinstance(uv, np.ndarray) and uv.shape == (len(pts), 2) and uv.dtype == np.float64):
+            raise Violation("Camera.project: wrong shape/dtype", f"{getattr(uv, 'shape', None)} for {len(pts)} points")
+        z = (pts - np.array(camera.eye)) @ camera._frame()[1][:, 2]  # along the viewing axis
+        near = np.abs(z) <= 1e-9 * (np.linalg.norm(pts, axis=1) + np.linalg.norm(camera.eye))
+        behind = (z < 0) if ortho else (z <= 0)
+        if np.any((np.isnan(uv).any(axis=1) != behind)[~near]):
+            raise Violation("Camera.project: NaN not exactly behind the camera", f"z={z.tolist()} uv={uv.tolist()}")
+    return rotation
+
+
+def _check_camera_outputs(frame, camera, rotation, miss, spp: int, scene, ref, tag: str, detail: str) -> None:
+    """depth_z, position, alpha and normal_camera against depth, the hits and the camera."""
+    ortho = isinstance(camera, pt.OrthographicCamera)
+    hit = None if miss is None else ~miss
+    if frame.depth_z is not None:
+        z = frame.depth_z
+        if np.isnan(z).any() or (z <= 0).any():
+            raise Violation(f"render: depth_z not > 0 or inf [{tag}]", f"{z[~(z > 0)][:5]}; {detail}")
+        if miss is not None and not np.array_equal(np.isinf(z), miss):
+            raise Violation(f"render: depth_z inf differs from the misses [{tag}]", detail)
+        if frame.depth is not None and hit is not None and hit.any():
+            dz, d = z[hit].astype(np.float64), frame.depth[hit].astype(np.float64)
+            if ortho and np.any(np.abs(dz - d) > 4 * EPS32 * d):
+                raise Violation(f"render: orthographic depth_z != depth [{tag}]", f"{dz[:3]} {d[:3]}; {detail}")
+            if not ortho and np.any(dz > d):
+                # depth_z = depth cos <= depth; an excess of an ulp or two is rounding (its own kind).
+                bad = dz > d
+                rounding = np.all(dz[bad] <= d[bad] * (1 + 2 * EPS32))
+                size = "by float32 rounding (<= 2 ulp)" if rounding else "(more than 2 ulp)"
+                raise Violation(f"render: depth_z > depth {size} [{tag}]", f"{dz[bad][:3]} > {d[bad][:3]}; {detail}")
+    if frame.position is not None:
+        pos = frame.position
+        if hit is not None and not (np.isfinite(pos[hit]).all() and np.isnan(pos[miss]).all()):
+            raise Violation(f"render: position not finite on hits and NaN on misses [{tag}]", detail)
+    if frame.alpha is not None:
+        a = frame.alpha
+        if not (np.isfinite(a).all() and (a >= 0).all() and (a <= 1).all()):
+            raise Violation(f"render: alpha not in [0, 1] [{tag}]", f"{a.min()}..{a.max()}; {detail}")
+        if spp == 1 and miss is not None and not np.array_equal(a, (~miss).astype(np.float32)):
+            raise Violation(f"render: alpha at 1 spp is not 1 on hits and 0 on misses [{tag}]", detail)
+    if frame.normal_camera is not None:
+        n = frame.normal_camera
+        if not np.isfinite(n).all():
+            raise Violation(f"render: normal_camera not finite [{tag}]", detail)
+        if miss is not None:
+            length = np.linalg.norm(n, axis=-1)
+            if np.any(np.abs(length[hit] - 1) > 1e-3):
+                raise Violation(f"render: normal_camera not unit on a hit [{tag}]", f"{length[hit].min()}; {detail}")
+            if np.any(n[miss] != 0):
+                raise Violation("render: normal_camera not zero on a miss", detail)
+        if frame.normal is not None:
+            want = frame.normal.astype(np.float64) @ rotation
+            if np.abs(n - want).max(initial=0) > 1e-4:
+                raise Violation(f"render: normal_camera is not the normal in the camera's axes [{tag}]",
+                                f"max error {np.abs(n - want).max():.3g}; {detail}")
+        # The normal faces the viewer: in the camera frame too, n . ray <= 0 (grazing hits round).
+        ray = camera.ray_directions() @ rotation
+        if hit is not None and np.any(np.sum(n * ray, axis=-1)[hit] > 1e-3):
+            raise Violation(f"render: normal_camera faces away from the camera [{tag}]", detail)
+    if spp == 1 and frame.position is not None and hit is not None and hit.any():
+        _check_projection(frame, camera, hit, scene, ref, tag, detail)
+
+
+def _triangles(scene) -> np.ndarray:
+    """Every instance's triangles in world space, (T, 3, 3) float64."""
+    tris = [(mesh.vertices.astype(np.float64) @ m[:3, :3].T + m[:3, 3])[mesh.faces] for mesh, _, m in scene.instances]
+    return np.concatenate(tris) if tris else np.zeros((0, 3, 3))
+
+
+def _scene_extent(scene) -> tuple[np.ndarray, float]:
+    """The centre and diagonal of the triangles' bounds (render space is centred there). Not
+    ``Scene.bounds()``: it raises numpy's ValueError for a mesh without faces (a finding)."""
+    pts = _triangles(scene).reshape(-1, 3)
+    if not len(pts):
+        return np.zeros(3), 0.0
+    lo, hi = pts.min(axis=0), pts.max(axis=0)
+    return (lo + hi) / 2, float(np.linalg.norm(hi - lo))
+
+
+def _check_projection(frame, camera, hit, scene, ref, tag: str, detail: str) -> None:
+    """At 1 spp, ``camera.project(position)`` at a hit is the pixel's centre ``(j, i)``: within
+    1e-2 px, plus what float32 rounding allows. The position is float32 (rounded relative to its
+    magnitude, the eye's distance from the scene and the scene's size: render space is centred on
+    the scene) and the ray is built in float32, so a narrow field of view or a camera far from a
+    tiny scene moves the hit by more than 1e-2 px; the bound is ``_pixel_tolerance``'s. The hit point
+    is interpolated from the vertices, whose rounding moves it by 1 / |cos| more on an oblique
+    triangle (``slant``, from the f64 reference)."""
+    ii, jj = np.nonzero(hit)
+    pos = frame.position[hit].astype(np.float64)
+    uv = camera.project(pos)
+    centre, extent = _scene_extent(scene)
+    rel = pos - np.array(camera.eye)
+    axial = np.abs(rel @ camera._frame()[1][:, 2])  # from the eye plane
+    dist = axial if isinstance(camera, pt.OrthographicCamera) else np.linalg.norm(rel, axis=1)  # along the ray
+    e_pos = 32 * EPS32 * (np.linalg.norm(pos, axis=1) + extent + np.linalg.norm(np.subtract(camera.eye, centre)) + dist)
+    e_pos = e_pos * (ref["slant"][hit] if ref is not None else 1e3)
+    tol = 1e-2 + _pixel_tolerance(camera, EPS32, e_pos, dist, hit)
+    err = np.hypot(uv[:, 0] - jj, uv[:, 1] - ii)
+    behind = e_pos + _skew(camera) * dist >= axial  # within rounding of the eye plane: any pixel, or NaN
+    bad = ~((err <= tol) | behind)
+    if bad.any():
+        k = int(np.argmax(bad))
+        raise Violation(f"render: project(position) is not the pixel centre [{tag}]",
+                        f"pixel ({ii[k]}, {jj[k]}) projects to {uv[k].tolist()} (error {err[k]:.3g} px, tolerance "
+                        f"{tol[k]:.3g}); {detail}")  # fmt: skip
+
+
+def _reference(camera, scene) -> dict:
+    """The f64 pixel-centre rays of the camera's own description (``ray_directions``,
+    ``ray_origins``) against every triangle, per pixel: ``sure_hit`` (the crossing is inside a
+    triangle by more than float32 rounding can move it), ``sure_miss`` (outside every triangle by
+    as much), the nearest sure hit's distance ``t_hit`` and its ``margin``, the nearest distance any
+    triangle not surely missed allows ``t_any``, and ``slant``, 1 / |cos| of the most oblique such
+    triangle (rounding in a hit point grows with it). Zero-area triangles are never hit (documented)."""
+    h, w = camera.height, camera.width
+    d = camera.ray_directions().reshape(-1, 3)
+    ortho = isinstance(camera, pt.OrthographicCamera)
+    o = camera.ray_origins().reshape(-1, 3) if ortho else np.broadcast_to(np.array(camera.eye), d.shape)
+    tri = _triangles(scene)
+    if not len(tri):
+        inf = np.full((h, w), np.inf)
+        return {"sure_hit": np.zeros((h, w), bool), "sure_miss": np.ones((h, w), bool), "t_hit": inf, "t_any": inf,
+                "margin": np.zeros((h, w)), "slant": np.ones((h, w))}  # fmt: skip
+    centre, extent = _scene_extent(scene)
+    a, b, c = tri[:, 0], tri[:, 1], tri[:, 2]
+    with np.errstate(all="ignore"):
+        n = np.cross(b - a, c - a)
+        area2 = np.linalg.norm(n, axis=1)
+        nhat = n / area2[:, None]
+        nd = d @ nhat.T  # (rays, triangles): the cosine
+        t = (np.sum(a * nhat, axis=1)[None, :] - o @ nhat.T) / nd
+        p = o[:, None, :] + t[..., None] * d[:, None, :]
+        # Signed distance of the crossing from each edge's line, in the plane (> 0 inside).
+        inside = np.full(t.shape, np.inf)
+        for q0, q1 in ((a, b), (b, c), (c, a)):
+            e = q1 - q0
+            dist = np.sum(np.cross(e[None], p - q0[None]) * nhat[None], axis=-1) / np.linalg.norm(e, axis=1)[None]
+            inside = np.minimum(inside, dist)
+        _, angle = _ray_error(camera, EPS32)
+        angle = 16 * EPS32 if angle is None else angle.reshape(-1)[:, None]
+        e_origin = 0.0 if not ortho else 16 * EPS32 * camera.view_height * (w + h) / h
+        slant = 1 / np.maximum(np.abs(nd), 1e-3)
+        margin = slant * (32 * EPS32 * (extent + np.linalg.norm(o - centre, axis=1)[:, None] + np.abs(t))
+                          + np.abs(t) * angle + e_origin)  # fmt: skip
+        grazing = np.abs(nd) < 1e-3
+        hit = (t > margin) & (inside > margin) & ~grazing
+        missed = (t < -margin) | (inside < -margin) | (area2 == 0)[None, :]
+        nearest = np.argmin(np.where(hit, t, np.inf), axis=1)
+        ref = {
+            "sure_hit": hit.any(axis=1),
+            "sure_miss": missed.all(axis=1),
+            "t_hit": np.where(hit, t, np.inf).min(axis=1),
+            "margin": np.take_along_axis(margin, nearest[:, None], axis=1)[:, 0],
+            "t_any": np.where(missed, np.inf, np.maximum(t - margin, 0)).min(axis=1),
+            "slant": np.where(missed, 1.0, np.nan_to_num(slant, nan=1e3)).max(axis=1),
+        }
+    return {k: v.reshape(h, w) for k, v in ref.items()}
+
+
+def _check_reference(frame, camera, ref: dict, miss, tag: str, detail: str) -> None:
+    """At 1 spp: hits and misses, and the depth, against the f64 reference (``_reference``)."""
+    sure_hit, sure_miss = ref["sure_hit"], ref["sure_miss"]
+    if np.any(sure_hit & miss):
+        i, j = np.argwhere(sure_hit & miss)[0]
+        raise Violation(f"render: a miss where the f64 reference surely hits [{tag}]",
+                        f"pixel ({i}, {j}) at distance {ref['t_hit'][i, j]:.6g}; {camera!r}; {detail}")
+    if np.any(sure_miss & ~miss):
+        i, j = np.argwhere(sure_miss & ~miss)[0]
+        raise Violation(f"render: a hit where the f64 reference surely misses [{tag}]",
+                        f"pixel ({i}, {j}); {camera!r}; {detail}")
+    if frame.depth is not None:
+        t_hit, t_any, margin = ref["t_hit"], ref["t_any"], ref["margin"]
+        dep = frame.depth.astype(np.float64)
+        check = sure_hit & ~miss
+        bad = check & ((dep > t_hit + 2 * margin + 1e-6 * t_hit) | (dep < t_any - 1e-6 * t_any))
+        if bad.any():
+            i, j = np.argwhere(bad)[0]
+            raise Violation(f"render: depth differs from the f64 reference [{tag}]",
+                            f"pixel ({i}, {j}): {dep[i, j]:.9g}, nearest sure hit {t_hit[i, j]:.9g}, nearest "
+                            f"candidate {t_any[i, j]:.9g}; {camera!r}; {detail}")  # fmt: skip
 
 
 LIGHT_CLASSES = {
@@ -567,16 +1076,19 @@ def check(case: dict, workdir: Path | None = None) -> str:
 
     run.call("Scene.background", set_background, {"background": s["args"]["background"]}, s["wild"] & {"background"})
     by_instance = []
+    ids = []  # the instance id of each described instance, None where add_mesh was not called or refused
     for inst in case["instances"]:
         args, w = dict(inst["args"]), inst["wild"]
         args["mesh"] = _resolve(args["mesh"], meshes, "mesh", w)
         args["material"] = _resolve(args["material"], materials, "material", w)
+        ids.append(None)
         if args["mesh"] is None and "mesh" not in w:
             continue  # its Mesh call was (rightly) refused
         if "material" not in w and args["material"] is None and inst["args"]["material"] is not None:
             continue
         iid = run.call("Scene.add_mesh", scene.add_mesh, args, w)
         if iid is not None:
+            ids[-1] = iid
             if iid != len(by_instance):
                 raise Violation("add_mesh: instance ids not consecutive", f"{iid} after {len(by_instance)}")
             by_instance.append(args["mesh"])
@@ -589,7 +1101,10 @@ def check(case: dict, workdir: Path | None = None) -> str:
         built = run.call(LIGHT_CLASSES[kind].__name__, LIGHT_CLASSES[kind], args, light["wild"])
         if built is not None:
             run.call("Scene.add_light", scene.add_light, {"light": built}, set())
-    camera = run.call("Camera", pt.Camera, case["camera"]["args"], case["camera"]["wild"])
+    c = case["camera"]
+    label, constructor, _, _ = CAMERAS[c.get("kind", "look_at")]
+    camera = run.call(label, constructor, c["args"], c["wild"])
+    rotation = None if camera is None else _check_camera(run, camera, c, _tag(run))
     r = case["render"]
     args = dict(r["args"])
     args["progress"] = _progress(args["progress"])
@@ -605,12 +1120,16 @@ def check(case: dict, workdir: Path | None = None) -> str:
                 a["material"] = _resolve(a["material"], materials, "material", w)
                 if a["material"] is None and "material" not in w:
                     continue
+                if "instance_id" not in w:
+                    a["instance_id"] = ids[a["instance_id"]]
+                    if a["instance_id"] is None:
+                        continue  # that instance was not added
                 run.call("Scene.set_material", scene.set_material, a, w)
         if renders:
             frame = run.call("render", pt.render, {"scene": scene, "camera": camera, **args}, r["wild"])
             if frame is not None:
                 rendered += 1
-                _check_frame(run, frame, args["outputs"], camera, scene, by_instance, int(spp))
+                _check_frame(run, frame, args["outputs"], camera, scene, by_instance, int(spp), rotation)
     if "brdf" in case:
         b = case["brdf"]
         args = dict(b["args"])
