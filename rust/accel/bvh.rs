@@ -357,15 +357,22 @@ impl Bvh {
     }
 
     /// `occluded` for each of `rays` into `out`, traced in packets of 64 over the binary BVH
-    /// (the same answers: `PacketBvh::occluded`).
-    pub fn occluded_many(&self, rays: &[Ray], out: &mut [bool]) {
-        self.occluded_many_with(Simd::detect(), rays, out);
+    /// (the same answers: `PacketBvh::occluded`); `toward` is the point all of them end at, if
+    /// they do (shadow rays toward a point light).
+    pub fn occluded_many(&self, rays: &[Ray], toward: Option<Vec3A>, out: &mut [bool]) {
+        self.occluded_many_with(Simd::detect(), rays, toward, out);
     }
 
     /// `occluded_many` with a chosen compiled copy, for tests and benchmarks of both.
-    pub fn occluded_many_with(&self, simd: Simd, rays: &[Ray], out: &mut [bool]) {
+    pub fn occluded_many_with(
+        &self,
+        simd: Simd,
+        rays: &[Ray],
+        toward: Option<Vec3A>,
+        out: &mut [bool],
+    ) {
         self.packet
-            .occluded(simd, &self.leaf_tris, &self.leaf_ids, rays, out);
+            .occluded(simd, &self.leaf_tris, &self.leaf_ids, (rays, toward), out);
     }
 
     /// True when anything lies along `ray` in `(ray.tmin, ray.tmax]` (early exit on the first hit).
@@ -439,8 +446,8 @@ fn gather_in_place<T: Copy>(v: &mut [T], ids: &[u32]) {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::accel::triangle::new_ray;
     use crate::accel::triangle::tests::{brute_force, sphere_tris, Rng};
+    use crate::accel::triangle::{new_ray, offset_origin};
 
     #[test]
     fn closest_hit_equals_brute_force() {
@@ -644,8 +651,8 @@ mod packet_tests {
     //! The packet traversal (`closest_hits`, `packet.rs`) against `closest_hit`, bit for bit.
 
     use super::*;
-    use crate::accel::triangle::new_ray;
     use crate::accel::triangle::tests::{brute_force, sphere_tris, Rng};
+    use crate::accel::triangle::{new_ray, offset_origin};
 
     /// Every compiled copy this CPU runs.
     fn copies() -> Vec<Simd> {
@@ -823,38 +830,52 @@ mod packet_tests {
 
     #[test]
     fn occlusion_packets_answer_as_single_rays() {
-        // Shadow rays as shading makes them: from points on a sphere of spheres, toward a point
-        // light (ending before it) and along one direction (unbounded), some from inside the
-        // geometry, some ending exactly at a triangle's hit distance.
+        // Shadow rays as shading makes them, from points around a sphere of triangles: along
+        // one direction (unbounded), and toward a point light from the points themselves and
+        // from origins offset off them (`offset_origin`, the direction still from the point),
+        // ending short of the light; some end exactly at a triangle's hit distance.
         let tris = sphere_tris(24);
         let bvh = Bvh::build(&tris, BuildQuality::Fast);
         let mut rng = Rng(7);
         let light = Vec3A::new(2.5, 3.0, -1.0);
-        let mut rays = Vec::new();
-        for i in 0..700 {
+        let mut sets: [(Vec<Ray>, Option<Vec3A>); 3] = [
+            (Vec::new(), None),
+            (Vec::new(), Some(light)),
+            (Vec::new(), Some(light)),
+        ];
+        for i in 0..1500 {
             let p = Vec3A::new(rng.f32() - 0.5, rng.f32() - 0.5, rng.f32() - 0.5) * 2.6;
-            let (d, tmax) = if i % 3 == 0 {
-                (Vec3A::new(0.3, 1.0, -0.2).normalize(), f32::INFINITY)
-            } else {
-                let to = light - p;
-                (to.normalize(), to.length() * 0.999)
+            let to = light - p;
+            let (d, tmax) = (to.normalize(), to.length() * (1.0 - 1e-4));
+            let n = Vec3A::new(rng.f32() - 0.5, rng.f32() - 0.5, rng.f32() - 0.5).normalize();
+            let set = i % 3;
+            let mut r = match set {
+                0 => new_ray(
+                    p,
+                    Vec3A::new(0.3, 1.0, -0.2).normalize(),
+                    0.0,
+                    f32::INFINITY,
+                ),
+                1 => new_ray(p, d, 0.0, tmax),
+                _ => new_ray(offset_origin(p, n), d, 0.0, tmax),
             };
-            let mut r = new_ray(p, d, 0.0, tmax);
             if i % 7 == 0 {
                 // End exactly at the first hit, if any: the interval's closed end.
                 if let Some(h) = bvh.closest_hit(&r) {
-                    r = new_ray(p, d, 0.0, h.t);
+                    r = new_ray(r.origin, r.direction, 0.0, h.t);
                 }
             }
-            rays.push(r);
+            sets[set].0.push(r);
         }
-        let single: Vec<bool> = rays.iter().map(|r| bvh.occluded(r)).collect();
-        let blocked = single.iter().filter(|&&o| o).count();
-        assert!(blocked > 100 && blocked < rays.len() - 100, "{blocked}");
-        for simd in copies() {
-            let mut out = vec![false; rays.len()];
-            bvh.occluded_many_with(simd, &rays, &mut out);
-            assert_eq!(out, single, "{simd:?}");
+        for (rays, toward) in &sets {
+            let single: Vec<bool> = rays.iter().map(|r| bvh.occluded(r)).collect();
+            let blocked = single.iter().filter(|&&o| o).count();
+            assert!(blocked > 50 && blocked < rays.len() - 50, "{blocked}");
+            for simd in copies() {
+                let mut out = vec![false; rays.len()];
+                bvh.occluded_many_with(simd, rays, *toward, &mut out);
+                assert_eq!(out, single, "{simd:?} toward {toward:?}");
+            }
         }
     }
 

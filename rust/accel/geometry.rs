@@ -300,9 +300,10 @@ impl Geometry {
     }
 
     /// `occluded` for each of `rays` into `out`: the flat part in packets
-    /// (`Bvh::occluded_many`), then the instances ray by ray for the rays still unoccluded.
-    pub fn occluded_many(&self, rays: &[Ray], out: &mut [bool]) {
-        self.bvh.occluded_many(rays, out);
+    /// (`Bvh::occluded_many`; `toward` the point they all end at, if any), then the instances
+    /// ray by ray for the rays still unoccluded.
+    pub fn occluded_many(&self, rays: &[Ray], toward: Option<Vec3A>, out: &mut [bool]) {
+        self.bvh.occluded_many(rays, toward, out);
         if let Some(i) = &self.instanced {
             for (ray, o) in rays.iter().zip(out.iter_mut()) {
                 *o = *o || i.occluded(ray);

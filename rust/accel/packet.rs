@@ -295,13 +295,15 @@ impl PacketBvh {
 impl PacketBvh {
     /// For each of `rays` (any number; traced 64 at a time), whether anything lies along it in
     /// `(tmin, tmax]`: the answers of `Bvh::occluded` ray by ray (the same triangle test, and a
-    /// ray stops at any hit, as there), into `occluded`.
+    /// ray stops at any hit, as there), into `occluded`. `toward` is the point every ray ends
+    /// at (give it for shadow rays toward a point light: their pyramid culls nodes), if any.
+    #[allow(clippy::too_many_arguments)]
     pub(crate) fn occluded(
         &self,
         simd: Simd,
         tris: &[[Vec3A; 3]],
         ids: &[u32],
-        rays: &[Ray],
+        (rays, toward): (&[Ray], Option<Vec3A>),
         occluded: &mut [bool],
     ) {
         assert_eq!(rays.len(), occluded.len(), "one answer per ray");
@@ -323,6 +325,7 @@ impl PacketBvh {
             simd.run(OcclusionPacket {
                 scene: &scene,
                 rays,
+                apex: toward,
                 out,
             });
         }
@@ -333,6 +336,7 @@ impl PacketBvh {
 struct OcclusionPacket<'a, 's> {
     scene: &'a Traversed<'s>,
     rays: &'a [Ray],
+    apex: Option<Vec3A>,
     out: &'a mut [bool],
 }
 
@@ -340,7 +344,7 @@ impl LaneFn for OcclusionPacket<'_, '_> {
     type Output = ();
     #[inline(always)]
     fn run<V: Wide>(self) {
-        let mut p = Packet::new::<V>(self.rays, true);
+        let mut p = Packet::new::<V>(self.rays, true, self.apex);
         obvhs::fast_stack!((u32, u32), (48, 96), self.scene.bvh.depth + 1, stack, {
             p.traverse::<V>(self.scene, &mut stack)
         });
@@ -377,7 +381,7 @@ impl LaneFn for TracePacket<'_, '_> {
 /// One packet, start to finish; inlined into each compiled copy.
 #[inline(always)]
 fn trace<V: Lanes>(scene: &Traversed, rays: &[Ray], hits: &mut [Option<Hit>]) {
-    let mut p = Packet::new::<V>(rays, false);
+    let mut p = Packet::new::<V>(rays, false, None);
     obvhs::fast_stack!((u32, u32), (48, 96), scene.bvh.depth + 1, stack, {
         p.traverse::<V>(scene, &mut stack)
     });
@@ -434,6 +438,11 @@ struct Packet<'a> {
 /// frustum culling for packets, "Multi-Level Ray Tracing Algorithm", SIGGRAPH 2005). A node is
 /// culled for the whole packet when its box lies outside one side of the pyramid, behind the
 /// origin, or beyond `reach`, by more than a rounding margin.
+///
+/// Shadow rays toward a point light converge instead: the pyramid then has its apex at the light
+/// and spans the rays' origins (`Packet::converging`), and boxes are widened by `pad`, the
+/// farthest any ray point strays from it (the rays start at offset origins and end a little
+/// short of, or past, the light).
 #[derive(Clone, Copy, Debug)]
 struct Frustum {
     origin: [f32; 3],
@@ -442,6 +451,8 @@ struct Frustum {
     slope_y: [f32; 2],
     /// Largest `|d[kz]|` over the rays.
     dz: f32,
+    /// Absolute widening of every box (0 for camera rays).
+    pad: f32,
 }
 
 /// Relative margin of the frustum test: it culls only boxes outside by more than `2^-18` of the
@@ -614,7 +625,7 @@ impl<'a> Packet<'a> {
     /// Transposes the rays into lanes; the shears are computed 8 lanes at a time (the same
     /// divisions as `RayShear::new`).
     #[inline(always)]
-    fn new<V: Lanes>(rays: &'a [Ray], any_hit: bool) -> Packet<'a> {
+    fn new<V: Lanes>(rays: &'a [Ray], any_hit: bool, apex: Option<Vec3A>) -> Packet<'a> {
         debug_assert!(!rays.is_empty() && rays.len() <= PACKET);
         let n = rays.len();
         let perm = RayShear::axes(rays[0].direction);
@@ -705,6 +716,7 @@ impl<'a> Packet<'a> {
                 slope_x: [f32::INFINITY, f32::NEG_INFINITY],
                 slope_y: [f32::INFINITY, f32::NEG_INFINITY],
                 dz: 0.0,
+                pad: 0.0,
             };
             for i in 0..n {
                 let (c, l) = (i / LANES, i % LANES);
@@ -715,15 +727,61 @@ impl<'a> Packet<'a> {
             }
             p.frustum = Some(f);
         }
+        if let (true, Some(apex)) = (any_hit, apex) {
+            p.converging(apex);
+        }
         p
+    }
+
+    /// The pyramid of occlusion rays that end at `apex` (a point light): from the apex toward
+    /// the rays' origins, with its reach the farthest origin along the packet's axis and its pad
+    /// the farthest a ray strays from the segment between its origin and the apex (twice its
+    /// distance from the apex's line, plus how far it runs past the apex, plus rounding). None
+    /// when some ray is unbounded or starts too near the apex for the pyramid to hold it.
+    fn converging(&mut self, apex: Vec3A) {
+        let [kx, ky, kz] = self.perm;
+        let back = -self.rays[0].direction[kz].signum();
+        let mut f = Frustum {
+            origin: apex.to_array(),
+            sign: back,
+            slope_x: [f32::INFINITY, f32::NEG_INFINITY],
+            slope_y: [f32::INFINITY, f32::NEG_INFINITY],
+            dz: 1.0,
+            pad: 0.0,
+        };
+        let (mut reach, mut near, mut stray) = (0.0f32, f32::INFINITY, 0.0f32);
+        for r in self.rays {
+            if !r.tmax.is_finite() {
+                return;
+            }
+            let v = r.origin - apex;
+            let z = v[kz] * back;
+            let (sx, sy) = (v[kx] / z, v[ky] / z);
+            f.slope_x = [f.slope_x[0].min(sx), f.slope_x[1].max(sx)];
+            f.slope_y = [f.slope_y[0].min(sy), f.slope_y[1].max(sy)];
+            let past = (r.origin + r.direction * r.tmax - apex)
+                .dot(r.direction)
+                .max(0.0);
+            stray = stray.max(2.0 * v.cross(r.direction).length() + past);
+            (reach, near) = (reach.max(z), near.min(z));
+        }
+        f.pad = stray * 1.5 + 1e-6 * (apex.abs().max_element() + reach);
+        if !(near > 4.0 * f.pad && f.slope_x[0].is_finite() && f.slope_x[1].is_finite()) {
+            return;
+        }
+        if !(f.slope_y[0].is_finite() && f.slope_y[1].is_finite()) {
+            return;
+        }
+        self.reach = reach + f.pad;
+        self.frustum = Some(f);
     }
 
     /// True when no ray of the packet can meet `node`'s box before its best hit (`frustum`).
     #[inline(always)]
     fn outside(&self, f: &Frustum, node: &Node) -> bool {
         let [kx, ky, kz] = self.perm;
-        let lo = |k: usize| node.min[k] - f.origin[k];
-        let hi = |k: usize| node.max[k] - f.origin[k];
+        let lo = |k: usize| node.min[k] - f.origin[k] - f.pad;
+        let hi = |k: usize| node.max[k] - f.origin[k] + f.pad;
         let (z0, z1) = if f.sign > 0.0 {
             (lo(kz), hi(kz))
         } else {
@@ -832,7 +890,7 @@ impl<'a> Packet<'a> {
                     self.intersect_leaf::<V>(c, l, &leaf, scene);
                 }
             }
-            if let Some(f) = &self.frustum {
+            if let (Some(f), false) = (&self.frustum, self.any_hit) {
                 // The largest `cull`, 8 lanes at a time: the knot's packet trace is 3% faster
                 // than with a scalar loop over the 64.
                 let mut chunks = V::splat(0.0);

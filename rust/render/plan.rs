@@ -310,6 +310,15 @@ pub struct Plan {
 }
 
 impl Plan {
+    /// Where scene light `index` sits, if it is a point or spot light (render space).
+    pub fn position(&self, index: usize) -> Option<Vec3A> {
+        let light = self.lights.iter().find(|l| l.index == index)?;
+        match light.light {
+            Light::Point { position, .. } | Light::Spot { position, .. } => Some(position),
+            _ => None,
+        }
+    }
+
     /// Validates options and materials and fixes the plan; `smooth` says whether any
     /// instance has vertex normals.
     pub fn new(

@@ -10,6 +10,7 @@
 //! ray is made exactly where the replay asks for its answer: the same lanes, the same light,
 //! the same ray (`Ctx::shadow_ray`), so the image is the one single rays give, bit for bit.
 
+use glam::Vec3A;
 use obvhs::ray::Ray;
 
 use crate::accel::geometry::Geometry;
@@ -63,8 +64,9 @@ impl TileShadows {
         }
     }
 
-    /// Traces every recorded ray, each light's together.
-    pub(crate) fn trace(&mut self, geometry: &Geometry) {
+    /// Traces every recorded ray, each light's together; `position(light)` is where scene
+    /// light `light` sits, for point and spot lights (their rays' shared end).
+    pub(crate) fn trace(&mut self, geometry: &Geometry, position: impl Fn(usize) -> Option<Vec3A>) {
         let lights = self.rays.len();
         for (light, (rays, from)) in self.rays.iter().zip(&self.from).enumerate() {
             if rays.is_empty() {
@@ -72,7 +74,7 @@ impl TileShadows {
             }
             self.answers.clear();
             self.answers.resize(rays.len(), false);
-            geometry.occluded_many(rays, &mut self.answers);
+            geometry.occluded_many(rays, position(light), &mut self.answers);
             for (&(batch, lane), &blocked) in from.iter().zip(&self.answers) {
                 self.blocked[batch as usize * lights + light] |= u32::from(blocked) << lane;
             }

@@ -346,7 +346,9 @@ fn write_auxiliary<K: Kernel>(
         band.depth[p] = hit.t * plan.depth_scale;
     }
     if o.depth_z {
-        band.depth_z[p] = hit.t * plan.depth_scale * ray.direction.dot(plan.forward);
+        // The cosine to the axis, clamped: rounding may put a unit dot product past 1.
+        let cos = ray.direction.dot(plan.forward).clamp(0.0, 1.0);
+        band.depth_z[p] = hit.t * plan.depth_scale * cos;
     }
     if o.position {
         let (origin, scale) = plan.world;
@@ -470,7 +472,7 @@ fn shade_batched<K: Kernel>(
             };
             shade::shade(ctx.simd, k, plan, batch, &mut record);
         }
-        shadows.trace(geometry);
+        shadows.trace(geometry, |light| plan.position(light));
     }
     let mut colors = [plan.background; TILE_PIXELS];
     for (b, (batch, slot)) in batches.iter().enumerate() {
