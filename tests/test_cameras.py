@@ -366,3 +366,48 @@ def test_bad_convention_sizes_and_view_heights_are_named():
             pt.OrthographicCamera(view_height=bad)
     with pytest.raises(ValueError, match="points must have shape"):
         pt.Camera().project([1.0, 2.0, 3.0])
+
+
+# --- found by fuzz/fuzz_api.py --------------------------------------------------------------------
+
+
+def test_planar_depth_never_exceeds_the_ray_length():
+    # A narrow view: the float32 cosine to the axis rounds to just above 1 at some pixels.
+    scene = pt.Scene()
+    scene.add_mesh(quad(9.0))
+    cam = pt.Camera(eye=(3.91, 2.84, 2.89), target=(0.0, 0.0, 0.0), fov=0.001, width=5, height=3)
+    frame = pt.render(scene, cam, outputs=["depth", "depth_z"])
+    assert np.isfinite(frame.depth).all()
+    assert np.all(frame.depth_z <= frame.depth)
+    np.testing.assert_allclose(frame.depth_z, frame.depth, rtol=1e-6)
+
+
+def test_cameras_the_core_would_refuse_are_refused_when_made():
+    with pytest.raises(ValueError, match="target must differ from eye"):
+        pt.Camera(eye=(1e6, 0, 0), target=(1e6 + 1e-7, 0, 0))
+    with pytest.raises(ValueError, match="target must differ from eye"):
+        pt.OrthographicCamera(eye=(1e6, 0, 0), target=(1e6 + 1e-7, 0, 0), view_height=1.0)
+    for k in ([[1e-39, 0, 4], [0, 1e-39, 4], [0, 0, 1]], [[10, 0, 1e39], [0, 10, 4], [0, 0, 1]],
+              [[0.2625, 0, 4.37], [0, 0.2625, -1e10], [0, 0, 1]]):
+        with pytest.raises(ValueError, match="K must keep the image within"):
+            pt.Camera.from_intrinsics(k, 8, 8)
+    far = np.eye(4)
+    far[:3, 3] = (1e39, 0, 0)
+    with pytest.raises(ValueError, match=r"pose translation \(the eye\) must be at most"):
+        pt.Camera.from_intrinsics(np.diag([10.0, 10.0, 1.0]), 8, 8, pose=far)
+
+
+def test_a_pose_rigid_to_the_packages_tolerance_renders():
+    pose = POSE.copy()
+    pose[:3, :3] *= 1 + 5e-7  # inside the 1e-6 the package allows
+    cam = pt.Camera.from_intrinsics(K_OFF_CENTRE, 43, 27, pose=pose)
+    frame = pt.render(backdrop_scene(), cam, outputs=["depth"])
+    assert np.isfinite(frame.depth).all()
+    assert cam.world_from_camera.shape == (4, 4)
+
+
+def test_brdf_at_grazing_light_and_empty_mesh_bounds():
+    f = pt.brdf(pt.Material(specular=1.0), (0.0, 1.0, 1e-44), (0.0, 0.0, 1.0))
+    assert np.isfinite(f).all()
+    with pytest.raises(ValueError, match="empty mesh"):
+        pt.Mesh(np.zeros((0, 3)), np.zeros((0, 3), dtype=int)).bounds()

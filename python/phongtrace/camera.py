@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import _core
-from ._validate import float_array, integer, number, vec3
+from ._validate import FLOAT32_MAX, float_array, integer, number, vec3
 
 _MAX_SIDE = 1 << 15
 _MAX_PIXELS = 1 << 28
@@ -45,7 +45,8 @@ def _size(width: object, height: object) -> tuple[int, int]:
 def _look_at(eye: object, target: object, up: object) -> tuple[tuple, tuple, tuple]:
     e, t, u = vec3("eye", eye), vec3("target", target), vec3("up", up)
     view = np.subtract(t, e)
-    if not np.any(view):
+    # The core's test (rust/scene/camera.rs): closer than 1e-12 of the eye's magnitude is one point.
+    if np.linalg.norm(view) <= 1e-12 * max(float(np.linalg.norm(e)), 1.0):
         raise ValueError(f"target must differ from eye, both are {e}")
     side = np.cross(view / np.linalg.norm(view), u)
     if np.linalg.norm(side) <= 1e-6 * max(np.linalg.norm(u), 1e-300):
@@ -59,7 +60,12 @@ def _convention(convention: object) -> str:
     return convention
 
 
-def _intrinsics(K: object) -> tuple[float, float, float, float]:
+#: How far off its axis a K camera's image may reach, in focal lengths (89.994 degrees): beyond it a
+#: float32 ray's cosine to the axis, and so its planar depth, has no correct digit left.
+_MAX_OFF_AXIS = 1e4
+
+
+def _intrinsics(K: object, width: int, height: int) -> tuple[float, float, float, float]:
     k = float_array("K", K)
     if k.shape != (3, 3):
         raise ValueError(f"K must be a 3x3 matrix, got shape {k.shape}")
@@ -72,7 +78,13 @@ def _intrinsics(K: object) -> tuple[float, float, float, float]:
         raise ValueError(f"K must have zero skew K[0, 1], got {k[0, 1]:g} (skewed pixels are not supported)")
     if k[1, 0] != 0 or not np.array_equal(k[2], [0, 0, 1]):
         raise ValueError(f"K must be [[fx, 0, cx], [0, fy, cy], [0, 0, 1]], got {k.tolist()}")
-    return float(fx), float(fy), float(k[0, 2]), float(k[1, 2])
+    cx, cy = float(k[0, 2]), float(k[1, 2])
+    with np.errstate(over="ignore"):
+        reach = max(abs(-0.5 - cx), abs(width - 0.5 - cx)) / fx, max(abs(-0.5 - cy), abs(height - 0.5 - cy)) / fy
+    if not max(reach) <= _MAX_OFF_AXIS:
+        raise ValueError(f"K must keep the image within {_MAX_OFF_AXIS:g} focal lengths of its axis (float32 rays "
+                         f"beyond are unusable), got fx={fx:g}, fy={fy:g}, cx={cx:g}, cy={cy:g} for {width}x{height}")
+    return float(fx), float(fy), cx, cy
 
 
 def _pose(pose: object, convention: str) -> tuple[tuple, tuple, tuple, tuple]:
@@ -87,6 +99,9 @@ def _pose(pose: object, convention: str) -> tuple[tuple, tuple, tuple, tuple]:
         raise ValueError(f"pose must be finite, got {m.tolist()}")
     if not np.array_equal(m[3], [0, 0, 0, 1]):
         raise ValueError(f"pose must have last row [0, 0, 0, 1], got {m[3].tolist()}")
+    if np.abs(m[:3, 3]).max() > FLOAT32_MAX:
+        raise ValueError(f"pose translation (the eye) must be at most {FLOAT32_MAX:.4g} in magnitude (float32), "
+                         f"got {m[:3, 3].tolist()}")
     r = m[:3, :3]
     lengths = np.linalg.norm(r, axis=0)
     if np.abs(lengths - 1).max() > _RIGID_TOLERANCE:
@@ -159,8 +174,8 @@ class Camera:
         the same pixel matrix for both. ``fov`` reads back as ``2 atan((H/2) / fy)``, exact for a
         centred principal point.
         """
-        fx, fy, cx, cy = _intrinsics(K)
         w, h = _size(width, height)
+        fx, fy, cx, cy = _intrinsics(K, w, h)
         conv = _convention(convention)
         eye, right, down, forward = _pose(pose, conv)
         camera = object.__new__(cls)

@@ -77,6 +77,8 @@ class Mesh:
 
     def bounds(self) -> tuple[np.ndarray, np.ndarray]:
         """The (min, max) corners of the vertices' bounding box, float64."""
+        if not len(self._vertices):
+            raise ValueError("bounds of an empty mesh (no vertices) are undefined")
         used = self._vertices[np.unique(self._faces)] if len(self._faces) else self._vertices
         return used.min(axis=0).astype(np.float64), used.max(axis=0).astype(np.float64)
 

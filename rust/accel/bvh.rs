@@ -446,8 +446,8 @@ fn gather_in_place<T: Copy>(v: &mut [T], ids: &[u32]) {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::accel::triangle::new_ray;
     use crate::accel::triangle::tests::{brute_force, sphere_tris, Rng};
-    use crate::accel::triangle::{new_ray, offset_origin};
 
     #[test]
     fn closest_hit_equals_brute_force() {

@@ -475,7 +475,10 @@ pub fn render(
                     frame.depth[p] = hit.t / geometry.scale;
                 }
                 if o.depth_z {
-                    let along = ray(col as f64 + 0.5, row as f64 + 0.5).dir.dot(forward);
+                    let along = ray(col as f64 + 0.5, row as f64 + 0.5)
+                        .dir
+                        .dot(forward)
+                        .clamp(0.0, 1.0);
                     frame.depth_z[p] = hit.t / geometry.scale * along;
                 }
                 if o.position {

@@ -150,13 +150,16 @@ impl CameraSpec {
                 forward,
             } => {
                 let axes = [right, down, forward].map(DVec3::from_array);
+                // The package checks the pose at 1e-6 (camera.py); this backstop is a little
+                // looser, so rounding at that boundary never refuses what it accepted.
+                let tol = 2e-6;
                 let rigid = axes
                     .iter()
-                    .all(|a| a.is_finite() && (a.length() - 1.0).abs() < 1e-6)
-                    && axes[0].dot(axes[1]).abs() < 1e-6
-                    && axes[1].dot(axes[2]).abs() < 1e-6
-                    && axes[0].dot(axes[2]).abs() < 1e-6
-                    && (axes[0].cross(axes[1]).dot(axes[2]) - 1.0).abs() < 1e-6;
+                    .all(|a| a.is_finite() && (a.length() - 1.0).abs() <= tol)
+                    && axes[0].dot(axes[1]).abs() <= tol
+                    && axes[1].dot(axes[2]).abs() <= tol
+                    && axes[0].dot(axes[2]).abs() <= tol
+                    && axes[0].cross(axes[1]).dot(axes[2]) > 0.0;
                 if !rigid {
                     return Err(Error::value(
                         "pose",
@@ -349,6 +352,18 @@ impl Camera {
     /// The f32 form of an image plane; refuses one whose eye does not fit f32.
     pub fn of(p: &ImagePlane) -> Result<Self> {
         let f = |v: DVec3| Vec3A::new(v.x as f32, v.y as f32, v.z as f32);
+        if ![p.top_left, p.du, p.dv].iter().all(|v| f(*v).is_finite()) {
+            return Err(Error::value(
+                "K",
+                format!(
+                    "must give image-plane steps that fit float32 (focal lengths too small for \
+                     the image), got top-left {:?} and steps {:?}, {:?}",
+                    p.top_left.to_array(),
+                    p.du.to_array(),
+                    p.dv.to_array()
+                ),
+            ));
+        }
         if !f(p.eye).is_finite() {
             return Err(Error::value(
                 "eye",

@@ -184,7 +184,8 @@ pub fn brdf(m: &Material, w_in: Vec3A, w_out: Vec3A, n: Vec3A) -> Vec3A {
         valid: true,
     };
     match model::light_term(true, false, &at, &m.coefficients(), &unit, &mut Unshadowed) {
-        Some(t) => t.sum() / n_dot_l,
+        // Grazing light (N.L near the smallest float) saturates instead of overflowing to inf.
+        Some(t) => (t.sum() / n_dot_l).min(Vec3A::splat(f32::MAX)),
         None => Vec3A::ZERO,
     }
 }
