@@ -267,20 +267,9 @@ impl PacketBvh {
         hits: &mut [Option<Hit>],
     ) {
         assert_eq!(rays.len(), hits.len(), "one hit per ray");
-        debug_assert_eq!((tris.len(), ids.len()), (self.len, self.len));
-        if self.nodes.is_empty() {
+        let Some((simd, scene)) = self.traversed(simd, tris, ids) else {
             hits.fill(None);
             return;
-        }
-        let simd = if simd.available() {
-            simd
-        } else {
-            Simd::Portable
-        };
-        let scene = Traversed {
-            bvh: self,
-            tris,
-            ids,
         };
         for (rays, hits) in rays.chunks(PACKET).zip(hits.chunks_mut(PACKET)) {
             simd.run(TracePacket {
@@ -290,14 +279,38 @@ impl PacketBvh {
             });
         }
     }
-}
 
-impl PacketBvh {
+    /// The tree with its triangles, and the compiled copy to run (the portable one where the
+    /// CPU lacks `simd`); `None` for an empty tree.
+    fn traversed<'a>(
+        &'a self,
+        simd: Simd,
+        tris: &'a [[Vec3A; 3]],
+        ids: &'a [u32],
+    ) -> Option<(Simd, Traversed<'a>)> {
+        debug_assert_eq!((tris.len(), ids.len()), (self.len, self.len));
+        if self.nodes.is_empty() {
+            return None;
+        }
+        let simd = if simd.available() {
+            simd
+        } else {
+            Simd::Portable
+        };
+        Some((
+            simd,
+            Traversed {
+                bvh: self,
+                tris,
+                ids,
+            },
+        ))
+    }
+
     /// For each of `rays` (any number; traced 64 at a time), whether anything lies along it in
     /// `(tmin, tmax]`: the answers of `Bvh::occluded` ray by ray (the same triangle test, and a
     /// ray stops at any hit, as there), into `occluded`. `toward` is the point every ray ends
     /// at (give it for shadow rays toward a point light: their pyramid culls nodes), if any.
-    #[allow(clippy::too_many_arguments)]
     pub(crate) fn occluded(
         &self,
         simd: Simd,
@@ -307,19 +320,9 @@ impl PacketBvh {
         occluded: &mut [bool],
     ) {
         assert_eq!(rays.len(), occluded.len(), "one answer per ray");
-        if self.nodes.is_empty() {
+        let Some((simd, scene)) = self.traversed(simd, tris, ids) else {
             occluded.fill(false);
             return;
-        }
-        let simd = if simd.available() {
-            simd
-        } else {
-            Simd::Portable
-        };
-        let scene = Traversed {
-            bvh: self,
-            tris,
-            ids,
         };
         for (rays, out) in rays.chunks(PACKET).zip(occluded.chunks_mut(PACKET)) {
             simd.run(OcclusionPacket {
