@@ -197,13 +197,9 @@ def test_large_triangle_in_view_is_hit_and_lit(size):
         assert "vertices" in str(exc)
         return
     scene.add_light(pt.DirectionalLight(direction=(0, 0, -1)))
-    try:
-        frame = pt.render(scene, CAMERA, outputs=["color", "depth", "normal"])
-    except ValueError as exc:
-        # 5 units from a triangle 1e19 across is below float32 resolution in render space
-        # (centred on the geometry): refused with that reason. Up to 1e10 it must render.
-        assert size > 1e15 and "eye" in str(exc) and "float32" in str(exc), exc
-        return
+    # Since the camera's axes come from its world-space description (79c5edf), even 5 units
+    # from a triangle 1e19 across (eye and target one float32 point in render space) renders.
+    frame = pt.render(scene, CAMERA, outputs=["color", "depth", "normal"])
     assert np.isfinite(frame.depth).all(), f"depths {np.unique(frame.depth)}"
     np.testing.assert_allclose(np.linalg.norm(frame.normal, axis=-1), 1.0, atol=1e-5)
     assert (frame.color > 0.5).all()
