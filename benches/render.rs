@@ -4,7 +4,8 @@
 //! rows: `trace` (rows of single rays), `trace_tiles_single` (8x8 tiles, one `closest_hit` per
 //! ray) against `trace_tiles_packet_{Avx2,Portable}` (one `closest_hits` packet per tile, in
 //! each compiled copy), `trace_moller_trumbore` (obvhs's own test, the baseline of the
-//! watertight one's cost). `cameras_*`: the benchmark camera as look-at and as the K and pose
+//! watertight one's cost). `shadows_*`: the scene's lights casting, shadow rays in packets
+//! against one at a time. `cameras_*`: the benchmark camera as look-at and as the K and pose
 //! it equals (the same image, checked bit for bit), in alternating rounds.
 //!
 //! Run: `cargo bench --bench render` (set `PHONGTRACE_PEERS_DIR` if the shared folder lives
@@ -420,6 +421,56 @@ fn benches(c: &mut Criterion) {
         time_render(&mut group, &format!("{name}_general"), threads, || {
             render_with(General(plan.effects), g, camera, plan, &progress).unwrap()
         });
+    }
+    group.finish();
+
+    // Shadow rays: the benchmark scene with its lights casting, in packets and one at a time
+    // (the same camera packets; the image is the same, checked first), alternating rounds.
+    let all_cast = plan_for(
+        &spec,
+        &geometry,
+        &rows[6].2,
+        material.clone(),
+        1,
+        &["color"],
+    );
+    let point_cast: Vec<LightSpec> = l
+        .iter()
+        .map(|x| LightSpec {
+            cast_shadows: matches!(x.kind, LightKind::Point { .. }),
+            ..*x
+        })
+        .collect();
+    let one_cast = plan_for(
+        &spec,
+        &geometry,
+        &point_cast,
+        material.clone(),
+        1,
+        &["color"],
+    );
+    let mut single = all_cast.clone();
+    single.shadow_packets = false;
+    let (a, _) = with_threads(threads, || render(&geometry, camera, &all_cast, &progress)).unwrap();
+    let (b, _) = with_threads(threads, || render(&geometry, camera, &single, &progress)).unwrap();
+    let bits = |f: &Frame| f.color.iter().map(|c| c.to_bits()).collect::<Vec<_>>();
+    assert!(bits(&a) == bits(&b), "shadow packets change the image");
+    let mut group = c.benchmark_group(format!("shadows_bunny_1080p_t{threads}"));
+    group
+        .sample_size(10)
+        .measurement_time(Duration::from_secs(4))
+        .warm_up_time(Duration::from_secs(1));
+    for round in ["", "_again"] {
+        for (name, p) in [
+            ("none", &plan),
+            ("point_light_packets", &one_cast),
+            ("three_lights_packets", &all_cast),
+            ("three_lights_single_rays", &single),
+        ] {
+            time_render(&mut group, &format!("{name}{round}"), threads, || {
+                render(&geometry, camera, p, &progress).unwrap()
+            });
+        }
     }
     group.finish();
 

@@ -271,6 +271,9 @@ pub struct Plan {
     pub base: u32,
     /// Camera rays in packets (see `Options::packets`).
     pub packets: bool,
+    /// With `packets`, shadow rays in packets too (`render/shadows.rs`); benchmarks set it
+    /// false to time the single-ray shadows beside the same camera packets.
+    pub shadow_packets: bool,
     /// Mirror bounces followed from a camera ray.
     pub max_depth: u32,
     /// `Ia`: the sum of all ambient intensities.
@@ -411,6 +414,7 @@ impl Plan {
             order,
             base,
             packets,
+            shadow_packets: true,
             max_depth,
             ambient,
             ambients,

@@ -462,7 +462,7 @@ fn shade_batched<K: Kernel>(
         batches.push((batch, slot));
     }
     let shadows = &mut buf.shadows;
-    let packets = k.shadows() && plan.packets;
+    let packets = k.shadows() && plan.packets && plan.shadow_packets;
     if packets {
         shadows.clear(batches.len(), plan.ambients.len() + plan.lights.len());
         for (b, (batch, _)) in batches.iter().enumerate() {
