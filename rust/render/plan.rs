@@ -274,6 +274,9 @@ pub struct Plan {
     /// With `packets`, shadow rays in packets too (`render/shadows.rs`); benchmarks set it
     /// false to time the single-ray shadows beside the same camera packets.
     pub shadow_packets: bool,
+    /// Per scene light (by index): where it sits if it is a point or spot light, in render
+    /// space (the shared end of its shadow rays).
+    pub positions: Vec<Option<Vec3A>>,
     /// Mirror bounces followed from a camera ray.
     pub max_depth: u32,
     /// `Ia`: the sum of all ambient intensities.
@@ -313,15 +316,6 @@ pub struct Plan {
 }
 
 impl Plan {
-    /// Where scene light `index` sits, if it is a point or spot light (render space).
-    pub fn position(&self, index: usize) -> Option<Vec3A> {
-        let light = self.lights.iter().find(|l| l.index == index)?;
-        match light.light {
-            Light::Point { position, .. } | Light::Spot { position, .. } => Some(position),
-            _ => None,
-        }
-    }
-
     /// Validates options and materials and fixes the plan; `smooth` says whether any
     /// instance has vertex normals.
     pub fn new(
@@ -382,7 +376,11 @@ impl Plan {
         let mut ambient = Vec3A::ZERO;
         let (mut ambients, mut direct) = (Vec::new(), Vec::new());
         let (mut directional, mut points, mut spots) = (Vec::new(), Vec::new(), Vec::new());
+        let mut positions = vec![None; lights.iter().map(|l| l.index + 1).max().unwrap_or(0)];
         for l in lights {
+            if let Light::Point { position, .. } | Light::Spot { position, .. } = l.light {
+                positions[l.index] = Some(position);
+            }
             match l.light {
                 Light::Ambient { intensity } => {
                     ambient += intensity;
@@ -415,6 +413,7 @@ impl Plan {
             base,
             packets,
             shadow_packets: true,
+            positions,
             max_depth,
             ambient,
             ambients,

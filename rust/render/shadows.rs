@@ -64,9 +64,9 @@ impl TileShadows {
         }
     }
 
-    /// Traces every recorded ray, each light's together; `position(light)` is where scene
+    /// Traces every recorded ray, each light's together; `positions[light]` is where scene
     /// light `light` sits, for point and spot lights (their rays' shared end).
-    pub(crate) fn trace(&mut self, geometry: &Geometry, position: impl Fn(usize) -> Option<Vec3A>) {
+    pub(crate) fn trace(&mut self, geometry: &Geometry, positions: &[Option<Vec3A>]) {
         let lights = self.rays.len();
         for (light, (rays, from)) in self.rays.iter().zip(&self.from).enumerate() {
             if rays.is_empty() {
@@ -74,7 +74,7 @@ impl TileShadows {
             }
             self.answers.clear();
             self.answers.resize(rays.len(), false);
-            geometry.occluded_many(rays, position(light), &mut self.answers);
+            geometry.occluded_many(rays, positions[light], &mut self.answers);
             for (&(batch, lane), &blocked) in from.iter().zip(&self.answers) {
                 self.blocked[batch as usize * lights + light] |= u32::from(blocked) << lane;
             }

@@ -464,7 +464,7 @@ fn shade_batched<K: Kernel>(
     let shadows = &mut buf.shadows;
     let packets = k.shadows() && plan.packets && plan.shadow_packets;
     if packets {
-        shadows.clear(batches.len(), plan.ambients.len() + plan.lights.len());
+        shadows.clear(batches.len(), plan.positions.len());
         for (b, (batch, _)) in batches.iter().enumerate() {
             let mut record = |light, lanes: &ShadowLanes, lit| {
                 shadows.record(ctx, (b, light), lanes, lit, counts);
@@ -472,7 +472,7 @@ fn shade_batched<K: Kernel>(
             };
             shade::shade(ctx.simd, k, plan, batch, &mut record);
         }
-        shadows.trace(geometry, |light| plan.position(light));
+        shadows.trace(geometry, &plan.positions);
     }
     let mut colors = [plan.background; TILE_PIXELS];
     for (b, (batch, slot)) in batches.iter().enumerate() {
