@@ -139,6 +139,7 @@ pub(crate) struct RenderArgs {
     bvh: String,
     precision: String,
     layout: String,
+    light_cutoff: f64,
 }
 
 /// A render request in core terms.
@@ -387,6 +388,7 @@ impl TryFrom<RenderArgs> for Request {
             max_depth: a.max_depth,
             background: a.background,
             packets,
+            light_cutoff: a.light_cutoff,
         };
         Ok(Request {
             spec: RenderSpec {

@@ -130,7 +130,7 @@ pub(crate) fn precise_dict<'py>(
     frame: PreciseFrame,
     outputs: &Outputs,
     size: (usize, usize),
-    wall: Duration,
+    (wall, lights): (Duration, usize),
     run: &Run<'_>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let out = PyDict::new(py);
@@ -148,6 +148,9 @@ pub(crate) fn precise_dict<'py>(
         } else {
             0
         },
+        // Every light at every hit: the reference culls none.
+        light_selections: 1,
+        lights_shaded: lights as u64,
         ..Stats::default()
     };
     out.set_item("stats", stats_dict(py, &stats, run)?)?;
@@ -170,6 +173,8 @@ fn stats_dict<'py>(py: Python<'py>, stats: &Stats, run: &Run<'_>) -> PyResult<Bo
     s.set_item("shadow_rays", stats.shadow_rays)?;
     s.set_item("reflection_rays", stats.reflection_rays)?;
     s.set_item("samples", stats.samples)?;
+    s.set_item("lights_per_tile", stats.lights_per_tile())?;
+    s.set_item("cutoff_bound", f64::from(stats.cutoff_bound))?;
     s.set_item("effects", run.effects.clone())?;
     s.set_item("triangles", run.geometry.triangle_count())?;
     s.set_item("bvh_triangles", run.geometry.stored_triangle_count())?;

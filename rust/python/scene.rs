@@ -115,6 +115,13 @@ impl PyScene {
     ) -> PyResult<Bound<'py, PyDict>> {
         let (geometry, precise, build_s) = self.prepare(py, &request)?;
         let precise = precise.ok_or_else(|| Error::internal("render", "no f64 geometry"))?;
+        if request.spec.options.light_cutoff > 0.0 {
+            return Err(Error::value(
+                "light_cutoff",
+                "applies to precision=\"f32\"; the f64 reference shades every light at every hit",
+            )
+            .into());
+        }
         let (pplan, plan) = place::place_f64(&request.spec, &geometry)?;
         let outputs = pplan.outputs.clone();
         let (width, height) = (pplan.camera.width as usize, pplan.camera.height as usize);
@@ -135,7 +142,8 @@ impl PyScene {
             precision: "f64",
             textures: plan.texture_storage(),
         };
-        precise_dict(py, frame, &outputs, (height, width), wall, &run)
+        let lights = plan.lights.len();
+        precise_dict(py, frame, &outputs, (height, width), (wall, lights), &run)
     }
 }
 

@@ -137,6 +137,9 @@ pub(crate) fn render_band<K: Kernel>(
     }
     stats.shadow_rays = counts.shadow;
     stats.reflection_rays = counts.reflection;
+    stats.light_selections = counts.selections;
+    stats.lights_shaded = counts.selected;
+    stats.cutoff_bound = counts.cutoff_bound;
     stats
 }
 

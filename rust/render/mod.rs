@@ -17,6 +17,9 @@
 mod adaptive;
 mod band;
 pub mod film;
+pub mod lights;
+#[cfg(test)]
+mod lights_tests;
 pub mod plan;
 mod pool;
 pub mod sample;

@@ -9,6 +9,7 @@
 use glam::Vec3A;
 
 use crate::error::{Error, Result};
+use crate::render::lights::LightTree;
 use crate::render::sample::Sampler;
 use crate::scene::light::Light;
 use crate::scene::material::Material;
@@ -215,6 +216,9 @@ pub struct Options {
     /// Trace camera rays in packets over the binary tree (true) or one at a time over the
     /// CWBVH (false): the same hits, different time.
     pub packets: bool,
+    /// Skip a light at a tile whose largest possible term there is below this (0: only the
+    /// lights that cannot reach the tile are skipped, which changes nothing).
+    pub light_cutoff: f64,
 }
 
 impl Default for Options {
@@ -231,6 +235,7 @@ impl Default for Options {
             max_depth: 1,
             background: [0.0; 3],
             packets: true,
+            light_cutoff: 0.0,
         }
     }
 }
@@ -274,6 +279,13 @@ pub struct Plan {
     /// With `packets`, shadow rays in packets too (`render/shadows.rs`); benchmarks set it
     /// false to time the single-ray shadows beside the same camera packets.
     pub shadow_packets: bool,
+    /// Lights looked up per tile in `light_tree` (always, but for benchmarks timing every
+    /// light at every hit).
+    pub cull_lights: bool,
+    /// The tree over `lights` the tiles select their lights from (`render/lights.rs`).
+    pub light_tree: LightTree,
+    /// `Options::light_cutoff`.
+    pub light_cutoff: f32,
     /// Per scene light (by index): where it sits if it is a point or spot light, in render
     /// space (the shared end of its shadow rays).
     pub positions: Vec<Option<Vec3A>>,
@@ -333,6 +345,7 @@ impl Plan {
             max_depth,
             background,
             packets,
+            light_cutoff,
         } = options;
         if spp == 0 || spp > MAX_SPP {
             return Err(Error::value(
@@ -353,6 +366,12 @@ impl Plan {
                     format!("needs a sample budget spp >= 2 to adapt, got spp={spp}"),
                 ));
             }
+        }
+        if !(light_cutoff.is_finite() && light_cutoff >= 0.0) {
+            return Err(Error::value(
+                "light_cutoff",
+                format!("must be a finite number >= 0, got {light_cutoff}"),
+            ));
         }
         if max_depth > MAX_DEPTH {
             return Err(Error::value(
@@ -413,6 +432,9 @@ impl Plan {
             base,
             packets,
             shadow_packets: true,
+            cull_lights: true,
+            light_tree: LightTree::build(&direct),
+            light_cutoff: light_cutoff as f32,
             positions,
             max_depth,
             ambient,
@@ -531,6 +553,26 @@ impl Plan {
                 "spot lights",
                 !self.spots.is_empty(),
                 count(self.spots.len(), "spot lights (cone test)"),
+            ),
+            (
+                "light culling",
+                self.cull_lights && !self.lights.is_empty(),
+                format!(
+                    "each tile shades only those of the {} lights that can reach its hits (a tree over the lights; exact)",
+                    self.lights.len()
+                ),
+            ),
+            (
+                "light cutoff",
+                self.light_cutoff > 0.0,
+                if self.light_cutoff > 0.0 {
+                    format!(
+                        "a light whose largest term at a tile is below {} is skipped; stats[\"cutoff_bound\"] bounds the error",
+                        self.light_cutoff
+                    )
+                } else {
+                    "light_cutoff is 0".to_string()
+                },
             ),
             (
                 "specular",

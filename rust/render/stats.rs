@@ -30,6 +30,11 @@ pub struct Stats {
     pub reflection_rays: u64,
     /// Colour samples taken (camera rays that were shaded into the colour).
     pub samples: u64,
+    /// Tile passes that shaded hits, and the lights they shaded in all (`render/lights.rs`).
+    pub light_selections: u64,
+    pub lights_shaded: u64,
+    /// The largest bound, over tile passes and mirror hits, of what the light cutoff skipped.
+    pub cutoff_bound: f32,
 }
 
 impl Stats {
@@ -41,5 +46,13 @@ impl Stats {
         self.shadow_rays += other.shadow_rays;
         self.reflection_rays += other.reflection_rays;
         self.samples += other.samples;
+        self.light_selections += other.light_selections;
+        self.lights_shaded += other.lights_shaded;
+        self.cutoff_bound = self.cutoff_bound.max(other.cutoff_bound);
+    }
+
+    /// The mean number of lights a tile pass shaded (0 if none shaded a hit).
+    pub fn lights_per_tile(&self) -> f64 {
+        self.lights_shaded as f64 / self.light_selections.max(1) as f64
     }
 }

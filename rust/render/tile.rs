@@ -13,6 +13,7 @@ use crate::accel::geometry::Geometry;
 use crate::accel::triangle::{new_ray, Hit};
 use crate::render::adaptive::PixelSum;
 use crate::render::film::Band;
+use crate::render::lights::{Region, Selection};
 use crate::render::plan::{Plan, TERM_EMISSIVE};
 use crate::render::sample;
 use crate::render::shadows::TileShadows;
@@ -21,7 +22,7 @@ use crate::scene::camera::Camera;
 use crate::shade::batch::{self as shade, Batch, ShadowLanes};
 use crate::shade::kernel::Kernel;
 use crate::shade::model::saturate;
-use crate::shade::point::{surface, Ctx, HitOn, Secondary, Surface};
+use crate::shade::point::{surface, Ctx, HitOn, Prepared, Secondary, Surface};
 use crate::shade::varying;
 
 /// Side of a square tile in pixels; also the height of a band.
@@ -55,6 +56,10 @@ pub(crate) struct TileBuffers {
     /// rays.
     batches: Vec<(Batch, [usize; shade::WIDTH])>,
     shadows: TileShadows,
+    /// The lights a pass shades (`render/lights.rs`).
+    lights: Selection,
+    /// The one-hit path's shaded hits, prepared (by job).
+    prepared: [Option<Prepared>; TILE_PIXELS],
 }
 
 impl TileBuffers {
@@ -68,6 +73,8 @@ impl TileBuffers {
             sample_terms: vec![Vec3A::ZERO; slots],
             batches: Vec::with_capacity(TILE_PIXELS / shade::WIDTH),
             shadows: TileShadows::default(),
+            lights: Selection::default(),
+            prepared: [None; TILE_PIXELS],
         }
     }
 }
@@ -264,7 +271,24 @@ pub(crate) fn run_pass<K: Kernel>(
         stats.samples += jobs.iter().filter(|j| j.sample != CENTRE).count() as u64;
         return;
     }
-    // Shade and accumulate, one hit at a time (per-term outputs and reflections).
+    // Shade and accumulate, one hit at a time (per-term outputs and reflections): first each
+    // shaded hit's point and material, which select the pass's lights, then the colours.
+    let mut region = Region::empty();
+    for (j, job) in jobs.iter().enumerate() {
+        buf.prepared[j] = match (&buf.hits[j], job.sample != CENTRE) {
+            (Some(hit), true) => {
+                let p = ctx.prepare(&buf.rays[j], hit, plan.cone.0);
+                region.add(p.surf.at.point, p.material.diffuse, p.material.specular);
+                Some(p)
+            }
+            _ => None,
+        };
+    }
+    let lights = &mut buf.lights;
+    if !region.is_empty() {
+        region.normals(buf.prepared[..n].iter().flatten().map(|p| p.surf.at.normal));
+        ctx.select(&region, lights, counts);
+    }
     for (j, job) in jobs.iter().enumerate() {
         let i = job.pixel as usize;
         let shade = job.sample != CENTRE;
@@ -273,18 +297,12 @@ pub(crate) fn run_pass<K: Kernel>(
             if k.terms() {
                 buf.sample_terms.fill(Vec3A::ZERO);
             }
-            let surf = if shade {
-                let (c, surf) = ctx.shade(
-                    &buf.rays[j],
-                    hit,
-                    (0, plan.cone.0),
-                    &mut buf.sample_terms,
-                    counts,
-                );
-                color = c;
-                surf
-            } else {
-                surface(k, geometry, &buf.rays[j], hit)
+            let surf = match &buf.prepared[j] {
+                Some(p) => {
+                    color = ctx.shade(p, 0, &lights.lights, &mut buf.sample_terms, counts);
+                    p.surf
+                }
+                None => surface(k, geometry, &buf.rays[j], hit),
             };
             if aux {
                 write_auxiliary(ctx, band, tile.offset(i, width), (&buf.rays[j], hit), &surf);
@@ -461,6 +479,21 @@ fn shade_batched<K: Kernel>(
     if batch.len > 0 {
         batches.push((batch, slot));
     }
+    let lights = &mut buf.lights;
+    if !batches.is_empty() {
+        // The lights that can reach the pass's hits (`lights.rs`), from the hits resolved in
+        // place: exactly the shading points the lanes shade.
+        let mut region = Region::empty();
+        if plan.cull_lights {
+            for (batch, _) in &mut batches {
+                batch.resolve(ctx.simd, k);
+                batch.bound(&mut region);
+            }
+            region.normals(batches.iter().flat_map(|(b, _)| b.normals()));
+        }
+        ctx.select(&region, lights, counts);
+    }
+    let lights = &lights.lights;
     let shadows = &mut buf.shadows;
     let packets = k.shadows() && plan.packets && plan.shadow_packets;
     if packets {
@@ -470,7 +503,7 @@ fn shade_batched<K: Kernel>(
                 shadows.record(ctx, (b, light), lanes, lit, counts);
                 lit
             };
-            shade::shade(ctx.simd, k, plan, batch, &mut record);
+            shade::shade(ctx.simd, k, (plan, lights), batch, &mut record);
         }
         shadows.trace(geometry, &plan.positions);
     }
@@ -491,7 +524,7 @@ fn shade_batched<K: Kernel>(
             bits
         };
         let occluded: &mut shade::Occluded = if packets { &mut replay } else { &mut single };
-        let out = shade::shade(ctx.simd, k, plan, batch, occluded);
+        let out = shade::shade(ctx.simd, k, (plan, lights), batch, occluded);
         for (l, &j) in slot[..batch.len].iter().enumerate() {
             colors[j] = saturate(Vec3A::new(out[0][l], out[1][l], out[2][l]));
         }

@@ -16,7 +16,8 @@ use glam::Vec3A;
 use crate::num::lanes::Lanes;
 use crate::num::real::{Vector, Wide, V3};
 use crate::num::simd::{LaneFn, Simd};
-use crate::render::plan::{Plan, SceneLight};
+use crate::render::lights::Region;
+use crate::render::plan::Plan;
 use crate::scene::material::{Material, SpecularModel};
 use crate::shade::kernel::Kernel;
 use crate::shade::model::{self, Coefficients, Occluder, Reach, ShadingPoint};
@@ -141,6 +142,12 @@ fn put(dst: &mut [F8; 3], l: usize, v: Vec3A) {
     dst[2][l] = v.z;
 }
 
+/// Lane `l` of `a`.
+#[inline(always)]
+fn at(a: &[F8; 3], l: usize) -> Vec3A {
+    Vec3A::new(a[0][l], a[1][l], a[2][l])
+}
+
 /// The occlusion rays of a batch's lanes toward one light: each lane's shading point, its
 /// geometric normal (facing the viewer), the unit direction toward the light and the light's
 /// distance.
@@ -155,11 +162,10 @@ impl ShadowLanes {
     /// Lane `l`: `(point, geometric, to_light, distance)`.
     #[inline(always)]
     pub(crate) fn lane(&self, l: usize) -> (Vec3A, Vec3A, Vec3A, f32) {
-        let at = |a: &[F8; 3]| Vec3A::new(a[0][l], a[1][l], a[2][l]);
         (
-            at(&self.point),
-            at(&self.geometric),
-            at(&self.to_light),
+            at(&self.point, l),
+            at(&self.geometric, l),
+            at(&self.to_light, l),
             self.distance[l],
         )
     }
@@ -187,19 +193,21 @@ fn store<V: Wide>(v: V3<V>) -> [F8; 3] {
 }
 
 /// The local colour of each lane of `b`, per channel (lanes past `b.len` hold garbage), in
-/// `simd`'s copy. `occluded` traces one occlusion ray; it is called only for lit lanes of
-/// shadow-casting lights when the kernel has shadows.
+/// `simd`'s copy, summed over `lights` (indices into `Plan::lights`, in summation order).
+/// `occluded` traces one occlusion ray; it is called only for lit lanes of shadow-casting
+/// lights when the kernel has shadows.
 #[inline]
 pub(crate) fn shade<K: Kernel>(
     simd: Simd,
     k: K,
-    plan: &Plan,
+    (plan, lights): (&Plan, &[u32]),
     b: &Batch,
     occluded: &mut Occluded,
 ) -> [F8; 3] {
     simd.run(ShadeBatch {
         k,
         plan,
+        lights,
         b,
         occluded,
     })
@@ -209,6 +217,7 @@ pub(crate) fn shade<K: Kernel>(
 struct ShadeBatch<'a, 'o, K> {
     k: K,
     plan: &'a Plan,
+    lights: &'a [u32],
     b: &'a Batch,
     occluded: &'a mut Occluded<'o>,
 }
@@ -217,7 +226,55 @@ impl<K: Kernel> LaneFn for ShadeBatch<'_, '_, K> {
     type Output = [F8; 3];
     #[inline(always)]
     fn run<V: Wide>(self) -> [F8; 3] {
-        shade_lanes::<V, K>(self.k, self.plan, self.b, self.occluded)
+        shade_lanes::<V, K>(self.k, (self.plan, self.lights), self.b, self.occluded)
+    }
+}
+
+/// `resolve_lanes` as code over the lanes.
+struct ResolveBatch<'a, K> {
+    k: K,
+    b: &'a mut Batch,
+}
+
+impl<K: Kernel> LaneFn for ResolveBatch<'_, K> {
+    type Output = ();
+    #[inline(always)]
+    fn run<V: Wide>(self) {
+        let s = resolve::<V, K>(self.k, self.b);
+        let b = self.b;
+        b.point = store(s.point);
+        b.normal = store(s.normal);
+        b.geometric = store(s.geometric);
+        b.to_eye = store(s.to_eye);
+        b.raw = 0;
+    }
+}
+
+impl Batch {
+    /// Resolves the lanes pushed as hits into shading points, in place (the same values
+    /// `shade` would resolve), so the tile can bound its hits before it selects lights.
+    #[inline]
+    pub(crate) fn resolve<K: Kernel>(&mut self, simd: Simd, k: K) {
+        if self.raw != 0 {
+            simd.run(ResolveBatch { k, b: self });
+        }
+    }
+
+    /// Adds the lanes' points and materials to `region` (after `resolve`).
+    pub(crate) fn bound(&self, region: &mut Region) {
+        debug_assert_eq!(self.raw, 0, "resolve the batch first");
+        for l in 0..self.len {
+            region.add(
+                at(&self.point, l),
+                at(&self.diffuse, l),
+                at(&self.specular, l),
+            );
+        }
+    }
+
+    /// The lanes' unit shading normals (after `resolve`).
+    pub(crate) fn normals(&self) -> impl Iterator<Item = Vec3A> + Clone + '_ {
+        (0..self.len).map(|l| at(&self.normal, l))
     }
 }
 
@@ -245,7 +302,7 @@ impl<V: Wide> Occluder<V3<V>> for Shadows<'_, '_> {
 #[inline(always)]
 fn shade_lanes<V: Wide, K: Kernel>(
     k: K,
-    plan: &Plan,
+    (plan, lights): (&Plan, &[u32]),
     b: &Batch,
     occluded: &mut Occluded,
 ) -> [F8; 3] {
@@ -259,19 +316,9 @@ fn shade_lanes<V: Wide, K: Kernel>(
         glossy: b.glossy,
     };
     let mut color = load::<V>(&b.base);
-    let typed = plan
-        .directional
-        .iter()
-        .chain(&plan.points)
-        .chain(&plan.spots);
-    let mixed = plan.lights.iter();
-    let lights: &mut dyn Iterator<Item = &SceneLight> = if k.typed_lights() {
-        &mut { typed }
-    } else {
-        &mut { mixed }
-    };
     let mut shadows = Shadows { occluded, light: 0 };
-    for l in lights {
+    for &i in lights {
+        let l = &plan.lights[i as usize];
         let Some(reach) = model::reach(&l.light, s.point, live) else {
             continue;
         };
@@ -325,7 +372,8 @@ mod tests {
     use crate::num::lanes::Avx;
     use crate::num::lanes::Portable;
     use crate::num::real::pow01_lanes;
-    use crate::render::plan::Options;
+    use crate::render::lights::Selection;
+    use crate::render::plan::{Options, SceneLight};
     use crate::scene::light::Light;
     use crate::shade::kernel::Fixed;
 
@@ -428,6 +476,8 @@ mod tests {
             },
         ];
         let plan = Plan::new(Options::default(), &lights, materials.clone(), false).unwrap();
+        let mut every = Selection::default();
+        plan.light_tree.every(true, &mut every);
         let mut rng = Rng(0x9e37_79b9_7f4a_7c15);
         let mut worst = 0.0f32;
         for round in 0..400 {
@@ -463,7 +513,7 @@ mod tests {
             let mut copies = vec![shade(
                 Simd::Portable,
                 Fixed::<true, false, false, false, false, false>,
-                &plan,
+                (&plan, &every.lights),
                 &batch,
                 &mut never,
             )];
@@ -471,7 +521,7 @@ mod tests {
                 copies.push(shade(
                     Simd::Avx2,
                     Fixed::<true, false, false, false, false, false>,
-                    &plan,
+                    (&plan, &every.lights),
                     &batch,
                     &mut never,
                 ));

@@ -11,9 +11,9 @@ use obvhs::ray::Ray;
 use crate::accel::geometry::Geometry;
 use crate::accel::triangle::{new_ray, offset_origin, Hit};
 use crate::num::simd::Simd;
+use crate::render::lights::{Region, Selection};
 use crate::render::plan::{
-    Plan, SceneLight, TERM_AMBIENT, TERM_DIFFUSE, TERM_EMISSIVE, TERM_LIGHT0, TERM_REFLECTED,
-    TERM_SPECULAR,
+    Plan, TERM_AMBIENT, TERM_DIFFUSE, TERM_EMISSIVE, TERM_LIGHT0, TERM_REFLECTED, TERM_SPECULAR,
 };
 use crate::scene::light::Light;
 use crate::scene::material::Material;
@@ -69,13 +69,30 @@ pub(crate) struct HitOn<'a> {
     pub(crate) width: f32,
 }
 
-/// Counters of secondary rays, kept per band.
+/// What shading counts per band: secondary rays and the lights selected per tile pass; and
+/// the selections of mirror hits, one per bounce, kept to reuse.
 #[derive(Default)]
 pub(crate) struct Secondary {
     /// Occlusion rays traced.
     pub(crate) shadow: u64,
     /// Mirror rays traced.
     pub(crate) reflection: u64,
+    /// Tile passes that selected their lights, and the lights they selected in all.
+    pub(crate) selections: u64,
+    pub(crate) selected: u64,
+    /// The largest bound of what the light cutoff skipped at one tile pass or mirror hit.
+    pub(crate) cutoff_bound: f32,
+    /// Each bounce's selection (`Ctx::mirror`).
+    bounces: Vec<Selection>,
+}
+
+/// A hit ready to shade: its shading point, its material there, and the width of its ray's
+/// cone at the hit.
+#[derive(Clone, Copy)]
+pub(crate) struct Prepared {
+    pub(crate) surf: Surface,
+    pub(crate) material: Material,
+    pub(crate) width: f32,
 }
 
 /// Everything shading reads, bundled so the recursion passes one reference.
@@ -175,21 +192,39 @@ impl<K: Kernel> Ctx<'_, K> {
         new_ray(offset_origin(point, side), to_light, 0.0, tmax)
     }
 
-    /// Radiance toward the viewer at a hit; `terms` (when the kernel accumulates them) gets each
-    /// term's share, weighted so the terms sum to the returned colour. `cone` is the width of
-    /// the ray's cone at its origin (0 for a camera ray).
-    pub(crate) fn shade(
-        &self,
-        ray: &Ray,
-        hit: &Hit,
-        (depth, cone): (u32, f32),
-        terms: &mut [Vec3A],
-        counts: &mut Secondary,
-    ) -> (Vec3A, Surface) {
+    /// The lights that can light some hit of `region` (all of them for benchmarks of the
+    /// baseline, `Plan::cull_lights` false), into `out`; counts a tile pass.
+    pub(crate) fn select(&self, region: &Region, out: &mut Selection, counts: &mut Secondary) {
+        self.select_for(region, out, counts);
+        counts.selections += 1;
+        counts.selected += out.lights.len() as u64;
+    }
+
+    /// `select` without counting a tile pass (mirror hits).
+    fn select_for(&self, region: &Region, out: &mut Selection, counts: &mut Secondary) {
+        let plan = self.plan;
+        if plan.cull_lights {
+            plan.light_tree.select(
+                &plan.lights,
+                region,
+                plan.light_cutoff,
+                self.k.typed_lights(),
+                out,
+            );
+            counts.cutoff_bound = counts.cutoff_bound.max(out.bound);
+        } else {
+            plan.light_tree.every(self.k.typed_lights(), out);
+        }
+    }
+
+    /// A hit's shading point and its material; `cone` is the width of the ray's cone at its
+    /// origin (0 for a camera ray).
+    #[inline(always)]
+    pub(crate) fn prepare(&self, ray: &Ray, hit: &Hit, cone: f32) -> Prepared {
         let s = surface(self.k, self.geometry, ray, hit);
         let plan = self.plan;
         let width = cone + plan.cone.1 * hit.t;
-        let varied = self.k.varying().then(|| {
+        let material = if self.k.varying() {
             self.material(&HitOn {
                 instance: s.instance,
                 face: s.face,
@@ -198,8 +233,29 @@ impl<K: Kernel> Ctx<'_, K> {
                 dir: ray.direction,
                 width,
             })
-        });
-        let m = varied.as_ref().unwrap_or(&plan.materials[s.instance]);
+        } else {
+            plan.materials[s.instance]
+        };
+        Prepared {
+            surf: s,
+            material,
+            width,
+        }
+    }
+
+    /// Radiance toward the viewer at a prepared hit, summed over `lights` (indices into
+    /// `Plan::lights`, in summation order); `terms` (when the kernel accumulates them) gets each
+    /// term's share, weighted so the terms sum to the returned colour.
+    pub(crate) fn shade(
+        &self,
+        hit: &Prepared,
+        depth: u32,
+        lights: &[u32],
+        terms: &mut [Vec3A],
+        counts: &mut Secondary,
+    ) -> Vec3A {
+        let (s, m, width) = (&hit.surf, &hit.material, hit.width);
+        let plan = self.plan;
         let c = m.coefficients();
         let mut color = model::base(m.emissive, m.ambient, plan.ambient);
         // Reflection rays shade with an empty `terms`: only the camera ray's hit splits terms.
@@ -214,15 +270,15 @@ impl<K: Kernel> Ctx<'_, K> {
             }
         }
         let mut shadows = Shadows { ctx: self, counts };
-        // One loop per list, not a `dyn Iterator`: this runs once per hit.
-        let mut add = |l: &SceneLight| {
+        for &i in lights {
+            let l = &plan.lights[i as usize];
             let Some(reach) = model::reach(&l.light, s.at.point, true) else {
-                return;
+                continue;
             };
             let cast = self.k.shadows() && l.cast_shadows;
             let spec = self.k.specular();
             let Some(t) = model::light_term(spec, cast, &s.at, &c, &reach, &mut shadows) else {
-                return;
+                continue;
             };
             let sum = t.sum();
             color += sum;
@@ -231,15 +287,6 @@ impl<K: Kernel> Ctx<'_, K> {
                 terms[TERM_SPECULAR] += t.specular.unwrap_or(Vec3A::ZERO);
                 terms[TERM_LIGHT0 + l.index] += sum;
             }
-        };
-        if self.k.typed_lights() {
-            plan.directional
-                .iter()
-                .chain(&plan.points)
-                .chain(&plan.spots)
-                .for_each(&mut add);
-        } else {
-            plan.lights.iter().for_each(&mut add);
         }
         let counts = shadows.counts;
         let mut color = model::saturate(color);
@@ -247,7 +294,7 @@ impl<K: Kernel> Ctx<'_, K> {
         // reflected ray counts as escaped (background).
         if self.k.reflections() && m.reflects() {
             let reflected = if depth < plan.max_depth {
-                self.mirror(&s, (depth, width), counts)
+                self.mirror(s, (depth, width), counts)
             } else {
                 plan.background
             };
@@ -260,7 +307,7 @@ impl<K: Kernel> Ctx<'_, K> {
             }
             color = model::mirror_blend(color, reflected, kr);
         }
-        (color, s)
+        color
     }
 
     /// Traces the mirror ray and shades what it sees (background on a miss); its cone starts
@@ -273,12 +320,23 @@ impl<K: Kernel> Ctx<'_, K> {
             0.0,
             f32::INFINITY,
         );
-        match self.geometry.closest_hit(&ray) {
-            Some(hit) => {
-                self.shade(&ray, &hit, (depth + 1, width), &mut [], counts)
-                    .0
-            }
-            None => self.plan.background,
+        let Some(hit) = self.geometry.closest_hit(&ray) else {
+            return self.plan.background;
+        };
+        let hit = self.prepare(&ray, &hit, width);
+        // The mirror hit's own lights: a region of one point.
+        let mut region = Region::empty();
+        let at = &hit.surf.at;
+        region.add(at.point, hit.material.diffuse, hit.material.specular);
+        region.normals(std::iter::once(at.normal));
+        let d = depth as usize;
+        if counts.bounces.len() <= d {
+            counts.bounces.resize_with(d + 1, Selection::default);
         }
+        let mut lights = std::mem::take(&mut counts.bounces[d]);
+        self.select_for(&region, &mut lights, counts);
+        let color = self.shade(&hit, depth + 1, &lights.lights, &mut [], counts);
+        counts.bounces[d] = lights;
+        color
     }
 }
