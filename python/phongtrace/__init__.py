@@ -14,6 +14,7 @@ from .camera import Camera, OrthographicCamera
 from .defaults import add_default_rig, default_scene, frame_camera
 from .light import AmbientLight, DirectionalLight, PointLight, SpotLight
 from .loading import load
+from .manylights import many_lights_scene
 from .material import PRESETS, Material, brdf
 from .mesh import Mesh, load_obj
 from .render import LAYOUTS, OUTPUTS, PRECISIONS, SAMPLERS, TERMS, Frame, explain, render
@@ -61,6 +62,7 @@ __all__ = [
     "load",
     "load_obj",
     "load_scene",
+    "many_lights_scene",
     "orbit_cameras",
     "render",
     "render_many",

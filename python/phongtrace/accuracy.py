@@ -33,6 +33,7 @@ from . import report as files
 from .camera import Camera
 from .checkerboard import checkerboard_scene
 from .light import DirectionalLight
+from .manylights import many_lights_scene
 from .render import OUTPUTS, Frame, render
 from .report import COLUMNS, pareto
 from .scene import BVH_PRESETS, Scene
@@ -50,7 +51,9 @@ class Setting:
     lights translated by ``far_offset`` on every axis: the image is the same in exact arithmetic,
     so its error shows what float32 loses far from the origin. ``filter`` (``"nearest"``,
     ``"bilinear"`` or ``"trilinear"``) makes a texture row: every texture of the texture scene
-    looked up with that filter (:func:`filtered`); None keeps the scene's own.
+    looked up with that filter (:func:`filtered`); None keeps the scene's own. ``light_cutoff``
+    makes a cutoff row: the many-lights scene rendered with ``render(light_cutoff=...)`` (0: the
+    exact render, the rows' reference and time baseline).
     """
 
     label: str
@@ -62,6 +65,7 @@ class Setting:
     far: bool = False
     layout: str = "bvh2"
     filter: str | None = None
+    light_cutoff: float | None = None
 
     def knobs(self) -> dict[str, object]:
         """The render keyword arguments this row sets beyond ``spp`` (only those off their default)."""
@@ -74,14 +78,18 @@ class Setting:
             knobs["precision"] = self.precision
         if self.layout != "bvh2":
             knobs["layout"] = self.layout
+        if self.light_cutoff:
+            knobs["light_cutoff"] = self.light_cutoff
         return knobs
 
     @property
     def kind(self) -> str:
-        """Which part of the report the row belongs to: ``"texture"``, ``"bvh"``, ``"precision"`` or
-        ``"sampling"``."""
+        """Which part of the report the row belongs to: ``"texture"``, ``"cutoff"``, ``"bvh"``,
+        ``"precision"`` or ``"sampling"``."""
         if self.filter is not None:
             return "texture"
+        if self.light_cutoff is not None:
+            return "cutoff"
         if self.bvh is not None or self.layout != "bvh2":
             return "bvh"
         if self.precision != "f32" or self.far:
@@ -91,7 +99,8 @@ class Setting:
 
 #: The rows of the default report: uniform stratified spp, the random sampler at equal spp,
 #: adaptive sampling, float64 at spp 1, the scene far from the origin, every BVH preset, and each
-#: texture filter at spp 1 (with nearest at spp 16: what supersampling alone needs).
+#: texture filter at spp 1 (with nearest at spp 16: what supersampling alone needs), and the light
+#: cutoff on the many-lights scene (exact, then 1e-4, 1e-3 and 1/255).
 ACCURACY_SETTINGS: tuple[Setting, ...] = (
     *(Setting(f"spp {n}", n) for n in (1, 4, 16, 64)),
     *(Setting(f"random spp {n}", n, sampler="random") for n in (4, 16, 64)),
@@ -103,7 +112,12 @@ ACCURACY_SETTINGS: tuple[Setting, ...] = (
     Setting("cwbvh, single rays", 1, layout="cwbvh"),
     *(Setting(f"{f} spp 1", 1, filter=f) for f in FILTERS),
     Setting("nearest spp 16", 16, filter="nearest"),
+    Setting("lights exact", 1, light_cutoff=0.0),
+    *(Setting(f"light cutoff {label}", 1, light_cutoff=c) for label, c in (("1e-4", 1e-4), ("1e-3", 1e-3),
+                                                                         ("1/255", 1 / 255))),
 )
+#: Point lights of the cutoff rows' scene (:func:`~phongtrace.manylights.many_lights_scene`).
+CUTOFF_LIGHTS = 1000
 
 
 @dataclass
@@ -116,7 +130,8 @@ class AccuracyReport:
     ``"samples:<label>"`` to the files written, and for texture rows ``"textures"`` (the reference
     and each texture row side by side); ``plot_skipped`` says why there is no plot, if there is
     none. ``texture_reference`` describes the texture rows' reference (None without texture rows)
-    and ``texture_scene`` says which scene they rendered.
+    and ``texture_scene`` says which scene they rendered. ``lights_reference`` describes the cutoff
+    rows' scene and reference (None without cutoff rows).
     """
 
     rows: list[dict]
@@ -130,6 +145,7 @@ class AccuracyReport:
     far_offset: float = FAR_OFFSET
     texture_reference: dict | None = None
     texture_scene: str = ""
+    lights_reference: dict | None = None
 
 
 def machine() -> str:
@@ -265,6 +281,7 @@ def accuracy_report(
     command: str | None = None,
     progress: Callable[[str], object] | None = None,
     texture_scene: tuple[Scene, Camera] | None = None,
+    lights_scene: Scene | None = None,
 ) -> AccuracyReport:
     """Renders ``scene`` through ``camera`` at each setting (default :data:`ACCURACY_SETTINGS`; a
     setting may also be a dict of :class:`Setting` fields) and measures error against a reference
@@ -283,6 +300,11 @@ def accuracy_report(
     the same but with ``filter="nearest"``: the stratified samples then integrate the texels as
     stored over the pixel's box. Texture rows also get an error image each and ``textures.png``,
     the reference and the rows side by side.
+
+    Cutoff rows (``light_cutoff`` set) render ``lights_scene`` through ``camera``, by default
+    :func:`~phongtrace.manylights.many_lights_scene` of ``scene`` with :data:`CUTOFF_LIGHTS` point
+    lights; their reference is the exact render at the same samples (``light_cutoff=0``), so their
+    error is the cutoff's alone, shown beside the bound the render reported.
     """
     given = ACCURACY_SETTINGS if settings is None else settings
     rows_in = [s if isinstance(s, Setting) else Setting(**s) for s in given]
@@ -299,9 +321,9 @@ def accuracy_report(
     t0 = time.perf_counter()
     r = _Renderer(scene, camera, seed, threads, repeat, far_offset)
     # A seed apart from the rows' so the references' samples are not the rows' own samples.
-    references: dict[str, np.ndarray] = {}  # by row kind group: "scene", "texture"
+    references: dict[str, np.ndarray] = {}  # by row kind group: "scene", "texture", "cutoff"
     reference: dict = {}
-    if any(s.filter is None for s in rows_in):
+    if any(s.kind not in ("texture", "cutoff") for s in rows_in):
         ref_setting = Setting(f"reference: f64 spp {reference_spp}", reference_spp, precision="f64")
         ref_frame, ref_s = r.render(ref_setting, seed=seed + 1)
         references["scene"] = ref_frame.color.astype(np.float64)
@@ -330,19 +352,33 @@ def accuracy_report(
                              "height": texture_scene[1].height}
         say(f"reference   {tex_setting.label:28} {tex_s:8.3f} s  ({texture_what})")
 
+    lr, lights_reference = r, None
+    if any(s.light_cutoff is not None for s in rows_in):
+        if lights_scene is None:
+            lights_scene = many_lights_scene(scene, CUTOFF_LIGHTS)
+        lr = _Renderer(lights_scene, camera, seed, threads, repeat, far_offset)
+        exact_setting = Setting("reference: exact lights spp 1", 1, light_cutoff=0.0)
+        exact_frame, exact_s = lr.render(exact_setting)
+        references["cutoff"] = exact_frame.color.astype(np.float64)
+        lights_reference = {"label": exact_setting.label, "time_s": exact_s, "lights": len(lights_scene.lights),
+                            "triangles": lights_scene.triangle_count,
+                            "lights_per_tile": exact_frame.stats["lights_per_tile"]}
+        say(f"reference   {exact_setting.label:28} {exact_s:8.3f} s  ({len(lights_scene.lights)} lights)")
+
     def renderer(s: Setting) -> _Renderer:
-        return tr if s.filter is not None else r
+        return tr if s.filter is not None else lr if s.kind == "cutoff" else r
 
     def reference_of(s: Setting) -> np.ndarray:
-        return references["texture" if s.filter is not None else "scene"]
+        return references["texture" if s.filter is not None else "cutoff" if s.kind == "cutoff" else "scene"]
 
     # The first round renders every row (its image, and its first time); the later rounds time
     # the rows again in the same order, so a change in the machine's load falls on all rows alike.
-    images, counts, times, samples, identical = {}, {}, {}, {}, {}
+    images, counts, times, samples, identical, lit = {}, {}, {}, {}, {}, {}
     own_preset: dict[tuple, np.ndarray] = {}  # images with the scene's own preset, by the other options
     for i, s in enumerate(rows_in):
         frame, seconds = renderer(s).render(s)
         images[s.label], times[s.label], samples[s.label] = frame.color, [seconds], frame.stats["samples"]
+        lit[s.label] = (frame.stats["lights_per_tile"], frame.stats["cutoff_bound"])
         if frame.sample_count is not None:
             counts[s.label] = frame.sample_count
         if s.filter is not None:
@@ -376,11 +412,13 @@ def accuracy_report(
             "filter": s.filter, "samples": samples[s.label],
             "time_s": seconds, "build_s": build_s, "total_1_s": build_s + seconds,
             "total_100_s": build_s + 100 * seconds, **errors(images[s.label], reference_of(s), threshold),
-            "identical": identical.get(s.label),
+            "identical": identical.get(s.label), "light_cutoff": s.light_cutoff,
+            "lights_per_tile": lit[s.label][0], "cutoff_bound": lit[s.label][1],
         })
 
-    scene_rows = [row for row in rows if row["kind"] != "texture"]
+    scene_rows = [row for row in rows if row["kind"] not in ("texture", "cutoff")]
     texture_rows = [row for row in rows if row["kind"] == "texture"]
+    cutoff_rows = [row for row in rows if row["kind"] == "cutoff"]
     pairs = _precision_pairs(scene_rows, images)
     paths: dict[str, Path] = {"csv": out / "accuracy.csv"}
     files.write_csv(paths["csv"], rows)
@@ -393,6 +431,10 @@ def accuracy_report(
                                               len(texture_rows)).items():
             paths[f"error:{label}"] = path
         paths["textures"] = files.strip_image(out / "textures.png", list(strips.values()))
+    if cutoff_rows:
+        for label, path in files.error_images(out, cutoff_rows, images, references["cutoff"],
+                                              len(cutoff_rows)).items():
+            paths[f"error:{label}"] = path
     for label, path in files.sample_images(out, counts, rows_in).items():
         paths[f"samples:{label}"] = path
     plot_skipped = None
@@ -411,7 +453,7 @@ def accuracy_report(
     info = machine()
     h, w = camera.height, camera.width
     report = AccuracyReport(rows, reference, [], paths, "", plot_skipped, info, pairs, far_offset,
-                            texture_reference, texture_what)
+                            texture_reference, texture_what, lights_reference)
     report.markdown = files.markdown(report, scene, w, h, threshold, repeat, command, time.perf_counter() - t0, out)
     paths["markdown"].write_text(report.markdown)
     return report
@@ -437,5 +479,5 @@ def _precision_pairs(rows: list[dict], images: dict[str, np.ndarray]) -> list[di
     return pairs
 
 
-__all__ = ["COLUMNS", "ACCURACY_SETTINGS", "FAR_OFFSET", "AccuracyReport", "Setting", "accuracy_report", "errors",
-           "filtered", "has_textures", "machine", "pareto", "translated"]
+__all__ = ["COLUMNS", "ACCURACY_SETTINGS", "CUTOFF_LIGHTS", "FAR_OFFSET", "AccuracyReport", "Setting",
+           "accuracy_report", "errors", "filtered", "has_textures", "machine", "pareto", "translated"]

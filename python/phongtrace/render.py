@@ -45,6 +45,7 @@ def render(
     max_depth: int = 1,
     threads: int | None = None,
     progress: Callable[[int, int], object] | None = None,
+    light_cutoff: float = 0.0,
 ) -> Frame:
     """Ray traces ``scene`` through ``camera`` and returns a :class:`Frame`.
 
@@ -73,6 +74,15 @@ def render(
     as ``progress(rows_done, rows_total)`` about 20 times a second. The GIL is released while
     rendering, and Ctrl-C stops the render with KeyboardInterrupt.
 
+    Lights: each 8x8 tile shades only the lights that can reach its hits (a spot cone that
+    misses them, a light behind every hit's hemisphere, or a light on materials with no ``kd``
+    and ``ks`` is left out, which changes nothing). ``light_cutoff=eps > 0`` also skips, per
+    tile, each light whose largest possible term there is below ``eps``;
+    ``frame.stats["cutoff_bound"]`` is the largest sum of what was skipped at a tile (an upper
+    bound of any pixel's error in every channel of the colour) and
+    ``frame.stats["lights_per_tile"]`` the mean number of lights a tile shaded. The f64
+    reference shades every light (``light_cutoff`` must be 0 there).
+
     ``max_depth`` bounds the mirror bounces followed for materials with ``reflectivity > 0``
     (0 turns reflections off). Per-term outputs (:data:`TERMS` and ``"light:<index>"``) are
     computed only when requested; ``frame.stats["effects"]`` lists what was simulated and
@@ -80,7 +90,7 @@ def render(
     """
     with _rendering(scene):
         args = _native_args(scene, camera, spp, outputs, seed, max_depth, threads, sampler, tolerance, precision,
-                            layout)
+                            layout, light_cutoff)
         arrays = scene._native.render(args, progress=_progress(progress))
     arrays["background"] = args["background"]
     return Frame(_derive(arrays, args["asked"], camera))
@@ -113,7 +123,7 @@ def _progress(progress: object) -> object:
 
 def _native_args(scene: object, camera: object, spp: object, outputs: object, seed: object, max_depth: object,
                  threads: object, sampler: object = "stratified", tolerance: object = None,
-                 precision: object = "f32", layout: object = "bvh2") -> dict:
+                 precision: object = "f32", layout: object = "bvh2", light_cutoff: object = 0.0) -> dict:
     """Validates render arguments and returns the native call's argument dict (the camera, lights
     and materials as they are: the native core reads their attributes)."""
     if not isinstance(scene, Scene):
@@ -156,6 +166,11 @@ def _native_args(scene: object, camera: object, spp: object, outputs: object, se
             raise ValueError(f"tolerance must be >= 0, got {tolerance}")
         if spp < 2:
             raise ValueError(f"tolerance needs a sample budget spp >= 2 to adapt, got spp={spp}")
+    cutoff = number("light_cutoff", light_cutoff)
+    if not (np.isfinite(cutoff) and cutoff >= 0):
+        raise ValueError(f"light_cutoff must be a finite number >= 0, got {light_cutoff!r}")
+    if cutoff > 0 and precision == "f64":
+        raise ValueError('light_cutoff applies to precision="f32"; the f64 reference shades every light at every hit')
     native = [n for n in names if n not in _DERIVED]
     native += [need for n, need in _DERIVED.items() if n in names and need not in native]
     return {
@@ -171,6 +186,7 @@ def _native_args(scene: object, camera: object, spp: object, outputs: object, se
         "tolerance": tolerance,
         "precision": precision,
         "layout": layout,
+        "light_cutoff": cutoff,
         "max_depth": depth,
         "threads": nthreads,
         "bvh": scene.bvh,
@@ -179,10 +195,22 @@ def _native_args(scene: object, camera: object, spp: object, outputs: object, se
 
 def explain(scene: Scene, camera: Camera, spp: int = 1, outputs: Iterable[str] = ("color",), *, seed: int = 0,
             sampler: str = "stratified", tolerance: float | None = None, max_depth: int = 1,
-            threads: int | None = None) -> list[tuple[str, bool, str]]:
+            threads: int | None = None, light_cutoff: float = 0.0,
+            frame: Frame | None = None) -> list[tuple[str, bool, str]]:
     """What a :func:`render` with these arguments would simulate: ``(effect, on, why)`` per effect,
     e.g. ``("spot lights", False, "the scene has 0 spot lights (cone test)")``. Renders nothing
-    (the BVH is built if it was not)."""
+    (the BVH is built if it was not). Given the ``frame`` such a render returned, the light rows
+    also say what it measured: the lights shaded per tile and the cutoff's error bound."""
     with _rendering(scene):
-        args = _native_args(scene, camera, spp, outputs, seed, max_depth, threads, sampler, tolerance)
-        return scene._native.explain(args)
+        args = _native_args(scene, camera, spp, outputs, seed, max_depth, threads, sampler, tolerance,
+                            light_cutoff=light_cutoff)
+        rows = scene._native.explain(args)
+    if frame is None:
+        return rows
+    if not isinstance(frame, Frame):
+        raise TypeError(f"frame must be a phongtrace.Frame or None, got {type(frame).__name__}")
+    measured = {
+        "light culling": f"; measured: {frame.stats['lights_per_tile']:.2f} lights per tile",
+        "light cutoff": f"; measured: cutoff_bound = {frame.stats['cutoff_bound']:.3g}",
+    }
+    return [(name, on, why + measured.get(name, "")) for name, on, why in rows]

@@ -20,6 +20,7 @@ if TYPE_CHECKING:
 COLUMNS = (
     "label", "kind", "spp", "sampler", "tolerance", "precision", "bvh", "layout", "far", "filter", "samples", "time_s",
     "build_s", "total_1_s", "total_100_s", "rmse", "max_abs", "psnr_db", "over_threshold", "identical",
+    "light_cutoff", "lights_per_tile", "cutoff_bound",
 )
 
 
@@ -188,7 +189,7 @@ def _fmt(value: object, digits: int = 3) -> str:
 def markdown(report: AccuracyReport, scene: Scene, width: int, height: int, threshold: float, repeat: int,
               command: str | None, elapsed: float, out: Path) -> str:
     ref = report.reference
-    scene_rows = [r for r in report.rows if r["kind"] != "texture"]
+    scene_rows = [r for r in report.rows if r["kind"] not in ("texture", "cutoff")]
     lines = ["# Accuracy and time", ""]
     if scene_rows:
         lines += [
@@ -245,6 +246,7 @@ def markdown(report: AccuracyReport, scene: Scene, width: int, height: int, thre
         lines += ["", "Samples per pixel of the adaptive rows (black 0, white the row's spp): "
                   + ", ".join(f"[{label}]({p.name})" for label, p in maps)]
     lines += _texture_section(report)
+    lines += _cutoff_section(report)
     return "\n".join(lines) + "\n"
 
 
@@ -287,6 +289,30 @@ def _texture_section(report: AccuracyReport) -> list[str]:
         names = [t["label"].removeprefix("reference: "), *(r["label"] for r in rows)]
         lines += ["", f"Images, left to right: {', '.join(names)}: "
                   f"![the texture rows]({report.paths['textures'].name})"]
+    lines += _error_lines(report, rows, "Error images")
+    return lines
+
+
+def _cutoff_section(report: AccuracyReport) -> list[str]:
+    """The light-cutoff rows' table: lights shaded per tile, time, the error against the exact
+    render and the bound the render reported for it."""
+    rows = [r for r in report.rows if r["kind"] == "cutoff"]
+    ref = report.lights_reference
+    if not rows or ref is None:
+        return []
+    lines = ["", "## Light cutoff", "",
+             f"Scene: the scene's geometry under {ref['lights']} lights (`phongtrace.manylights.many_lights_scene`: "
+             "point lights spread over its box, the same total intensity for any count), "
+             f"{ref['triangles']} triangles. Reference: the exact render ({ref['time_s']:.3f} s, "
+             f"{ref['lights_per_tile']:.1f} lights per tile after exact culling). Every light the cutoff skips "
+             "at a tile adds its largest possible term there to the tile's bound; the bound must hold.", "",
+             "| setting | light_cutoff | lights per tile | time s | max abs error | bound | bound holds | RMSE |",
+             "|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        holds = r["max_abs"] <= r["cutoff_bound"] * (1 + 1e-6) + 1e-6
+        lines.append(f"| {r['label']} | {_fmt(r['light_cutoff'])} | {r['lights_per_tile']:.1f} | "
+                     f"{_fmt(r['time_s'])} | {_fmt(r['max_abs'])} | {_fmt(r['cutoff_bound'])} | {_fmt(holds)} | "
+                     f"{_fmt(r['rmse'])} |")
     lines += _error_lines(report, rows, "Error images")
     return lines
 
