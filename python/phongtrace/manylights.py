@@ -27,21 +27,30 @@ def scene_bounds(scene: Scene) -> tuple[np.ndarray, np.ndarray]:
     return lo, hi
 
 
-def many_lights_scene(scene: Scene, n: int = 1000, *, total: float = 50.0, attenuation: object = (1.0, 0.0, 40.0),
+#: The diagonal of the scene :func:`many_lights_scene`'s default attenuation is ``(1, 0, 40)`` for
+#: (about the benchmark bunny's).
+REFERENCE_DIAGONAL = 2.5
+
+
+def many_lights_scene(scene: Scene, n: int = 1000, *, total: float = 50.0, attenuation: object | None = None,
                       grow: float = 0.25, ambient: float = 0.1, seed: int = 0) -> Scene:
     """A copy of ``scene`` (its meshes, materials and background) lit by an ambient light of
     ``ambient`` and ``n`` white point lights placed uniformly at random (``seed``) in the scene's
     box grown by ``grow`` times its size on every side, each of intensity ``total / n`` (the same
-    total for any ``n``) and the given ``attenuation`` (in world units: the default, 40 per square
-    unit, suits scenes about a unit or two across, such as the benchmark bunny)."""
+    total for any ``n``) and ``attenuation`` (world units; by default ``(1, 0, 40 (2.5 / d)^2)``
+    for a box of diagonal ``d``: ``(1, 0, 40)`` for the benchmark bunny, and the same picture for
+    a scene scaled up or down)."""
     n = integer("n", n, minimum=1)
     total = number("total", total)
     grow = number("grow", grow)
     ambient = number("ambient", ambient)
     if total <= 0 or grow < 0 or ambient < 0:
         raise ValueError(f"total must be > 0, grow and ambient >= 0, got {total}, {grow} and {ambient}")
-    a, b, c = vec3("attenuation", attenuation)
     lo, hi = scene_bounds(scene)
+    if attenuation is None:
+        diagonal = float(np.linalg.norm(hi - lo))
+        attenuation = (1.0, 0.0, 40.0 * (REFERENCE_DIAGONAL / diagonal) ** 2 if diagonal > 0 else 40.0)
+    a, b, c = vec3("attenuation", attenuation)
     margin = (hi - lo) * grow
     rng = np.random.default_rng(integer("seed", seed, minimum=0))
     positions = rng.uniform(lo - margin, hi + margin, size=(n, 3))
@@ -56,4 +65,4 @@ def many_lights_scene(scene: Scene, n: int = 1000, *, total: float = 50.0, atten
     return lit
 
 
-__all__ = ["many_lights_scene", "scene_bounds"]
+__all__ = ["REFERENCE_DIAGONAL", "many_lights_scene", "scene_bounds"]

@@ -69,7 +69,8 @@ def error_images(out: Path, rows: list[dict], images: dict[str, np.ndarray], ref
     groups: dict[tuple, list[dict]] = {}
     for r in rows:
         if r["rmse"] > 0 and r["kind"] != "bvh":
-            groups.setdefault((r["spp"], r["sampler"], r["tolerance"], r.get("filter")), []).append(r)
+            groups.setdefault((r["spp"], r["sampler"], r["tolerance"], r.get("filter"), r.get("light_cutoff")),
+                              []).append(r)
     ranked = sorted(groups.values(), key=lambda g: -max(r["rmse"] for r in g))[:worst]
     chosen = [next((r for r in g if r["kind"] == "sampling"), g[0]) for g in ranked]
     maps = {r["label"]: np.abs(images[r["label"]].astype(np.float64) - reference).max(axis=-1) for r in chosen}
@@ -302,7 +303,7 @@ def _cutoff_section(report: AccuracyReport) -> list[str]:
         return []
     lines = ["", "## Light cutoff", "",
              f"Scene: the scene's geometry under {ref['lights']} lights (`phongtrace.manylights.many_lights_scene`: "
-             "point lights spread over its box, the same total intensity for any count), "
+             "an ambient light and point lights spread over its box, the same total intensity for any count), "
              f"{ref['triangles']} triangles. Reference: the exact render ({ref['time_s']:.3f} s, "
              f"{ref['lights_per_tile']:.1f} lights per tile after exact culling). Every light the cutoff skips "
              "at a tile adds its largest possible term there to the tile's bound; the bound must hold.", "",

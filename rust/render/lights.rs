@@ -26,8 +26,7 @@
 
 use glam::Vec3A;
 
-use crate::render::plan::SceneLight;
-use crate::scene::light::Light;
+use crate::scene::light::{Light, SceneLight};
 
 /// Angle margin of the exact tests, in radians: far above the rounding of a unit vector's
 /// angle in f32 (about 1e-7 away from 0 and pi, 3e-4 next to them, where `acos` is steep).

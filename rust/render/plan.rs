@@ -12,6 +12,7 @@ use crate::error::{Error, Result};
 use crate::render::lights::LightTree;
 use crate::render::sample::Sampler;
 use crate::scene::light::Light;
+pub use crate::scene::light::SceneLight;
 use crate::scene::material::Material;
 use crate::shade::varying::Varying;
 
@@ -182,17 +183,6 @@ impl Outputs {
     pub fn any_samples(&self) -> bool {
         self.color || self.sample_count || self.alpha || !self.terms.is_empty()
     }
-}
-
-/// A light as the scene gives it: the light, whether it casts shadows, its index in the scene.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct SceneLight {
-    /// The light.
-    pub light: Light,
-    /// Trace an occlusion ray toward it from each lit point.
-    pub cast_shadows: bool,
-    /// Position in the scene's light list (for `light:<index>` outputs).
-    pub index: usize,
 }
 
 /// Render options besides the scene and camera.

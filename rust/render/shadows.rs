@@ -21,7 +21,8 @@ use crate::shade::point::{Ctx, Secondary};
 /// The recorded shadow rays of one tile pass and, once traced, their answers.
 #[derive(Default)]
 pub(crate) struct TileShadows {
-    /// Per scene light: the rays toward it, and the batch and lane each came from.
+    /// Per light of the pass (its place in the pass's list of lights): the rays toward it, and
+    /// the batch and lane each came from.
     rays: Vec<Vec<Ray>>,
     from: Vec<Vec<(u8, u8)>>,
     /// Per batch and light (`batch * lights + light`): the lanes whose ray is blocked.
@@ -31,7 +32,7 @@ pub(crate) struct TileShadows {
 }
 
 impl TileShadows {
-    /// Empties the record for a pass of `batches` batches over `lights` scene lights.
+    /// Empties the record for a pass of `batches` batches over `lights` lights.
     pub(crate) fn clear(&mut self, batches: usize, lights: usize) {
         self.rays.resize_with(lights, Vec::new);
         self.from.resize_with(lights, Vec::new);
@@ -43,7 +44,7 @@ impl TileShadows {
         self.blocked.resize(batches * lights, 0);
     }
 
-    /// Records the occlusion rays of the `lit` lanes of batch `batch` toward scene light
+    /// Records the occlusion rays of the `lit` lanes of batch `batch` toward the pass's light
     /// `light`, and counts them.
     pub(crate) fn record<K: Kernel>(
         &mut self,
@@ -64,9 +65,9 @@ impl TileShadows {
         }
     }
 
-    /// Traces every recorded ray, each light's together; `positions[light]` is where scene
+    /// Traces every recorded ray, each light's together; `position(light)` is where the pass's
     /// light `light` sits, for point and spot lights (their rays' shared end).
-    pub(crate) fn trace(&mut self, geometry: &Geometry, positions: &[Option<Vec3A>]) {
+    pub(crate) fn trace(&mut self, geometry: &Geometry, position: impl Fn(usize) -> Option<Vec3A>) {
         let lights = self.rays.len();
         for (light, (rays, from)) in self.rays.iter().zip(&self.from).enumerate() {
             if rays.is_empty() {
@@ -74,14 +75,15 @@ impl TileShadows {
             }
             self.answers.clear();
             self.answers.resize(rays.len(), false);
-            geometry.occluded_many(rays, positions[light], &mut self.answers);
+            geometry.occluded_many(rays, position(light), &mut self.answers);
             for (&(batch, lane), &blocked) in from.iter().zip(&self.answers) {
                 self.blocked[batch as usize * lights + light] |= u32::from(blocked) << lane;
             }
         }
     }
 
-    /// Of the `lit` lanes of batch `batch`, those whose ray toward scene light `light` reaches it.
+    /// Of the `lit` lanes of batch `batch`, those whose ray toward the pass's light `light`
+    /// reaches it.
     #[inline(always)]
     pub(crate) fn unoccluded(&self, batch: usize, light: usize, lit: u32) -> u32 {
         lit & !self.blocked[batch * self.rays.len() + light]

@@ -497,7 +497,7 @@ fn shade_batched<K: Kernel>(
     let shadows = &mut buf.shadows;
     let packets = k.shadows() && plan.packets && plan.shadow_packets;
     if packets {
-        shadows.clear(batches.len(), plan.positions.len());
+        shadows.clear(batches.len(), lights.len());
         for (b, (batch, _)) in batches.iter().enumerate() {
             let mut record = |light, lanes: &ShadowLanes, lit| {
                 shadows.record(ctx, (b, light), lanes, lit, counts);
@@ -505,7 +505,9 @@ fn shade_batched<K: Kernel>(
             };
             shade::shade(ctx.simd, k, (plan, lights), batch, &mut record);
         }
-        shadows.trace(geometry, &plan.positions);
+        shadows.trace(geometry, |slot| {
+            plan.positions[plan.lights[lights[slot] as usize].index]
+        });
     }
     let mut colors = [plan.background; TILE_PIXELS];
     for (b, (batch, slot)) in batches.iter().enumerate() {

@@ -151,6 +151,17 @@ impl Light {
     }
 }
 
+/// A light as the scene gives it: the light, whether it casts shadows, its index in the scene.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SceneLight {
+    /// The light.
+    pub light: Light,
+    /// Trace an occlusion ray toward it from each lit point.
+    pub cast_shadows: bool,
+    /// Position in the scene's light list (for `light:<index>` outputs).
+    pub index: usize,
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -171,8 +171,8 @@ impl ShadowLanes {
     }
 }
 
-/// What shading asks of the shadows: `occluded(light, rays, lit)` gets the scene index of a
-/// shadow-casting light, the lanes' occlusion rays toward it and the lanes lit by it, and
+/// What shading asks of the shadows: `occluded(light, rays, lit)` gets the place of a
+/// shadow-casting light in the list of lights `shade` sums, the lanes' occlusion rays toward it and the lanes lit by it, and
 /// returns those of the lit lanes whose ray reaches the light.
 pub(crate) type Occluded<'a> = dyn FnMut(usize, &ShadowLanes, u32) -> u32 + 'a;
 
@@ -279,7 +279,7 @@ impl Batch {
 }
 
 /// Shadow queries of a batch: the lit lanes' occlusion rays toward the light being summed
-/// (`light`), through the caller's closure.
+/// (`light`, its place in the batch's list of lights), through the caller's closure.
 struct Shadows<'a, 'b> {
     occluded: &'a mut Occluded<'b>,
     light: usize,
@@ -317,13 +317,13 @@ fn shade_lanes<V: Wide, K: Kernel>(
     };
     let mut color = load::<V>(&b.base);
     let mut shadows = Shadows { occluded, light: 0 };
-    for &i in lights {
+    for (slot, &i) in lights.iter().enumerate() {
         let l = &plan.lights[i as usize];
         let Some(reach) = model::reach(&l.light, s.point, live) else {
             continue;
         };
         let cast = k.shadows() && l.cast_shadows;
-        shadows.light = l.index;
+        shadows.light = slot;
         if let Some(t) = model::light_term(k.specular(), cast, &s, &c, &reach, &mut shadows) {
             color = color.add(V3::select(t.lit, t.sum(), V3::c(0.0)));
         }
