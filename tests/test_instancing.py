@@ -94,3 +94,46 @@ def test_a_thousand_instances_store_one_mesh() -> None:
     assert frame.stats["bvh_triangles"] == 5856
     # The grid is seen, many instances of it (the front faces of the cube at least).
     assert len(np.unique(frame.instance_id)) > 100
+
+
+@pytest.mark.parametrize(("offset", "size"), [(0.0, 1.0), (1e6, 1e-4)])
+@pytest.mark.parametrize("spp", [1, 4])
+def test_packets_through_instances_give_the_single_ray_image_bit_for_bit(offset: float, size: float,
+                                                                         spp: int) -> None:
+    # Camera rays of a tile descend the tree over instances together (layout="bvh2", the
+    # default) or one at a time (layout="cwbvh"): the same hits, so every output is the same.
+    # A second copy of a cow exactly on the first makes every hit on it a tie, which the lower
+    # instance must win in both.
+    scene, camera = _herd(True, offset, size)
+    mesh, material, t = scene.instances[2]
+    scene.add_mesh(mesh, material, transform=t)
+    kw = {"outputs": OUTPUTS, "max_depth": 2, "spp": spp}
+    packets = pt.render(scene, camera, **kw)
+    single = pt.render(scene, camera, layout="cwbvh", **kw)
+    for name in OUTPUTS:
+        np.testing.assert_array_equal(getattr(packets, name), getattr(single, name), err_msg=name)
+    assert set(np.unique(packets.instance_id)) == {-1, 0, 1, 2, 3, 4, 5, 6}
+    assert packets.stats["shadow_rays"] == single.stats["shadow_rays"] > 1000
+
+
+def test_packets_through_a_thousand_instances_give_the_single_ray_image() -> None:
+    base, _ = pt.default_scene(8, 8)
+    (cow, material, _), _ = base.instances
+    scene = pt.Scene()
+    rng = np.random.default_rng(3)
+    for i in range(1000):
+        # Rotated and scaled copies on a jittered grid, overlapping their neighbours' boxes.
+        c, s = np.cos(i * 0.37), np.sin(i * 0.37)
+        t = np.diag([1.0, 1.0, 1.0, 1.0])
+        t[:3, :3] = np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]]) * rng.uniform(0.8, 1.6)
+        t[:3, 3] = np.array([i % 10, i // 10 % 10, i // 100]) * 1.6 + rng.uniform(-0.3, 0.3, 3)
+        scene.add_mesh(cow, material, transform=t)
+    scene.add_light(pt.AmbientLight(0.3))
+    scene.add_light(pt.DirectionalLight(direction=(-0.3, -1.0, -0.5), intensity=0.7))
+    camera = frame_camera(scene, 96, 64)
+    outputs = ["color", "depth", "instance_id", "primitive_id"]
+    packets = pt.render(scene, camera, outputs=outputs)
+    single = pt.render(scene, camera, outputs=outputs, layout="cwbvh")
+    for name in outputs:
+        np.testing.assert_array_equal(getattr(packets, name), getattr(single, name), err_msg=name)
+    assert len(np.unique(packets.instance_id)) > 100

@@ -39,6 +39,7 @@ use obvhs::{
 use crate::accel::build;
 use crate::accel::packet::PacketBvh;
 use crate::accel::triangle::{closer, intersect, is_degenerate, Hit, RayShear};
+use crate::num::lanes::Lanes;
 use crate::num::simd::Simd;
 
 /// How much work the builder spends on tree quality (obvhs presets).
@@ -332,6 +333,14 @@ impl Bvh {
     pub fn closest_hits_with(&self, simd: Simd, rays: &[Ray], hits: &mut [Option<Hit>]) {
         self.packet
             .closest_hits(simd, &self.leaf_tris, &self.leaf_ids, rays, hits);
+    }
+
+    /// `closest_hits` in the compiled copy `V` the caller already runs in (`instanced.rs`
+    /// traces an instance's rays with it from inside its packet over instances).
+    #[inline(always)]
+    pub(crate) fn closest_hits_in<V: Lanes>(&self, rays: &[Ray], hits: &mut [Option<Hit>]) {
+        self.packet
+            .closest_hits_in::<V>(&self.leaf_tris, &self.leaf_ids, rays, hits);
     }
 
     /// Benchmark baseline only: closest hit with obvhs's Moller-Trumbore test (not watertight,

@@ -20,6 +20,7 @@ use rayon::prelude::*;
 use crate::accel::build::release_free_memory;
 use crate::accel::bvh::{BuildQuality, Bvh};
 use crate::accel::instanced::{normalising_frame, Instanced, Placed};
+use crate::accel::packet::PACKET;
 use crate::accel::triangle::{intersect_triangle, Hit};
 use crate::error::{Error, Result};
 use crate::scene::instance::Instance;
@@ -244,6 +245,12 @@ impl Geometry {
         })
     }
 
+    /// The meshes placed by several instances, stored once, and the tree over their instances.
+    #[cfg(test)]
+    pub(crate) fn instanced(&self) -> Option<&Instanced> {
+        self.instanced.as_ref()
+    }
+
     /// The one BVH over every triangle, when no mesh is shared between instances (the
     /// geometry is flat: packet tracing of camera rays applies).
     #[inline(always)]
@@ -262,17 +269,55 @@ impl Geometry {
         let Some(instanced) = &self.instanced else {
             return flat;
         };
-        let flat = flat.map(|mut hit| {
-            let k = self.flat_first.partition_point(|f| f.0 <= hit.triangle) - 1;
-            hit.triangle = hit.triangle - self.flat_first[k].0 + self.flat_first[k].1;
-            hit
-        });
-        let mut rest = *ray;
-        if let Some(hit) = &flat {
-            rest.tmax = hit.t;
+        let flat = flat.map(|hit| self.renumbered(hit));
+        let shared = instanced.closest_hit(&Self::beyond(ray, &flat));
+        self.nearer(ray, flat, shared)
+    }
+
+    /// The closest hit of each of `rays` into `hits` (same length), exactly as `closest_hit`
+    /// finds it, traced in packets of 64: for coherent rays such as the camera rays of a tile.
+    /// The flattened meshes' packets first (`Bvh::closest_hits`), then the instances'
+    /// (`Instanced::closest_hits`) bounded by their hits.
+    pub fn closest_hits(&self, rays: &[Ray], hits: &mut [Option<Hit>]) {
+        self.bvh.closest_hits(rays, hits);
+        let Some(instanced) = &self.instanced else {
+            return;
+        };
+        for (rays, hits) in rays.chunks(PACKET).zip(hits.chunks_mut(PACKET)) {
+            let n = rays.len();
+            let (mut rest, mut shared) = ([rays[0]; PACKET], [None; PACKET]);
+            for ((ray, hit), r) in rays.iter().zip(hits.iter_mut()).zip(&mut rest) {
+                *hit = hit.map(|h| self.renumbered(h));
+                *r = Self::beyond(ray, hit);
+            }
+            instanced.closest_hits(&rest[..n], &mut shared[..n]);
+            for ((ray, hit), s) in rays.iter().zip(hits.iter_mut()).zip(shared) {
+                *hit = self.nearer(ray, *hit, s);
+            }
         }
-        // Ties (the same t) keep the flattened hit.
-        match instanced.closest_hit(&rest) {
+    }
+
+    /// A flattened mesh's hit in the scene's numbering (the flat BVH numbers its input).
+    #[inline(always)]
+    fn renumbered(&self, mut hit: Hit) -> Hit {
+        let k = self.flat_first.partition_point(|f| f.0 <= hit.triangle) - 1;
+        hit.triangle = hit.triangle - self.flat_first[k].0 + self.flat_first[k].1;
+        hit
+    }
+
+    /// `ray` ending at the flattened meshes' hit, if any: where the instances are searched.
+    #[inline(always)]
+    fn beyond(ray: &Ray, flat: &Option<Hit>) -> Ray {
+        Ray {
+            tmax: flat.map_or(ray.tmax, |h| h.t),
+            ..*ray
+        }
+    }
+
+    /// The nearer of the flattened meshes' hit and the instances' (ties keep the flattened).
+    #[inline(always)]
+    fn nearer(&self, ray: &Ray, flat: Option<Hit>, shared: Option<Hit>) -> Option<Hit> {
+        match shared {
             Some(mut hit) if flat.map_or(true, |f| hit.t < f.t) => {
                 // t, u, v again from the render-space triangle (the one flattening would
                 // store) and the render-space ray: the same inputs to the same test, so a

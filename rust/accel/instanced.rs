@@ -4,27 +4,37 @@
 //! `Instanced::build`, which builds one BVH per mesh (a BLAS, in parallel) over the mesh's
 //! triangles in a normalised object space (`local = (p_object - centre) * scale`, centre of the
 //! mesh's bounds and a power-of-two scale, so f32 keeps its precision for a mesh far from its
-//! own origin or of any size), and one BVH over the instances' render-space boxes (the TLAS).
+//! own origin or of any size), and one tree over the instances' render-space boxes (the TLAS,
+//! `tlas.rs`).
 //! A ray in render space is carried into an instance's local space by the affine inverse
 //! `local_from_render` (in f64, so the origin of a shadow ray that `offset_origin` moved off the
 //! surface in render space keeps that offset). The direction is then not unit length; the ray
 //! parameter is the same in both spaces (`o_l + t d_l = local_from_render(o + t d)`), so `Hit::t`
 //! stays the distance along the unit render-space ray and `tmin`/`tmax` carry over unchanged.
 //! The watertight test and the slab test take any non-zero direction.
+//!
+//! Single rays walk the TLAS's CWBVH (`closest_hit`, `occluded`); a packet of rays (the camera
+//! rays of a tile, `closest_hits`) descends its binary tree together, and at each instance it
+//! enters, the rays that enter the instance's box are carried into local space once and traced
+//! through the BLAS as one packet (`Bvh::closest_hits_in`, the same hits as `closest_hit`).
+//! Both keep the closest hit over instances by `closer` (distance, then the triangle's number
+//! in the scene), and an instance's search is bounded a little past the best distance so far
+//! (`past`), so the answer depends neither on the order instances are visited in nor on the
+//! layout: packets give single rays' hits bit for bit. On 1,000 bunnies at 1080p packets trace camera rays in
+//! about a fifth of the time of single rays (README, criterion `instances_*`).
 
 use std::sync::Arc;
 
 use glam::{DAffine3, DVec3, UVec2, Vec3A};
-use obvhs::{
-    aabb::Aabb,
-    cwbvh::{bvh2_to_cwbvh::bvh2_to_cwbvh, CwBvh},
-    ploc::{PlocBuilder, PlocSearchDistance, SortPrecision},
-    ray::Ray,
-};
+use obvhs::{aabb::Aabb, ray::Ray};
 use rayon::prelude::*;
 
 use crate::accel::bvh::{end_traversal, intersect_node, BuildQuality, Bvh};
-use crate::accel::triangle::{new_ray, Hit};
+use crate::accel::packet::PACKET;
+use crate::accel::tlas::Tlas;
+use crate::accel::triangle::{closer, new_ray, Hit};
+use crate::num::real::Wide;
+use crate::num::simd::{LaneFn, Simd};
 use crate::scene::mesh::Mesh;
 
 /// A shared mesh's BVH, over its triangles in normalised object space.
@@ -102,8 +112,8 @@ pub(crate) struct Placed {
 pub struct Instanced {
     blases: Vec<Blas>,
     placements: Vec<Placement>,
-    /// Over the placements' render-space boxes; leaf `i` is `placements[i]`.
-    tlas: CwBvh,
+    /// Over the placements' render-space boxes; box `i` is `placements[i]`.
+    tlas: Tlas,
 }
 
 /// The box of `b` under `m`, from its eight corners, padded outward by more than the f32
@@ -160,22 +170,10 @@ impl Instanced {
                 first_triangle: p.first_triangle,
             });
         }
-        let tlas = if boxes.is_empty() {
-            CwBvh::default()
-        } else {
-            let bvh2 = PlocBuilder::with_capacity(boxes.len()).build(
-                PlocSearchDistance::Medium,
-                &boxes,
-                (0..boxes.len() as u32).collect(),
-                SortPrecision::U64,
-                1,
-            );
-            bvh2_to_cwbvh(&bvh2, 1, true, false)
-        };
         Instanced {
             blases,
             placements,
-            tlas,
+            tlas: Tlas::build(&boxes),
         }
     }
 
@@ -191,70 +189,123 @@ impl Instanced {
 
     /// The render-space box around every instance (`None` when there is nothing to hit).
     pub fn bounds(&self) -> Option<Aabb> {
-        (!self.tlas.nodes.is_empty()).then_some(self.tlas.total_aabb)
+        self.tlas.bounds()
     }
 
     /// `ray` in the local space of `p`, with the same `tmin` and `tmax`.
     #[inline(always)]
     fn local_ray(p: &Placement, ray: &Ray) -> Ray {
-        let m = &p.local_from_render;
-        let o = m.transform_point3(ray.origin.as_dvec3());
-        let d = m.transform_vector3(ray.direction.as_dvec3());
+        Self::local_ray_from(p, Self::local_origin(p, ray.origin), ray)
+    }
+
+    /// A render-space point in the local space of `p` (a ray's origin).
+    #[inline(always)]
+    fn local_origin(p: &Placement, o: Vec3A) -> Vec3A {
+        let o = p.local_from_render.transform_point3(o.as_dvec3());
+        Vec3A::new(o.x as f32, o.y as f32, o.z as f32)
+    }
+
+    /// `local_ray` given the local origin.
+    #[inline(always)]
+    fn local_ray_from(p: &Placement, origin: Vec3A, ray: &Ray) -> Ray {
+        let d = p
+            .local_from_render
+            .transform_vector3(ray.direction.as_dvec3());
         new_ray(
-            Vec3A::new(o.x as f32, o.y as f32, o.z as f32),
+            origin,
             Vec3A::new(d.x as f32, d.y as f32, d.z as f32),
             ray.tmin,
             ray.tmax,
         )
     }
 
+    /// How far the next instances are searched once a hit at `t` is known: a little past `t`,
+    /// so that a hit at exactly `t` in another instance (a copy on top of this one) is found
+    /// whatever the order. The triangle test compares `t` scaled by its determinant with the
+    /// ray's `tmax`, so a hit whose rounded `t` equals `tmax` can fail it; `2^-20` relative is
+    /// far above that rounding. Farther candidates found in the margin lose to `closer`.
+    #[inline(always)]
+    fn past(t: f32) -> f32 {
+        t + t.abs() * (1.0 / 1_048_576.0)
+    }
+
+    /// `hit` (an instance's, in the scene's numbering) if it is `closer` than `best`.
+    #[inline(always)]
+    fn nearer(hit: Hit, best: &Option<Hit>) -> bool {
+        best.map_or(true, |b| closer(hit.t, hit.triangle, b.t, b.triangle))
+    }
+
     /// The closest hit in `(ray.tmin, ray.tmax]` over every instance; `Hit::triangle` is in the
     /// scene's numbering.
     #[inline]
     pub fn closest_hit(&self, ray: &Ray) -> Option<Hit> {
-        if self.tlas.nodes.is_empty() {
+        let tlas = &self.tlas.cwbvh;
+        if tlas.nodes.is_empty() {
             return None;
         }
         let mut traverse_ray = *ray;
         let mut best = None;
-        let mut state = self.tlas.new_traversal(ray.direction);
+        let mut state = tlas.new_traversal(ray.direction);
         let mut node;
         obvhs::traverse!(
-            self.tlas,
+            tlas,
             node,
             state,
             intersect_node(node, &traverse_ray, state.oct_inv4),
             {
-                let p = &self.placements
-                    [self.tlas.primitive_indices[state.primitive_id as usize] as usize];
+                let p =
+                    &self.placements[tlas.primitive_indices[state.primitive_id as usize] as usize];
                 let local = Self::local_ray(p, &traverse_ray);
                 if let Some(mut hit) = self.blases[p.blas as usize].bvh.closest_hit(&local) {
                     hit.triangle += p.first_triangle;
-                    traverse_ray.tmax = hit.t;
-                    best = Some(hit);
+                    if Self::nearer(hit, &best) {
+                        traverse_ray.tmax = Self::past(hit.t);
+                        best = Some(hit);
+                    }
                 }
             }
         );
         best
     }
 
+    /// The closest hit of each of `rays` into `hits` (same length), exactly as `closest_hit`
+    /// finds it, traced in packets of 64 through the tree over instances: for coherent rays
+    /// such as the camera rays of a tile.
+    #[inline]
+    pub fn closest_hits(&self, rays: &[Ray], hits: &mut [Option<Hit>]) {
+        self.closest_hits_with(Simd::detect(), rays, hits);
+    }
+
+    /// `closest_hits` with a chosen compiled copy (the portable one on CPUs without AVX2).
+    pub fn closest_hits_with(&self, simd: Simd, rays: &[Ray], hits: &mut [Option<Hit>]) {
+        assert_eq!(rays.len(), hits.len(), "one hit per ray");
+        for (rays, hits) in rays.chunks(PACKET).zip(hits.chunks_mut(PACKET)) {
+            simd.run(TraceInstances {
+                instanced: self,
+                rays,
+                hits,
+            });
+        }
+    }
+
     /// True when any instance has a triangle along `ray` in `(ray.tmin, ray.tmax]`.
     #[inline]
     pub fn occluded(&self, ray: &Ray) -> bool {
-        if self.tlas.nodes.is_empty() {
+        let tlas = &self.tlas.cwbvh;
+        if tlas.nodes.is_empty() {
             return false;
         }
         let mut hit = false;
-        let mut state = self.tlas.new_traversal(ray.direction);
+        let mut state = tlas.new_traversal(ray.direction);
         let mut node;
         obvhs::traverse!(
-            self.tlas,
+            tlas,
             node,
             state,
             intersect_node(node, ray, state.oct_inv4),
             {
-                let p = &self.placements
-                    [self.tlas.primitive_indices[state.primitive_id as usize] as usize];
+                let p =
+                    &self.placements[tlas.primitive_indices[state.primitive_id as usize] as usize];
                 if self.blases[p.blas as usize]
                     .bvh
                     .occluded(&Self::local_ray(p, ray))
@@ -265,6 +316,84 @@ impl Instanced {
             }
         );
         hit
+    }
+}
+
+/// The bits of `v`'s coordinates.
+#[inline(always)]
+fn bits(v: Vec3A) -> [u32; 3] {
+    v.to_array().map(f32::to_bits)
+}
+
+/// One packet through the tree over instances, as code over the lanes.
+struct TraceInstances<'a> {
+    instanced: &'a Instanced,
+    rays: &'a [Ray],
+    hits: &'a mut [Option<Hit>],
+}
+
+impl LaneFn for TraceInstances<'_> {
+    type Output = ();
+    #[inline(always)]
+    fn run<V: Wide>(self) {
+        let TraceInstances {
+            instanced,
+            rays,
+            hits,
+        } = self;
+        hits.fill(None);
+        // The rays that enter one instance, in its local space, each bounded just past its
+        // best hit so far (as `closest_hit` bounds the ray it carries there), and their hits.
+        let mut local = [rays[0]; PACKET];
+        let mut lane = [0u8; PACKET];
+        let mut found = [None; PACKET];
+        let Some(mut descent) = instanced.tlas.packet.descent::<V>(rays) else {
+            return;
+        };
+        obvhs::fast_stack!((u32, u64), (64), descent.depth(), stack, {
+            descent.start(&mut stack);
+            while let Some((slot, lanes)) = descent.next::<V>(&mut stack) {
+                let p = &instanced.placements[instanced.tlas.order[slot as usize] as usize];
+                let mut n = 0;
+                let mut rest = lanes;
+                // Camera rays share their origin: it is carried over once (the same bits as
+                // `local_ray` gives each).
+                let mut origin = None;
+                while rest != 0 {
+                    let i = rest.trailing_zeros() as usize;
+                    rest &= rest - 1;
+                    let bounded = Ray {
+                        tmax: *descent.cull(i),
+                        ..rays[i]
+                    };
+                    let o = bounded.origin;
+                    let local_o = match origin {
+                        Some((from, to)) if bits(from) == bits(o) => to,
+                        _ => {
+                            let to = Instanced::local_origin(p, o);
+                            origin = Some((o, to));
+                            to
+                        }
+                    };
+                    local[n] = Instanced::local_ray_from(p, local_o, &bounded);
+                    lane[n] = i as u8;
+                    n += 1;
+                }
+                let blas = &instanced.blases[p.blas as usize].bvh;
+                blas.closest_hits_in::<V>(&local[..n], &mut found[..n]);
+                for (&i, hit) in lane[..n].iter().zip(&found[..n]) {
+                    let Some(mut hit) = *hit else {
+                        continue;
+                    };
+                    let i = i as usize;
+                    hit.triangle += p.first_triangle;
+                    if Instanced::nearer(hit, &hits[i]) {
+                        *descent.cull(i) = Instanced::past(hit.t);
+                        hits[i] = Some(hit);
+                    }
+                }
+            }
+        });
     }
 }
 
@@ -464,6 +593,95 @@ mod tests {
             close(&a.depth, &b.depth, 1e-5, "depth");
             // The shadows are really there: some lit-side pixels of the floor are darker.
             assert!(b.color.iter().any(|&c| c > 0.3) && b.color.iter().any(|&c| c < 0.1));
+        }
+    }
+
+    #[test]
+    fn packets_through_instances_find_the_single_rays_hits_bit_for_bit() {
+        let bits = |h: &Option<Hit>| {
+            h.map(|h| {
+                [
+                    h.t.to_bits(),
+                    h.u.to_bits(),
+                    h.v.to_bits(),
+                    h.triangle,
+                    h.slot,
+                ]
+            })
+        };
+        let mut rng = crate::accel::triangle::tests::Rng(29);
+        for (offset, size) in [
+            (DVec3::ZERO, 1.0),
+            (DVec3::new(1e5, -2e5, 3e5), 1.0),
+            (DVec3::new(1e6, 1e6, -1e6), 1e-4),
+        ] {
+            let (mut instances, _, eye, target) = herd(offset, size);
+            // A second cow exactly on the first: its hits tie with the first's, and the lower
+            // triangle number (the first cow's) must win in both traversals.
+            instances.push(instances[1].clone());
+            let g = Geometry::build(&instances, BuildQuality::Fast).unwrap();
+            let f32s = |p: DVec3| {
+                let q = g.to_render_space(p.to_array());
+                Vec3A::new(q[0] as f32, q[1] as f32, q[2] as f32)
+            };
+            let (e, t) = (f32s(eye), f32s(target));
+            // Camera rays in 8x8 tiles of a 96x72 view, then rays from random points in random
+            // directions (a packet of mixed axis permutations), then random intervals.
+            let forward = (t - e).normalize();
+            let right = forward.cross(Vec3A::Y).normalize();
+            let up = right.cross(forward);
+            let mut rays = Vec::new();
+            for (ty, tx) in (0..9).flat_map(|y| (0..12).map(move |x| (y, x))) {
+                for i in 0..64 {
+                    let (x, y) = ((tx * 8 + i % 8) as f32, (ty * 8 + i / 8) as f32);
+                    let d = forward + (x / 96.0 - 0.5) * 0.9 * right - (y / 72.0 - 0.5) * 0.7 * up;
+                    rays.push(new_ray(e, d.normalize(), 0.0, f32::INFINITY));
+                }
+            }
+            let span = (e - t).length();
+            for k in 0..640 {
+                let point = |rng: &mut crate::accel::triangle::tests::Rng| {
+                    t + Vec3A::new(rng.f32() - 0.5, rng.f32() - 0.5, rng.f32() - 0.5) * span
+                };
+                let o = point(&mut rng);
+                let d = (point(&mut rng) - o).normalize();
+                let (tmin, tmax) = if k % 2 == 0 {
+                    (0.0, f32::INFINITY)
+                } else {
+                    let a = rng.f32() * span;
+                    (a, a + rng.f32() * span)
+                };
+                rays.push(new_ray(o, d, tmin, tmax));
+            }
+            let single: Vec<_> = rays.iter().map(|r| bits(&g.closest_hit(r))).collect();
+            let shared = g.instanced().unwrap();
+            let alone: Vec<_> = rays.iter().map(|r| bits(&shared.closest_hit(r))).collect();
+            let at = format!("offset {offset}, size {size}");
+            for simd in [Simd::Portable, Simd::Avx2]
+                .into_iter()
+                .filter(|s| s.available())
+            {
+                let mut hits = vec![None; rays.len()];
+                shared.closest_hits_with(simd, &rays, &mut hits);
+                for (i, (h, s)) in hits.iter().zip(&alone).enumerate() {
+                    assert_eq!(bits(h), *s, "{at} {simd:?} ray {i}: {:?}", rays[i]);
+                }
+            }
+            let mut hits = vec![None; rays.len()];
+            g.closest_hits(&rays, &mut hits);
+            for (i, (h, s)) in hits.iter().zip(&single).enumerate() {
+                assert_eq!(bits(h), *s, "{at} ray {i}: {:?}", rays[i]);
+            }
+            // Every instance is hit; the copy on top of the first cow never is.
+            let mut seen: Vec<usize> = hits
+                .iter()
+                .flatten()
+                .map(|h| g.locate(h.triangle).0)
+                .collect();
+            seen.sort_unstable();
+            seen.dedup();
+            assert_eq!(seen, [0, 1, 2, 3, 4, 5, 6], "{at}");
+            assert!(hits.iter().flatten().count() > 4000, "{at}");
         }
     }
 

@@ -9,6 +9,7 @@
 //! - `packet`: the binary tree and the traversal of 8x8 packets of camera rays;
 //! - `build`: one PLOC build into both trees, large meshes in parallel parts;
 //! - `bvh`: `Bvh`, the triangles in leaf order, the CWBVH and its single-ray traversal;
+//! - `tlas`: the SAH tree over instance boxes, in the CWBVH and the packet layout;
 //! - `instanced`: meshes placed by several instances, stored once under a tree of instances;
 //! - `geometry`: `Geometry`, which places the instances and builds the trees.
 
@@ -17,4 +18,5 @@ pub mod bvh;
 pub mod geometry;
 pub mod instanced;
 pub mod packet;
+pub(crate) mod tlas;
 pub mod triangle;

@@ -100,6 +100,12 @@ impl PacketBvh {
     /// and returns the leaf order: slot `i` holds primitive `order[i]` of `bvh2`. Depth-first
     /// order, so a subtree's nodes, and its triangles, are contiguous in memory.
     pub(crate) fn new(bvh2: &Bvh2) -> (PacketBvh, Vec<u32>) {
+        Self::with_leaves_of(bvh2, PACKET_LEAF_MAX)
+    }
+
+    /// `new` with leaves of at most `leaf_max` primitives (the tree over instances: 1, one
+    /// transform per leaf) and the leaves of `bvh2` kept whole.
+    pub(crate) fn with_leaves_of(bvh2: &Bvh2, leaf_max: u32) -> (PacketBvh, Vec<u32>) {
         // Triangles under each node (post-order, explicit stack).
         let b = &bvh2.nodes;
         let mut under = vec![0u32; b.len()];
@@ -123,7 +129,7 @@ impl PacketBvh {
             depth = depth.max(level);
             let n = &b[from];
             let (min, max) = (n.aabb.min.to_array(), n.aabb.max.to_array());
-            if n.is_leaf() || under[from] <= PACKET_LEAF_MAX {
+            if n.is_leaf() || under[from] <= leaf_max {
                 // One leaf with every triangle of the subtree.
                 let first = order.len() as u32;
                 subtree.push(from);
@@ -280,6 +286,42 @@ impl PacketBvh {
         }
     }
 
+    /// `closest_hits` in the compiled copy `V` the caller already runs in (a packet through
+    /// the tree over instances traces each instance's BLAS with it).
+    #[inline(always)]
+    pub(crate) fn closest_hits_in<V: Lanes>(
+        &self,
+        tris: &[[Vec3A; 3]],
+        ids: &[u32],
+        rays: &[Ray],
+        hits: &mut [Option<Hit>],
+    ) {
+        debug_assert_eq!((tris.len(), ids.len()), (self.len, self.len));
+        if self.nodes.is_empty() {
+            hits.fill(None);
+            return;
+        }
+        let scene = Traversed {
+            bvh: self,
+            tris,
+            ids,
+        };
+        for (rays, hits) in rays.chunks(PACKET).zip(hits.chunks_mut(PACKET)) {
+            trace::<V>(&scene, rays, hits);
+        }
+    }
+
+    /// A packet of `rays` (1 to `PACKET`) about to walk the tree leaf by leaf (`Descent`), for
+    /// trees whose leaves are not triangles (the tree over instances, `tlas.rs`); `None` for
+    /// an empty tree.
+    #[inline(always)]
+    pub(crate) fn descent<'a, V: Lanes>(&'a self, rays: &'a [Ray]) -> Option<Descent<'a>> {
+        (!self.nodes.is_empty()).then(|| Descent {
+            bvh: self,
+            packet: Packet::new::<V>(rays, false, None),
+        })
+    }
+
     /// The tree with its triangles, and the compiled copy to run (the portable one where the
     /// CPU lacks `simd`); `None` for an empty tree.
     fn traversed<'a>(
@@ -332,6 +374,68 @@ impl PacketBvh {
                 out,
             });
         }
+    }
+}
+
+/// A packet walking a tree leaf by leaf, near child first by the first ray that enters a node;
+/// a ray's lanes are tested only below nodes it entered, 8 rays per slab test. The caller
+/// holds the stack (`obvhs::fast_stack!` with `depth()`), pushes the root (`start`), and asks
+/// for leaves (`next`) in the loop of its own compiled copy, so the work it does at each leaf
+/// (an instance's BLAS traced in packets) is inlined there with the lanes' code.
+pub(crate) struct Descent<'a> {
+    bvh: &'a PacketBvh,
+    packet: Packet<'a>,
+}
+
+impl Descent<'_> {
+    /// Stack entries the walk needs.
+    pub(crate) fn depth(&self) -> usize {
+        self.bvh.depth + 1
+    }
+
+    /// Pushes the root with every ray.
+    #[inline(always)]
+    pub(crate) fn start(&self, stack: &mut impl FastStack<(u32, u64)>) {
+        let n = self.packet.rays.len();
+        stack.push((0, if n == PACKET { u64::MAX } else { (1 << n) - 1 }));
+    }
+
+    /// The next leaf some ray enters within `[tmin, cull]`: its first slot, and the rays that
+    /// enter its box (bit `i` for ray `i`).
+    #[inline(always)]
+    pub(crate) fn next<V: Lanes>(
+        &mut self,
+        stack: &mut impl FastStack<(u32, u64)>,
+    ) -> Option<(u32, u64)> {
+        let p = &self.packet;
+        while let Some((index, lanes)) = stack.pop() {
+            let node = &self.bvh.nodes[index as usize];
+            let mut entered = 0u64;
+            for c in 0..p.chunks {
+                let wanted = (lanes >> (LANES * c)) as u32 & 0xff;
+                if wanted != 0 {
+                    entered |= u64::from(p.slab::<V>(c, node) & wanted) << (LANES * c);
+                }
+            }
+            if entered == 0 {
+                continue;
+            }
+            if node.count != 0 {
+                return Some((node.first, entered));
+            }
+            let first = entered.trailing_zeros() as usize;
+            let flip = u32::from(p.inv[node.axis as usize][first / LANES][first % LANES] < 0.0);
+            stack.push((node.first + (1 - flip), entered));
+            stack.push((node.first + flip, entered));
+        }
+        None
+    }
+
+    /// Ray `i`'s far end, its `tmax` at first: lowered to a hit's distance, it culls the boxes
+    /// beyond.
+    #[inline(always)]
+    pub(crate) fn cull(&mut self, i: usize) -> &mut f32 {
+        &mut self.packet.cull[i / LANES][i % LANES]
     }
 }
 

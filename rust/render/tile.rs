@@ -240,10 +240,10 @@ pub(crate) fn run_pass<K: Kernel>(
     let t0 = Instant::now();
     if !tile.visible {
         buf.hits[..n].fill(None);
-    } else if let (Some(bvh), true) = (geometry.flat_bvh(), plan.packets) {
-        // One packet: the rays are coherent (`Bvh::closest_hits`, the same hits as
-        // `closest_hit` ray by ray).
-        bvh.closest_hits(&buf.rays[..n], &mut buf.hits[..n]);
+    } else if plan.packets {
+        // One packet: the rays are coherent (`Geometry::closest_hits`, through the tree over
+        // instances too; the same hits as `closest_hit` ray by ray).
+        geometry.closest_hits(&buf.rays[..n], &mut buf.hits[..n]);
     } else if let Some(bvh) = geometry.flat_bvh() {
         // `layout="cwbvh"`: one ray at a time over the compressed wide BVH.
         for (ray, hit) in buf.rays[..n].iter().zip(buf.hits.iter_mut()) {
