@@ -6,7 +6,9 @@
 //! each compiled copy), `trace_moller_trumbore` (obvhs's own test, the baseline of the
 //! watertight one's cost). `shadows_*`: the scene's lights casting, shadow rays in packets
 //! against one at a time. `cameras_*`: the benchmark camera as look-at and as the K and pose
-//! it equals (the same image, checked bit for bit), in alternating rounds.
+//! it equals (the same image, checked bit for bit), in alternating rounds. `instances_*`: 400
+//! Spot cows (a 20x20 herd) and 1,000 bunnies (a 10x10x10 grid), one mesh stored once under
+//! the tree over instances against the same scene flattened into one BVH, images checked first.
 //!
 //! Run: `cargo bench --bench render` (set `PHONGTRACE_PEERS_DIR` if the shared folder lives
 //! elsewhere). Each bench checks the image before timing it.
@@ -16,7 +18,7 @@ use std::sync::Arc;
 use std::time::Duration;
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use glam::DMat4;
+use glam::{DMat4, DVec3};
 use rayon::prelude::*;
 use serde_json::Value;
 
@@ -26,7 +28,7 @@ use phongtrace::scene::place::{place, CameraSpec, LightKind, LightSpec, Material
 
 use phongtrace::{
     check_transform, render, render_with, with_threads, BuildQuality, Camera, Frame, General,
-    Geometry, Hit, Instance, Options, Outputs, Plan, Progress, Simd, Stats,
+    Geometry, Hit, Instance, Mesh, Options, Outputs, Plan, Progress, Simd, Stats,
 };
 
 /// The benchmark scene, parsed from the peers' JSON.
@@ -221,6 +223,79 @@ fn trace_tiles_packet(g: &Geometry, camera: &Camera, simd: Simd) -> usize {
     trace_tiles(camera, |rays, hits| {
         g.bvh.closest_hits_with(simd, rays, hits)
     })
+}
+
+/// `mesh` placed by `world_from_object` and then on a grid of `shape` (x, y, z counts) with
+/// 1.5 times its size between centres, and a look-at camera framing the grid from the
+/// direction `benches/bench_scaling.py` uses.
+fn grid_of(
+    mesh: &Arc<Mesh>,
+    world_from_object: DMat4,
+    shape: [usize; 3],
+    spec: &RenderSpec,
+) -> (Vec<Instance>, CameraSpec) {
+    let (lo, hi) =
+        mesh.positions
+            .iter()
+            .fold((DVec3::INFINITY, DVec3::NEG_INFINITY), |(lo, hi), p| {
+                let q = world_from_object.transform_point3(p.as_dvec3());
+                (lo.min(q), hi.max(q))
+            });
+    let size = (hi - lo).max_element();
+    let centre = DMat4::from_translation(-(lo + hi) * 0.5) * world_from_object;
+    let mut instances = Vec::new();
+    for i in 0..shape[0] {
+        for j in 0..shape[1] {
+            for k in 0..shape[2] {
+                let at = [i, j, k].map(|n| n as f64);
+                let half = shape.map(|n| (n as f64 - 1.0) / 2.0);
+                let t = (DVec3::from_array(at) - DVec3::from_array(half)) * 1.5 * size;
+                instances.push(Instance {
+                    mesh: mesh.clone(),
+                    world_from_object: DMat4::from_translation(t) * centre,
+                });
+            }
+        }
+    }
+    let radius = 1.5 * size * *shape.iter().max().unwrap() as f64 * 0.75;
+    let fov = 35.0f64;
+    let eye =
+        DVec3::new(0.55, 0.4, 1.0).normalize() * radius / (fov.to_radians() / 2.0).sin() * 1.05;
+    let c = &spec.camera;
+    let camera = CameraSpec::look_at(
+        eye.to_array(),
+        [0.0; 3],
+        [0.0, 1.0, 0.0],
+        fov,
+        c.width,
+        c.height,
+    );
+    (instances, camera)
+}
+
+/// False when the command line names a filter (a free argument) that none of `ids` contains:
+/// the instance groups build their flattened scenes (69M triangles for the bunnies, minutes
+/// and 8 GB) only for runs that time them. Criterion's filter is a regex; a plain substring is
+/// what this recognises.
+fn selected(ids: &[String]) -> bool {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    // A free argument is not an option, nor the value of one (`--measurement-time 5`); an
+    // argument after a flag is taken for its value, which can only select more.
+    let takes_value = |o: &str| o.starts_with("--") && !o.contains('=') && o != "--bench";
+    let free: Vec<&String> = args
+        .iter()
+        .enumerate()
+        .filter(|&(i, a)| {
+            !a.starts_with('-')
+                && a.parse::<f64>().is_err()
+                && (i == 0 || !takes_value(&args[i - 1]))
+        })
+        .map(|(_, a)| a)
+        .collect();
+    free.is_empty()
+        || free
+            .iter()
+            .any(|f| ids.iter().any(|id| id.contains(f.as_str())))
 }
 
 /// Times `f` in a benchmark named `name` of `group`.
@@ -513,6 +588,88 @@ fn benches(c: &mut Criterion) {
         });
     }
     group.finish();
+
+    // Instances: one mesh stored once under the tree over instances, against the same scene
+    // flattened into one BVH (a copy per instance). The images agree first: the same instance
+    // and triangle at every pixel, colours within rounding.
+    let cow = {
+        let path =
+            PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("python/phongtrace/data/spot.obj");
+        Arc::new(obj::load(&path).unwrap().meshes.remove(0).mesh)
+    };
+    let bunny = &bench.instances[0];
+    for (name, mesh, world_from_object, shape) in [
+        ("spot_x400", &cow, DMat4::IDENTITY, [20, 1, 20]),
+        (
+            "bunny_x1000",
+            &bunny.mesh,
+            bunny.world_from_object,
+            [10, 10, 10],
+        ),
+    ] {
+        let group_name = format!("instances_{name}_1080p_t{threads}");
+        let ids = ["instanced", "flattened"].map(|b| format!("{group_name}/{b}"));
+        if !selected(&ids) {
+            continue;
+        }
+        let (instances, camera_spec) = grid_of(mesh, world_from_object, shape, &spec);
+        let (shared, flat) = with_threads(threads, || {
+            (
+                Geometry::build(&instances, BuildQuality::Fast).unwrap(),
+                Geometry::build_flat(&instances, BuildQuality::Fast).unwrap(),
+            )
+        });
+        assert!(shared.flat_bvh().is_none() && flat.flat_bvh().is_some());
+        let herd = RenderSpec {
+            camera: camera_spec,
+            materials: vec![spec.materials[0].clone(); instances.len()],
+            options: Options {
+                outputs: Outputs::parse(&["color", "instance_id", "primitive_id"], l.len())
+                    .unwrap(),
+                ..spec.options.clone()
+            },
+            ..spec.clone()
+        };
+        let (camera, shared_plan) = place(&herd, &shared).unwrap();
+        let (_, flat_plan) = place(&herd, &flat).unwrap();
+        let (a, _) = with_threads(threads, || {
+            render(&shared, &camera, &shared_plan, &progress)
+        })
+        .unwrap();
+        let (b, _) =
+            with_threads(threads, || render(&flat, &camera, &flat_plan, &progress)).unwrap();
+        let seen = b.instance_id.iter().filter(|&&i| i >= 0).count();
+        assert!(seen > 100_000, "{name}: {seen} pixels hit");
+        assert!(
+            a.instance_id == b.instance_id,
+            "{name}: instance ids differ"
+        );
+        assert!(
+            a.primitive_id == b.primitive_id,
+            "{name}: triangle ids differ"
+        );
+        let worst = a
+            .color
+            .iter()
+            .zip(&b.color)
+            .map(|(x, y)| (x - y).abs())
+            .fold(0.0f32, f32::max);
+        assert!(worst <= 1e-5, "{name}: colours differ by {worst}");
+        let mut group = c.benchmark_group(group_name);
+        group
+            .sample_size(10)
+            .measurement_time(Duration::from_secs(4))
+            .warm_up_time(Duration::from_secs(1));
+        for round in ["", "_again"] {
+            time_render(&mut group, &format!("instanced{round}"), threads, || {
+                render(&shared, &camera, &shared_plan, &progress).unwrap()
+            });
+            time_render(&mut group, &format!("flattened{round}"), threads, || {
+                render(&flat, &camera, &flat_plan, &progress).unwrap()
+            });
+        }
+        group.finish();
+    }
 }
 
 criterion_group!(core, benches);
