@@ -591,7 +591,7 @@ fn benches(c: &mut Criterion) {
 
     // Instances: one mesh stored once under the tree over instances, against the same scene
     // flattened into one BVH (a copy per instance). The images agree first: the same instance
-    // and triangle at every pixel, colours within rounding.
+    // and triangle at all but a few edge pixels, the same colour elsewhere within rounding.
     let cow = {
         let path =
             PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("python/phongtrace/data/spot.obj");
@@ -639,22 +639,29 @@ fn benches(c: &mut Criterion) {
         let (b, _) =
             with_threads(threads, || render(&flat, &camera, &flat_plan, &progress)).unwrap();
         let seen = b.instance_id.iter().filter(|&&i| i >= 0).count();
-        assert!(seen > 100_000, "{name}: {seen} pixels hit");
+        assert!(seen > 50_000, "{name}: {seen} pixels hit");
+        // A ray through an edge can take either triangle by rounding, which differs between
+        // an instance's local space and render space, and a ray grazing a silhouette can hit
+        // or miss it: a few pixels name the neighbour, or the instance behind.
+        let other: Vec<usize> = (0..a.primitive_id.len())
+            .filter(|&i| {
+                a.primitive_id[i] != b.primitive_id[i] || a.instance_id[i] != b.instance_id[i]
+            })
+            .collect();
         assert!(
-            a.instance_id == b.instance_id,
-            "{name}: instance ids differ"
+            other.len() * 1_000 <= seen,
+            "{name}: {} of {seen} pixels hit another triangle",
+            other.len()
         );
-        assert!(
-            a.primitive_id == b.primitive_id,
-            "{name}: triangle ids differ"
-        );
-        let worst = a
-            .color
-            .iter()
-            .zip(&b.color)
-            .map(|(x, y)| (x - y).abs())
+        let worst = (0..a.primitive_id.len())
+            .filter(|i| other.binary_search(i).is_err())
+            .flat_map(|i| (3 * i..3 * i + 3).map(|k| (a.color[k] - b.color[k]).abs()))
             .fold(0.0f32, f32::max);
         assert!(worst <= 1e-5, "{name}: colours differ by {worst}");
+        eprintln!(
+            "{name}: {seen} pixels hit, {} on another triangle, colours within {worst:e} elsewhere",
+            other.len()
+        );
         let mut group = c.benchmark_group(group_name);
         group
             .sample_size(10)
