@@ -20,8 +20,9 @@
 //! Both keep the closest hit over instances by `closer` (distance, then the triangle's number
 //! in the scene), and an instance's search is bounded a little past the best distance so far
 //! (`past`), so the answer depends neither on the order instances are visited in nor on the
-//! layout: packets give single rays' hits bit for bit. On 1,000 bunnies at 1080p packets trace camera rays in
-//! about a fifth of the time of single rays (README, criterion `instances_*`).
+//! layout: packets give single rays' hits bit for bit. A frame of 1,000 bunnies at 1080p
+//! (`benches/bench_scaling.py`) takes 0.55x the time with packets that it takes with single
+//! rays (`layout="cwbvh"`), about as long as the same scene flattened (criterion `instances_*`).
 
 use std::sync::Arc;
 
