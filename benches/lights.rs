@@ -20,10 +20,10 @@ use criterion::{criterion_group, criterion_main, Criterion};
 use glam::DVec3;
 
 use phongtrace::scene::place::{LightKind, LightSpec, RenderSpec};
-use phongtrace::{render, with_threads, BuildQuality, Camera, Frame, Geometry, Plan, Progress};
+use phongtrace::{render, with_threads, Camera, Frame, Geometry, Plan, Progress};
 
 mod common;
-use common::{describe, load_bench, plan_for, time_render};
+use common::{plan_for, setup, time_render};
 
 /// xorshift64*, in [0, 1).
 struct Rng(u64);
@@ -96,16 +96,7 @@ fn plan_of(spec: &RenderSpec, g: &Geometry, lights: &[LightSpec], cull: bool, cu
 }
 
 fn benches(c: &mut Criterion) {
-    let bench = load_bench();
-    let threads = std::env::var("PHONGTRACE_THREADS")
-        .ok()
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(2);
-    let geometry = with_threads(threads, || {
-        Geometry::build(&bench.instances, BuildQuality::Fast)
-    })
-    .unwrap();
-    let spec = describe(&bench);
+    let (threads, bench, geometry, spec) = setup();
     let (camera, three) = phongtrace::scene::place::place(&spec, &geometry).unwrap();
     let camera: &Camera = &camera;
     let progress = Progress::default();

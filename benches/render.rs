@@ -31,7 +31,7 @@ use phongtrace::{
 };
 
 mod common;
-use common::{describe, load_bench, plan_for, time_render};
+use common::{plan_for, setup, time_render};
 
 /// Traces every pixel-centre ray with `hits` (rows in parallel); returns how many hit.
 fn trace_with(camera: &Camera, hits: impl Fn(&obvhs::ray::Ray) -> bool + Sync) -> usize {
@@ -178,16 +178,7 @@ fn selected(ids: &[String]) -> bool {
 }
 
 fn benches(c: &mut Criterion) {
-    let bench = load_bench();
-    let threads = std::env::var("PHONGTRACE_THREADS")
-        .ok()
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(2);
-    let geometry = with_threads(threads, || {
-        Geometry::build(&bench.instances, BuildQuality::Fast)
-    })
-    .unwrap();
-    let spec = describe(&bench);
+    let (threads, bench, geometry, spec) = setup();
     let (camera, plan) = place(&spec, &geometry).unwrap();
     let camera = &camera;
     let progress = Progress::default();

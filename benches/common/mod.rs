@@ -13,7 +13,8 @@ use serde_json::Value;
 use phongtrace::scene::obj;
 use phongtrace::scene::place::{place, CameraSpec, LightKind, LightSpec, MaterialSpec, RenderSpec};
 use phongtrace::{
-    check_transform, with_threads, Frame, Geometry, Instance, Options, Outputs, Plan, Stats,
+    check_transform, with_threads, BuildQuality, Frame, Geometry, Instance, Options, Outputs, Plan,
+    Stats,
 };
 
 /// The benchmark scene, parsed from the peers' JSON.
@@ -147,4 +148,20 @@ pub fn time_render(
     f: impl Fn() -> (Frame, Stats) + Sync,
 ) {
     group.bench_function(name, |b| b.iter(|| with_threads(threads, &f)));
+}
+
+/// The worker count (`PHONGTRACE_THREADS`, default 2), the benchmark scene, its geometry (the
+/// `fast` preset) and its description.
+pub fn setup() -> (usize, Bench, Geometry, RenderSpec) {
+    let bench = load_bench();
+    let threads = std::env::var("PHONGTRACE_THREADS")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(2);
+    let geometry = with_threads(threads, || {
+        Geometry::build(&bench.instances, BuildQuality::Fast)
+    })
+    .unwrap();
+    let spec = describe(&bench);
+    (threads, bench, geometry, spec)
 }
