@@ -165,6 +165,9 @@ pub(crate) struct Selection {
 struct Node {
     lo: Vec3A,
     hi: Vec3A,
+    /// Centre and radius of a sphere holding the box, padded for rounding.
+    centre: Vec3A,
+    radius: f32,
     /// Unit axis of a cone holding every direction its lights emit in, and its half-angle
     /// widened by `MARGIN` (`None` with a point light).
     axis: Vec3A,
@@ -275,7 +278,7 @@ impl LightTree {
                 .collect(),
         };
         if !sources.is_empty() {
-            tree.nodes.push(leaf_of(&sources, 0));
+            tree.nodes.push(node_of(&sources));
             tree.split(0, &mut sources);
         }
         tree
@@ -300,8 +303,8 @@ impl LightTree {
         sources.select_nth_unstable_by(mid, |a, b| a.position[axis].total_cmp(&b.position[axis]));
         let (left, right) = sources.split_at_mut(mid);
         let first = self.nodes.len();
-        self.nodes.push(leaf_of(left, 0));
-        self.nodes.push(leaf_of(right, 0));
+        self.nodes.push(node_of(left));
+        self.nodes.push(node_of(right));
         self.nodes[n].first = first as u32;
         self.nodes[n].count = 0;
         self.split(first, left);
@@ -318,16 +321,6 @@ impl LightTree {
         } else {
             out.lights.extend(0..self.rank.len() as u32);
         }
-    }
-
-    /// Number of lights (directional ones included).
-    pub fn len(&self) -> usize {
-        self.rank.len()
-    }
-
-    /// Whether there are no lights.
-    pub fn is_empty(&self) -> bool {
-        self.rank.is_empty()
     }
 
     /// The lights of `lights` (`Plan::lights`) that can light some hit of `region`, into
@@ -424,11 +417,9 @@ impl LightTree {
         cutoff: f32,
         out: &mut Selection,
     ) -> bool {
-        let nc = (node.lo + node.hi) * 0.5;
-        let nr = (node.hi - node.lo).length() * 0.5 * (1.0 + 1e-4) + pad(nc);
-        let d = centre - nc;
+        let d = centre - node.centre;
         let dist = d.length();
-        let reach = radius + nr;
+        let reach = radius + node.radius;
         if dist > reach {
             // Every direction from a light toward a hit lies within `half` of `d`.
             let half = subtended(reach, dist);
@@ -454,8 +445,8 @@ impl LightTree {
     }
 }
 
-/// A node over `sources`, children unset.
-fn leaf_of(sources: &[Source], first: u32) -> Node {
+/// A leaf over `sources`; `split` sets where its lights (or children) are.
+fn node_of(sources: &[Source]) -> Node {
     let mut lo = Vec3A::splat(f32::INFINITY);
     let mut hi = Vec3A::splat(f32::NEG_INFINITY);
     let (mut peak, mut total) = (0.0f32, 0.0f32);
@@ -485,9 +476,12 @@ fn leaf_of(sources: &[Source], first: u32) -> Node {
             .fold(0.0f32, f32::max)
             .min(std::f32::consts::PI)
     };
+    let centre = (lo + hi) * 0.5;
     Node {
         lo,
         hi,
+        centre,
+        radius: (hi - lo).length() * 0.5 * (1.0 + 1e-4) + pad(centre),
         axis: if axis.length() > 1e-3 {
             axis.normalize()
         } else {
@@ -498,7 +492,7 @@ fn leaf_of(sources: &[Source], first: u32) -> Node {
         total,
         attenuation,
         unattenuated,
-        first,
+        first: 0,
         count: sources.len() as u32,
     }
 }
