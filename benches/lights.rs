@@ -6,7 +6,8 @@
 //! The many-lights scenes: `N` white point lights uniform in the bunny's box grown by a
 //! quarter of its size on every side, `attenuation = (1, 0, 40)`, the same total intensity for
 //! every `N` (each light `50 / N`), beside the scene's ambient light; the 200 spots stand on a
-//! dome over the bunny, 6-degree cones aimed at random points of its box, intensity 2 each.
+//! dome over the bunny, 6-degree cones (half-angle; and again at 3 degrees) aimed at random
+//! points of its box, intensity 2 each.
 //! Before timing, the selected image is checked bit for bit against every light's, and the
 //! cutoff's largest pixel error against its reported bound (1,000 lights; exact at 10,000
 //! would take minutes a frame); the figures are printed.
@@ -56,8 +57,14 @@ fn points(ambient: &LightSpec, (lo, hi): (DVec3, DVec3), n: usize) -> Vec<LightS
     lights
 }
 
-/// The ambient light and `n` narrow spots on a dome over `(lo, hi)`, aimed into it.
-fn spots(ambient: &LightSpec, (lo, hi): (DVec3, DVec3), n: usize) -> Vec<LightSpec> {
+/// The ambient light and `n` narrow spots (half-angle `cutoff_deg`) on a dome over `(lo, hi)`,
+/// aimed into it.
+fn spots(
+    ambient: &LightSpec,
+    (lo, hi): (DVec3, DVec3),
+    n: usize,
+    cutoff_deg: f64,
+) -> Vec<LightSpec> {
     let mut rng = Rng(0x5907_0000 + n as u64);
     let (centre, radius) = ((lo + hi) * 0.5, (hi - lo).length());
     let mut lights = vec![*ambient];
@@ -71,7 +78,7 @@ fn spots(ambient: &LightSpec, (lo, hi): (DVec3, DVec3), n: usize) -> Vec<LightSp
                 position: at.to_array(),
                 direction: (aim - at).to_array(),
                 attenuation: [1.0, 0.0, 0.1],
-                cutoff_deg: 6.0,
+                cutoff_deg,
                 exponent: 2.0,
             },
             intensity: [2.0; 3],
@@ -151,20 +158,22 @@ fn benches(c: &mut Criterion) {
         }
         rows.push((format!("points_{n}_cutoff_1_255"), cut));
     }
-    let narrow = spots(&ambient, (lo, hi), 200);
-    let culled = plan_of(&spec, &geometry, &narrow, true, 0.0);
-    let every = plan_of(&spec, &geometry, &narrow, false, 0.0);
-    let (a, sa) = run(&culled);
-    assert!(
-        bits(&run(&every).0) == bits(&a),
-        "selection changes the image"
-    );
-    eprintln!(
-        "200 spot lights: {:.1} lights per tile selected",
-        sa.lights_per_tile()
-    );
-    rows.push(("spots_200_selected".into(), culled));
-    rows.push(("spots_200_every_light".into(), every));
+    for (name, deg) in [("spots_200", 6.0), ("spots_200_3deg", 3.0)] {
+        let narrow = spots(&ambient, (lo, hi), 200, deg);
+        let culled = plan_of(&spec, &geometry, &narrow, true, 0.0);
+        let every = plan_of(&spec, &geometry, &narrow, false, 0.0);
+        let (a, sa) = run(&culled);
+        assert!(
+            bits(&run(&every).0) == bits(&a),
+            "selection changes the image"
+        );
+        eprintln!(
+            "200 spot lights, {deg}-degree cones: {:.1} lights per tile selected",
+            sa.lights_per_tile()
+        );
+        rows.push((format!("{name}_selected"), culled));
+        rows.push((format!("{name}_every_light"), every));
+    }
 
     let mut group = c.benchmark_group(format!("lights_bunny_1080p_t{threads}"));
     group

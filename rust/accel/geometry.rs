@@ -388,6 +388,16 @@ impl Geometry {
             })
     }
 
+    /// The render-space box of everything that can be hit (`None` for an empty scene).
+    pub fn bounds(&self) -> Option<(Vec3A, Vec3A)> {
+        let flat = self.bvh.bounds();
+        let shared = self.instanced.as_ref().and_then(|i| i.bounds());
+        match (flat, shared) {
+            (Some(a), Some(b)) => Some((a.min.min(b.min), a.max.max(b.max))),
+            (a, b) => a.or(b).map(|b| (b.min, b.max)),
+        }
+    }
+
     /// True when anything can be hit by rays along `direction` from the quadrilateral of
     /// `origins` (see `Bvh::box_may_hit_prism`), over the whole scene's bounds. Conservative.
     pub fn may_hit_prism(&self, origins: [Vec3A; 4], direction: Vec3A) -> bool {

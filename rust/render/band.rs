@@ -9,6 +9,7 @@ use crate::accel::geometry::Geometry;
 use crate::num::simd::Simd;
 use crate::render::adaptive::Phase;
 use crate::render::film::Band;
+use crate::render::lights::LightTree;
 use crate::render::plan::Plan;
 use crate::render::stats::Stats;
 use crate::render::tile::{
@@ -23,7 +24,7 @@ pub(crate) fn render_band<K: Kernel>(
     k: K,
     geometry: &Geometry,
     camera: &Camera,
-    plan: &Plan,
+    (plan, lights): (&Plan, &LightTree),
     band: &mut Band,
     mut phase: Phase,
     cancel: &AtomicBool,
@@ -33,6 +34,7 @@ pub(crate) fn render_band<K: Kernel>(
         geometry,
         plan,
         simd: Simd::detect(),
+        lights,
     };
     let width = camera.width as usize;
     let mut stats = Stats::default();

@@ -1,24 +1,33 @@
 //! Which lights a tile shades: the lights that can reach its hits, looked up once per tile
-//! pass in a tree over the lights built once per render (`LightTree::build` in `Plan::new`).
+//! pass in a tree over the lights built once per render (`LightTree::build` in `render_with`).
 //!
-//! A tile's hits are summed up as a `Region`: the box of their shading points, a cone bounding
-//! their shading normals, and the largest `kd` and `ks` of their materials per channel.
-//! `LightTree::select` drops a light (or a whole subtree of them) when its term is exactly 0
-//! at every hit of the region, so the image does not change bit for bit:
+//! A tile's hits are summed up as a `Region`: the box of their shading points, cones bounding
+//! their shading normals and their directions to the eye, the largest `kd` and `ks` of their
+//! materials per channel and their smallest `ns`. `LightTree::select` drops a light (or a whole
+//! subtree of them) when its term is exactly 0 at every hit of the region, so the image does
+//! not change bit for bit:
 //! - a spot light whose cone misses the region's bounding sphere;
 //! - a light behind every hit's hemisphere: `N.L <= 0` for every normal in the normal cone and
 //!   every direction from the region to the light (the model lights nothing there);
 //! - a light whose intensity times `kd + ks` is zero in every channel.
 //!
+//! The tree: point lights sit in it by position; a narrow spot light (half-angle below 60
+//! degrees) is entered once per piece of its cone inside the scene's box, each piece with its
+//! box, so a node also bounds the points its lights can light (`lit_lo`, `lit_hi`) and a tile
+//! visits only the spots aimed near it. A light met in several pieces is tested once per lookup.
+//!
 //! Every such test is conservative: angles get a margin (`MARGIN`) and the sphere a padding
 //! well above f32 rounding, so a light that lights one lane is always kept.
 //!
-//! With a cutoff `eps > 0` (opt-in), a light whose largest possible term over the region,
-//! `max_c I_c (kd_c + ks_c) * fatten(r_min) * fspot_max` (with `N.L <= 1`, `spec <= 1`,
-//! `fspot <= 1`, `r_min` the distance from the light to the region's box), is below `eps` is
-//! skipped too, and its bound is added to the region's error bound. A subtree is skipped at
-//! once when its bound for any one light is below `eps`: then it adds the sum of its lights'
-//! intensities times the same factors, an upper bound of what its lights would add.
+//! With a cutoff `eps > 0` (opt-in), a light whose largest possible term over the region is
+//! below `eps` is skipped too, and its bound is added to the region's error bound:
+//! `max_c I_c [kd_c max(N.L) + ks_c max(lobe)] * fatten(r_min) * max(fspot)`, with `r_min` the
+//! distance from the light to the region's box, `max(N.L)` from the normal cone and the cone of
+//! directions to the light, `max(lobe)` (Blinn's) from the normal cone and the cone of half
+//! vectors, with the region's smallest `ns` (1 for Phong's lobe), and `max(fspot)` from the spot
+//! axis and the same cone of directions (`reflectance`). A subtree is skipped at once when its
+//! bound for any one light is below `eps`: then it adds the sum of its lights' intensities
+//! times the same factors, an upper bound of what its lights would add.
 //!
 //! The selection comes back in the order the kernel sums lights (`Plan::lights` for the
 //! general kernel, directional then point then spot lights for the fixed ones), so the sum's
@@ -45,9 +54,16 @@ pub(crate) struct Region {
     /// The angle from `axis` past which a light is behind every normal of the cone
     /// (`PI / 2` plus its half-angle and `MARGIN`); `None` past `PI` (normals every way).
     behind: Option<Angle>,
+    /// Unit axis of a cone holding every direction to the eye, and the largest chord
+    /// `|V - eye|` (`2 sin` of half its angle, widened; infinite when unbounded).
+    eye: Vec3A,
+    eye_chord: f32,
     /// Largest `kd` and `ks` of the hits' materials, per channel.
     pub(crate) diffuse: Vec3A,
     pub(crate) specular: Vec3A,
+    /// Smallest specular exponent, and whether some hit's lobe is Phong's.
+    shininess: f32,
+    phong: bool,
 }
 
 impl Region {
@@ -58,33 +74,52 @@ impl Region {
             hi: Vec3A::splat(f32::NEG_INFINITY),
             axis: Vec3A::ZERO,
             behind: None,
+            eye: Vec3A::Z,
+            eye_chord: f32::INFINITY,
             diffuse: Vec3A::ZERO,
             specular: Vec3A::ZERO,
+            shininess: f32::INFINITY,
+            phong: false,
         }
     }
 
-    /// Adds a hit's point and material (normals come in `normals`).
+    /// Adds a hit's point and material: `kd`, `ks`, `ns` and whether its lobe is Phong's
+    /// (normals and view directions come in `cones`).
     #[inline(always)]
-    pub(crate) fn add(&mut self, point: Vec3A, diffuse: Vec3A, specular: Vec3A) {
+    pub(crate) fn add(&mut self, point: Vec3A, (kd, ks): (Vec3A, Vec3A), (ns, phong): (f32, bool)) {
         self.lo = self.lo.min(point);
         self.hi = self.hi.max(point);
-        self.diffuse = self.diffuse.max(diffuse);
-        self.specular = self.specular.max(specular);
+        self.diffuse = self.diffuse.max(kd);
+        self.specular = self.specular.max(ks);
+        // NaN stays out of the minimum, and then the lobe is not bounded below 1.
+        self.shininess = if ns >= 0.0 {
+            self.shininess.min(ns)
+        } else {
+            0.0
+        };
+        self.phong |= phong;
     }
 
-    /// Sets the normal cone from the unit shading normals `normals` (called after `add`): the
-    /// axis is their normalised sum, the half-angle the largest angle to it.
-    pub(crate) fn normals(&mut self, normals: impl Iterator<Item = Vec3A> + Clone) {
-        let sum = normals.clone().fold(Vec3A::ZERO, |s, n| s + n);
-        let len = sum.length();
-        if len.is_nan() || len <= 1e-3 {
+    /// Sets the normal cone from the unit shading normals and the view cone from the unit
+    /// directions to the eye of the hits (called after `add`): each axis is the normalised sum,
+    /// each half-angle the largest angle to it.
+    pub(crate) fn cones(
+        &mut self,
+        normals: impl Iterator<Item = Vec3A> + Clone,
+        to_eye: impl Iterator<Item = Vec3A> + Clone,
+    ) {
+        match cone(to_eye) {
+            Some((axis, c)) => {
+                self.eye = axis;
+                // The chord between unit vectors at angle a is 2 sin(a / 2) = sqrt(2 - 2 cos a).
+                self.eye_chord = (2.0 - 2.0 * c).max(0.0).sqrt() * (1.0 + 1e-3) + MARGIN;
+            }
+            None => (self.eye, self.eye_chord) = (Vec3A::Z, f32::INFINITY),
+        }
+        let Some((axis, c)) = cone(normals) else {
             (self.axis, self.behind) = (Vec3A::Z, None);
             return;
-        }
-        let axis = sum / len;
-        let c = normals
-            .fold(1.0f32, |c, n| c.min(n.dot(axis)))
-            .clamp(-1.0, 1.0);
+        };
         self.axis = axis;
         // The angle PI / 2 + acos(c) + MARGIN as its cosine and sine, without acos: with
         // s = sqrt(1 - c^2), cos = -(s cos M + c sin M) and sin = c cos M - s sin M, below PI
@@ -96,6 +131,16 @@ impl Region {
             cos: -(s * cos_m + c * sin_m),
             sin,
         });
+    }
+
+    /// The angle from the normal cone's axis within which every normal lies, widened by
+    /// `MARGIN` (`None` past `PI / 2`: then bounds take `N.L <= 1`).
+    fn spread(&self) -> Option<Angle> {
+        // `behind` is PI / 2 past it: cos(b - PI / 2) = sin b, sin(b - PI / 2) = -cos b.
+        self.behind.filter(|b| b.cos < 0.0).map(|b| Angle {
+            cos: b.sin,
+            sin: -b.cos,
+        })
     }
 
     /// Whether no hit was added.
@@ -111,6 +156,19 @@ impl Region {
     }
 }
 
+/// The axis (normalised sum) of unit vectors and the smallest cosine of one to it; `None`
+/// where they point every way or are not finite.
+fn cone(v: impl Iterator<Item = Vec3A> + Clone) -> Option<(Vec3A, f32)> {
+    let sum = v.clone().fold(Vec3A::ZERO, |s, n| s + n);
+    let len = sum.length();
+    if len.is_nan() || len <= 1e-3 {
+        return None;
+    }
+    let axis = sum / len;
+    let c = v.fold(1.0f32, |c, n| c.min(n.dot(axis)));
+    (!c.is_nan()).then_some((axis, c.clamp(-1.0, 1.0)))
+}
+
 /// An angle in `[0, PI]` as its cosine and sine, so the tests compare cosines (no `acos` in
 /// the lookup).
 #[derive(Clone, Copy, Debug)]
@@ -120,6 +178,25 @@ struct Angle {
 }
 
 impl Angle {
+    /// `MARGIN` itself.
+    const MARGIN: Angle = Angle {
+        cos: 0.999_998,
+        sin: MARGIN,
+    };
+
+    /// The angle of a (sine, cosine) pair.
+    fn from((sin, cos): (f32, f32)) -> Angle {
+        Angle { cos, sin }
+    }
+
+    /// `self + other`, or `None` at or past `PI`.
+    #[inline(always)]
+    fn plus(self, other: Angle) -> Option<Angle> {
+        let sin = self.sin * other.cos + self.cos * other.sin;
+        let cos = self.cos * other.cos - self.sin * other.sin;
+        (sin > 0.0 || (sin == 0.0 && cos > 0.0)).then_some(Angle { cos, sin })
+    }
+
     /// `a + MARGIN`, or `None` at or past `PI` (no direction is beyond it).
     fn widened(a: f32) -> Option<Angle> {
         let a = a + MARGIN;
@@ -157,14 +234,48 @@ pub(crate) struct Selection {
     pub(crate) lights: Vec<u32>,
     /// The sum of the skipped lights' bounds (0 without a cutoff).
     pub(crate) bound: f32,
+    /// Per light, the `stamp` of the last lookup that tested it (a spot light in pieces is
+    /// tested once per lookup).
+    seen: Vec<u32>,
+    stamp: u32,
+}
+
+impl Selection {
+    /// Starts a lookup over `n` lights: none tested yet.
+    fn start(&mut self, n: usize) {
+        self.lights.clear();
+        self.bound = 0.0;
+        if self.seen.len() != n {
+            self.seen = vec![0; n];
+            self.stamp = 0;
+        }
+        self.stamp = self.stamp.wrapping_add(1);
+        if self.stamp == 0 {
+            self.seen.fill(0);
+            self.stamp = 1;
+        }
+    }
+
+    /// Whether light `i` is tested for the first time in this lookup (and marks it).
+    #[inline(always)]
+    fn first(&mut self, i: u32) -> bool {
+        let seen = &mut self.seen[i as usize];
+        let first = *seen != self.stamp;
+        *seen = self.stamp;
+        first
+    }
 }
 
 /// A node of the tree: the box of its lights' positions, the cone their light leaves in, and
 /// what bounds their terms.
 #[derive(Clone, Copy, Debug)]
 struct Node {
+    /// Box of its lights' positions.
     lo: Vec3A,
     hi: Vec3A,
+    /// Box holding every point of the scene any of its lights can light (`lit` of `Source`).
+    lit_lo: Vec3A,
+    lit_hi: Vec3A,
     /// Centre and radius of a sphere holding the box, padded for rounding.
     centre: Vec3A,
     radius: f32,
@@ -188,8 +299,11 @@ struct Node {
 #[derive(Clone, Debug, Default)]
 pub struct LightTree {
     nodes: Vec<Node>,
-    /// Indices into `Plan::lights` of the tree's lights, leaf by leaf.
+    /// Indices into `Plan::lights` of the tree's lights, leaf by leaf (a narrow spot light
+    /// once per piece of its cone).
     order: Vec<u32>,
+    /// The box each entry of `order` can light.
+    lit: Vec<(Vec3A, Vec3A)>,
     /// Indices into `Plan::lights` of the directional lights.
     directional: Vec<u32>,
     /// Summation rank of each of `Plan::lights` in the fixed kernels (typed order).
@@ -200,10 +314,15 @@ pub struct LightTree {
     cones: Vec<Option<Angle>>,
 }
 
-/// What one light reaches from: its position (none for directional lights) and emission.
+/// What one light reaches from: its position (none for directional lights) and emission, and
+/// the box of the scene points it can light (one piece of it for a narrow spot light).
+#[derive(Clone, Copy)]
 struct Source {
     index: u32,
     position: Vec3A,
+    /// Where the tree sorts it: the centre of `lit` for a spot light's piece, else `position`.
+    key: Vec3A,
+    lit: (Vec3A, Vec3A),
     axis: Vec3A,
     /// Half-angle of its emission cone (`PI` for a point light).
     emit: f32,
@@ -212,8 +331,10 @@ struct Source {
 }
 
 impl LightTree {
-    /// The tree over `lights` (`Plan::lights`: no ambient lights).
-    pub fn build(lights: &[SceneLight]) -> Self {
+    /// The tree over `lights` (`Plan::lights`: no ambient lights); `scene` is the box of
+    /// everything that can be hit, when known: a narrow spot light is then entered once per
+    /// piece of its cone inside it, so a tile looks only at the spots aimed near it.
+    pub fn build(lights: &[SceneLight], scene: Option<(Vec3A, Vec3A)>) -> Self {
         let typed = |l: &SceneLight| match l.light {
             Light::Directional { .. } => 0,
             Light::Point { .. } => 1,
@@ -225,6 +346,10 @@ impl LightTree {
         for (r, &i) in by_type.iter().enumerate() {
             rank[i as usize] = r as u32;
         }
+        let everywhere = scene.map_or((Vec3A::NEG_INFINITY, Vec3A::INFINITY), |(lo, hi)| {
+            let p = pad(lo.abs().max(hi.abs())) + (hi - lo).max_element() * 1e-4;
+            (lo - p, hi + p)
+        });
         let mut directional = Vec::new();
         let mut sources = Vec::new();
         for (i, l) in lights.iter().enumerate() {
@@ -238,6 +363,8 @@ impl LightTree {
                 } => sources.push(Source {
                     index,
                     position,
+                    key: position,
+                    lit: everywhere,
                     axis: Vec3A::Z,
                     emit: std::f32::consts::PI,
                     peak: intensity.max_element(),
@@ -250,20 +377,29 @@ impl LightTree {
                     attenuation,
                     cos_cutoff,
                     ..
-                } => sources.push(Source {
-                    index,
-                    position,
-                    axis,
-                    emit: cos_cutoff.clamp(-1.0, 1.0).acos(),
-                    peak: intensity.max_element(),
-                    attenuation,
-                }),
+                } => {
+                    let spot = Source {
+                        index,
+                        position,
+                        key: position,
+                        lit: everywhere,
+                        axis,
+                        emit: cos_cutoff.clamp(-1.0, 1.0).acos(),
+                        peak: intensity.max_element(),
+                        attenuation,
+                    };
+                    match scene {
+                        Some(_) => cone_pieces(&spot, everywhere, &mut sources),
+                        None => sources.push(spot),
+                    }
+                }
                 Light::Ambient { .. } => {}
             }
         }
         let mut tree = LightTree {
             nodes: Vec::new(),
             order: Vec::with_capacity(sources.len()),
+            lit: Vec::with_capacity(sources.len()),
             directional,
             rank,
             typed: by_type,
@@ -289,9 +425,15 @@ impl LightTree {
         if sources.len() <= LEAF {
             self.nodes[n].first = self.order.len() as u32;
             self.order.extend(sources.iter().map(|s| s.index));
+            self.lit.extend(sources.iter().map(|s| s.lit));
             return;
         }
-        let extent = self.nodes[n].hi - self.nodes[n].lo;
+        let (lo, hi) = sources
+            .iter()
+            .fold((Vec3A::INFINITY, Vec3A::NEG_INFINITY), |(lo, hi), s| {
+                (lo.min(s.key), hi.max(s.key))
+            });
+        let extent = hi - lo;
         let axis = if extent.x >= extent.y && extent.x >= extent.z {
             0
         } else if extent.y >= extent.z {
@@ -300,7 +442,7 @@ impl LightTree {
             2
         };
         let mid = sources.len() / 2;
-        sources.select_nth_unstable_by(mid, |a, b| a.position[axis].total_cmp(&b.position[axis]));
+        sources.select_nth_unstable_by(mid, |a, b| a.key[axis].total_cmp(&b.key[axis]));
         let (left, right) = sources.split_at_mut(mid);
         let first = self.nodes.len();
         self.nodes.push(node_of(left));
@@ -334,8 +476,7 @@ impl LightTree {
         typed: bool,
         out: &mut Selection,
     ) {
-        out.lights.clear();
-        out.bound = 0.0;
+        out.start(lights.len());
         if region.is_empty() {
             return;
         }
@@ -355,13 +496,15 @@ impl LightTree {
                 if behind(region, to_light, (0.0, 1.0)) {
                     continue;
                 }
-                let b = (intensity * material).max_element();
-                if b == 0.0 {
+                if (intensity * material).max_element() == 0.0 {
                     continue;
                 }
-                if b < cutoff {
-                    out.bound += b;
-                    continue;
+                if cutoff > 0.0 {
+                    let b = (intensity * reflectance(region, to_light, (0.0, 1.0))).max_element();
+                    if b < cutoff {
+                        out.bound += b;
+                        continue;
+                    }
                 }
                 out.lights.push(i);
             }
@@ -372,7 +515,7 @@ impl LightTree {
             while top > 0 {
                 top -= 1;
                 let node = &self.nodes[stack[top] as usize];
-                if self.prune(node, region, (centre, radius), m, cutoff, out) {
+                if self.prune(node, region, (centre, radius), material, cutoff, out) {
                     continue;
                 }
                 if node.count == 0 {
@@ -381,14 +524,17 @@ impl LightTree {
                     top += 2;
                     continue;
                 }
-                let leaf = &self.order[node.first as usize..(node.first + node.count) as usize];
-                for &i in leaf {
+                let range = node.first as usize..(node.first + node.count) as usize;
+                for (&i, &lit) in self.order[range.clone()].iter().zip(&self.lit[range]) {
+                    if !overlaps(lit, (region.lo, region.hi)) || !out.first(i) {
+                        continue;
+                    }
                     if let Some(b) = light_bound(
                         &lights[i as usize].light,
                         self.cones[i as usize],
                         region,
                         (centre, radius),
-                        material,
+                        (material, cutoff > 0.0),
                     ) {
                         if b < cutoff {
                             out.bound += b;
@@ -413,13 +559,18 @@ impl LightTree {
         node: &Node,
         region: &Region,
         (centre, radius): (Vec3A, f32),
-        m: f32,
+        material: Vec3A,
         cutoff: f32,
         out: &mut Selection,
     ) -> bool {
+        if !overlaps((node.lit_lo, node.lit_hi), (region.lo, region.hi)) {
+            return true;
+        }
         let d = centre - node.centre;
         let dist = d.length();
         let reach = radius + node.radius;
+        // The largest (N.L)_+ kd + ks lobe per channel toward any of the lights.
+        let mut most = material;
         if dist > reach {
             // Every direction from a light toward a hit lies within `half` of `d`.
             let half = subtended(reach, dist);
@@ -432,10 +583,14 @@ impl LightTree {
             if behind(region, -dir, half) {
                 return true;
             }
+            if cutoff > 0.0 {
+                most = most.min(reflectance(region, -dir, half));
+            }
         }
         if cutoff > 0.0 {
             let r = box_distance((region.lo, region.hi), (node.lo, node.hi));
             let f = fatten_bound(node.attenuation, node.unattenuated, r);
+            let m = most.max_element();
             if node.peak * m * f < cutoff {
                 out.bound += node.total * m * f;
                 return true;
@@ -449,16 +604,22 @@ impl LightTree {
 fn node_of(sources: &[Source]) -> Node {
     let mut lo = Vec3A::splat(f32::INFINITY);
     let mut hi = Vec3A::splat(f32::NEG_INFINITY);
-    let (mut peak, mut total) = (0.0f32, 0.0f32);
+    let (mut lit_lo, mut lit_hi) = (lo, hi);
+    let mut peak = 0.0f32;
     let mut attenuation = [f32::INFINITY; 3];
     let mut unattenuated = false;
     let mut axis = Vec3A::ZERO;
     let mut point = false;
+    // A light entered once per piece of its cone counts once in `total`.
+    let mut once: Vec<(u32, f32)> = sources.iter().map(|s| (s.index, s.peak)).collect();
+    once.sort_unstable_by_key(|&(i, _)| i);
+    once.dedup_by_key(|&mut (i, _)| i);
     for s in sources {
         lo = lo.min(s.position);
         hi = hi.max(s.position);
+        lit_lo = lit_lo.min(s.lit.0);
+        lit_hi = lit_hi.max(s.lit.1);
         peak = peak.max(s.peak);
-        total += s.peak;
         for (a, c) in attenuation.iter_mut().zip(s.attenuation) {
             *a = a.min(c);
         }
@@ -466,6 +627,7 @@ fn node_of(sources: &[Source]) -> Node {
         point |= s.emit >= std::f32::consts::PI;
         axis += s.axis;
     }
+    let total = once.iter().map(|&(_, p)| p).sum::<f32>();
     let emit = if point || axis.length() <= 1e-3 {
         std::f32::consts::PI
     } else {
@@ -480,6 +642,8 @@ fn node_of(sources: &[Source]) -> Node {
     Node {
         lo,
         hi,
+        lit_lo,
+        lit_hi,
         centre,
         radius: (hi - lo).length() * 0.5 * (1.0 + 1e-4) + pad(centre),
         axis: if axis.length() > 1e-3 {
@@ -497,6 +661,76 @@ fn node_of(sources: &[Source]) -> Node {
     }
 }
 
+/// Spot light cones narrower than this (half-angle, radians) are entered in pieces.
+const NARROW: f32 = std::f32::consts::FRAC_PI_3;
+/// At most this many pieces per cone.
+const PIECES: usize = 8;
+
+/// Pushes `spot` once per piece of its cone inside `scene` (padded), each with the box of
+/// that piece, so the tree groups spots by where they shine; none when the scene lies wholly
+/// behind it; once, lighting all of `scene`, when the cone is wide.
+///
+/// A piece is the cone between two planes across its axis at distances `t0 < t1` from the
+/// apex: the convex hull of two disks of radius `t tan(half)`, whose box along a world axis
+/// `i` is the disks' centres plus or minus `r sqrt(1 - a_i^2)`. `t` runs over the scene box's
+/// corners projected onto the axis, so every scene point in the cone is in some piece.
+fn cone_pieces(spot: &Source, scene: (Vec3A, Vec3A), out: &mut Vec<Source>) {
+    let half = spot.emit + MARGIN;
+    if half >= NARROW {
+        out.push(*spot);
+        return;
+    }
+    let (lo, hi) = scene;
+    let (p, a) = (spot.position, spot.axis);
+    let (mut near, mut far) = (f32::INFINITY, f32::NEG_INFINITY);
+    for k in 0..8 {
+        let corner = Vec3A::new(
+            if k & 1 == 0 { lo.x } else { hi.x },
+            if k & 2 == 0 { lo.y } else { hi.y },
+            if k & 4 == 0 { lo.z } else { hi.z },
+        );
+        let t = (corner - p).dot(a);
+        (near, far) = (near.min(t), far.max(t));
+    }
+    let slack = pad(p.abs().max(lo.abs()).max(hi.abs())) + (far - near).abs() * 1e-4;
+    if !(far.is_finite() && near.is_finite() && slack.is_finite()) {
+        out.push(*spot);
+        return;
+    }
+    if far <= -slack {
+        // The whole scene is behind the light.
+        return;
+    }
+    let near = near.max(0.0);
+    let far = far + slack;
+    let tan = half.tan() * (1.0 + 1e-4);
+    let n = ((far - near) / (2.0 * far * tan))
+        .ceil()
+        .clamp(1.0, PIECES as f32) as usize;
+    let across = (Vec3A::ONE - a * a).max(Vec3A::ZERO).sqrt();
+    for k in 0..n {
+        let t0 = near + (far - near) * k as f32 / n as f32;
+        let t1 = near + (far - near) * (k + 1) as f32 / n as f32;
+        let (c0, c1) = (p + a * t0, p + a * t1);
+        let (e0, e1) = (across * (t0 * tan + slack), across * (t1 * tan + slack));
+        let box_lo = (c0 - e0).min(c1 - e1).max(lo) - Vec3A::splat(slack);
+        let box_hi = (c0 + e0).max(c1 + e1).min(hi) + Vec3A::splat(slack);
+        if box_lo.cmple(box_hi).all() {
+            out.push(Source {
+                key: (box_lo + box_hi) * 0.5,
+                lit: (box_lo, box_hi),
+                ..*spot
+            });
+        }
+    }
+}
+
+/// Whether two boxes share a point.
+#[inline(always)]
+fn overlaps((alo, ahi): (Vec3A, Vec3A), (blo, bhi): (Vec3A, Vec3A)) -> bool {
+    alo.cmple(bhi).all() && blo.cmple(ahi).all()
+}
+
 /// The bound of one point or spot light's term over `region` (`None`: exactly 0 everywhere);
 /// `cone` is a spot light's widened half-angle.
 fn light_bound(
@@ -504,7 +738,7 @@ fn light_bound(
     cone: Option<Angle>,
     region: &Region,
     (centre, radius): (Vec3A, f32),
-    material: Vec3A,
+    (material, tight): (Vec3A, bool),
 ) -> Option<f32> {
     let (position, intensity, attenuation, axis) = match *light {
         Light::Point {
@@ -517,30 +751,91 @@ fn light_bound(
             axis,
             intensity,
             attenuation,
+            exponent,
             ..
-        } => (position, intensity, attenuation, Some(axis)),
+        } => (position, intensity, attenuation, Some((axis, exponent))),
         _ => return Some(f32::INFINITY),
     };
-    let b = (intensity * material).max_element();
-    if b == 0.0 {
+    if (intensity * material).max_element() == 0.0 {
         return None;
     }
     let d = centre - position;
     let dist = d.length();
+    // The largest fspot (N.L)_+ kd + ks lobe per channel, without the attenuation.
+    let mut most = material;
     if dist > radius {
         let half = subtended(radius, dist);
         let dir = d / dist;
-        if let (Some(axis), Some(cone)) = (axis, cone) {
+        if let (Some((axis, exponent)), Some(cone)) = (axis, cone) {
             if cone.beyond(dir.dot(axis), half) {
                 return None;
+            }
+            if !tight {
+                // Only the exact tests: the bound is compared with a cutoff of 0.
+            } else if let Some(c) = Angle::from(half).plus(Angle::MARGIN) {
+                let fspot = nearest_cos(dir.dot(axis), c).max(0.0).powf(exponent);
+                if fspot < 1.0 {
+                    most *= fspot * (1.0 + 1e-4);
+                }
             }
         }
         if behind(region, -dir, half) {
             return None;
         }
+        if tight {
+            most = most.min(reflectance(region, -dir, half));
+        }
     }
+    let b = (intensity * most).max_element();
     let r = point_box_distance(position, (region.lo, region.hi));
     Some(b * fatten_bound(attenuation, attenuation == [0.0; 3], r))
+}
+
+/// The largest `kd (N.L)_+ + ks lobe` per channel over `region` toward a light seen within
+/// `half` (sine, cosine) of `to_light`: the normal cone bounds `N.L`, and, for Blinn's lobe,
+/// the normal cone and the cone of half vectors `H = (L + V) / |L + V|` bound `N.H`.
+///
+/// The half vectors: with `L` within `half` of `to_light` and `V` within the view cone,
+/// `|(L + V) - (to_light + eye)|` is at most the sum of the two chords `c`, so `H` lies within
+/// `asin(c / |to_light + eye|)` of their sum's direction (while `c` is below that length).
+/// Lobes are bounded with the region's smallest `ns`; Phong's is bounded by 1.
+fn reflectance(region: &Region, to_light: Vec3A, half: (f32, f32)) -> Vec3A {
+    let Some(spread) = region.spread() else {
+        return region.diffuse + region.specular;
+    };
+    let n_l = spread
+        .plus(Angle::from(half))
+        .map_or(1.0, |a| nearest_cos(region.axis.dot(to_light), a));
+    let mut lobe = 1.0;
+    if !region.phong && region.shininess > 0.0 {
+        let h = to_light + region.eye;
+        let len = h.length();
+        let chord = (2.0 - 2.0 * half.1).max(0.0).sqrt() * (1.0 + 1e-3) + region.eye_chord;
+        if chord < 0.9 * len {
+            let sin = chord / len;
+            let off = Angle {
+                sin,
+                cos: (1.0 - sin * sin).sqrt(),
+            };
+            if let Some(a) = spread.plus(off) {
+                let c = nearest_cos(region.axis.dot(h) / len, a).max(0.0);
+                lobe = (c.powf(region.shininess) * (1.0 + 1e-3)).min(1.0);
+            }
+        }
+    }
+    let slack = 1.0 + 1e-4;
+    region.diffuse * (n_l * slack).min(1.0) + region.specular * lobe
+}
+
+/// The largest cosine between a direction at cosine `cos` to an axis and a direction within
+/// `spread` of that axis: `cos(max(0, acos(cos) - spread))`.
+#[inline(always)]
+fn nearest_cos(cos: f32, spread: Angle) -> f32 {
+    if cos.is_nan() || cos >= spread.cos {
+        return 1.0;
+    }
+    let sin = (1.0 - cos * cos).max(0.0).sqrt();
+    (cos * spread.cos + sin * spread.sin).min(1.0)
 }
 
 /// Whether every direction within `half` (sine, cosine) of `to_light` is at or beyond 90

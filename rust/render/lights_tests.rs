@@ -1,17 +1,20 @@
 //! Light selection against shading every light: the same image bit for bit on every path
 //! (lanes, one hit with terms and mirrors, adaptive, the general kernel, single rays), fewer
-//! lights per tile, and a cutoff whose reported bound holds.
+//! lights per tile, and a cutoff whose reported bound holds: over whole frames, and at every
+//! hit of random regions against the textbook terms of the lights it skips.
 
 use std::sync::Arc;
 
-use glam::{DMat4, DVec3};
+use glam::{DMat4, DVec3, Vec3A};
 
 use crate::accel::bvh::BuildQuality;
 use crate::accel::geometry::Geometry;
 use crate::render::film::Frame;
+use crate::render::lights::{LightTree, Region, Selection};
 use crate::render::plan::{Options, Outputs};
 use crate::render::{render, render_with, General, Progress, Stats};
 use crate::scene::instance::Instance;
+use crate::scene::light::{Light, SceneLight};
 use crate::scene::mesh::Mesh;
 use crate::scene::place::{place, CameraSpec, LightKind, LightSpec, MaterialSpec, RenderSpec};
 
@@ -323,4 +326,200 @@ fn the_cutoff_error_stays_within_its_bound() {
             last = sc.cutoff_bound;
         }
     }
+}
+
+/// The textbook term of `light` at a point (f64): `fspot fatten I [kd (N.L)_+ + ks lobe]`,
+/// with Blinn's `(N.H)_+^ns` or Phong's `(R.V)_+^ns`; the largest channel.
+fn term(light: &Light, (p, n, v): (DVec3, DVec3, DVec3), (kd, ks, ns, phong): Lobe) -> f64 {
+    let d3 = |v: Vec3A| v.as_dvec3();
+    let (l, intensity, f) = match *light {
+        Light::Directional {
+            to_light,
+            intensity,
+        } => (d3(to_light).normalize(), d3(intensity), 1.0),
+        Light::Point {
+            position,
+            intensity,
+            attenuation: [a, b, c],
+        } => {
+            let to = d3(position) - p;
+            let r = to.length();
+            let f = 1.0 / (a as f64 + b as f64 * r + c as f64 * r * r);
+            (to / r, d3(intensity), f)
+        }
+        Light::Spot {
+            position,
+            axis,
+            intensity,
+            attenuation: [a, b, c],
+            cos_cutoff,
+            exponent,
+        } => {
+            let to = d3(position) - p;
+            let r = to.length();
+            let cos = -(to / r).dot(d3(axis));
+            if cos < cos_cutoff as f64 {
+                return 0.0;
+            }
+            let f =
+                cos.max(0.0).powf(exponent as f64) / (a as f64 + b as f64 * r + c as f64 * r * r);
+            (to / r, d3(intensity), f)
+        }
+        Light::Ambient { .. } => return 0.0,
+    };
+    let n_l = n.dot(l);
+    if n_l <= 0.0 {
+        return 0.0;
+    }
+    let cosine = if phong {
+        (2.0 * n_l * n - l).dot(v)
+    } else {
+        n.dot((l + v).normalize())
+    };
+    let lobe = cosine.clamp(0.0, 1.0).powf(ns as f64);
+    (intensity * f * (d3(kd) * n_l + d3(ks) * lobe)).max_element()
+}
+
+/// `kd`, `ks`, `ns` and whether the lobe is Phong's.
+type Lobe = (Vec3A, Vec3A, f32, bool);
+
+/// A unit vector within `spread` radians of `axis`.
+fn within(rng: &mut Rng, axis: DVec3, spread: f64) -> DVec3 {
+    loop {
+        let u = rng.unit();
+        if u.angle_between(axis) <= spread {
+            return u;
+        }
+    }
+}
+
+#[test]
+fn every_skipped_light_stays_within_its_bound_at_every_hit() {
+    // Random clusters of hits (points in a small box, normals in a cone, a viewer), random
+    // lights around them and random materials: at each hit, the terms of the lights the cutoff
+    // skips sum to at most the selection's bound, and with no cutoff every light with a term
+    // somewhere is selected.
+    let mut rng = Rng(0x0b0b_5eed);
+    let (mut skipped, mut kept) = (0usize, 0usize);
+    let mut tightest = f64::INFINITY;
+    for round in 0..300 {
+        let centre = DVec3::new(
+            rng.range(-2.0, 2.0),
+            rng.range(-2.0, 2.0),
+            rng.range(-2.0, 2.0),
+        );
+        let size = [0.01, 0.1, 0.5][round % 3];
+        let axis = rng.unit();
+        let spread = [0.05, 0.4, 1.2, 2.5][round % 4];
+        let eye = centre + rng.unit() * rng.range(1.0, 6.0);
+        let lobes: Vec<Lobe> = (0..3)
+            .map(|k| {
+                let ns = [0.0, 1.0, 8.0, 64.0, 700.0][(round + k) % 5];
+                // Every other round purely specular, so the lobe's bound decides.
+                let kd = Vec3A::new(rng.next() as f32, rng.next() as f32, rng.next() as f32)
+                    * (round % 2) as f32;
+                let ks = Vec3A::splat(rng.next() as f32);
+                (kd, ks, ns, (round + k) % 7 == 0)
+            })
+            .collect();
+        let hits: Vec<(DVec3, DVec3, DVec3, Lobe)> = (0..24)
+            .map(|k| {
+                let p = centre
+                    + DVec3::new(
+                        rng.range(-1.0, 1.0),
+                        rng.range(-1.0, 1.0),
+                        rng.range(-1.0, 1.0),
+                    ) * size;
+                let n = within(&mut rng, axis, spread);
+                ((p), n, (eye - p).normalize(), lobes[k % 3])
+            })
+            .collect();
+        let mut region = Region::empty();
+        for &(p, _, _, (kd, ks, ns, phong)) in &hits {
+            region.add(p.as_vec3a(), (kd, ks), (ns, phong));
+        }
+        region.cones(
+            hits.iter().map(|h| h.1.as_vec3a()),
+            hits.iter().map(|h| h.2.as_vec3a()),
+        );
+        let lights: Vec<SceneLight> = (0..60)
+            .map(|i| {
+                // Half of them near the mirror image of the viewer: highlights in the region.
+                let toward = if i % 2 == 0 {
+                    let v = (eye - centre).normalize();
+                    within(&mut rng, 2.0 * v.dot(axis) * axis - v, 0.3)
+                } else {
+                    rng.unit()
+                };
+                let position = centre + toward * rng.range(0.05, 4.0);
+                let intensity = Vec3A::new(rng.next() as f32, rng.next() as f32, 0.3) * 0.2;
+                let attenuation = [1.0, rng.range(0.0, 1.0) as f32, rng.range(0.0, 30.0) as f32];
+                let light = match i % 3 {
+                    0 => Light::Point {
+                        position: position.as_vec3a(),
+                        intensity,
+                        attenuation,
+                    },
+                    1 => Light::Spot {
+                        position: position.as_vec3a(),
+                        axis: within(&mut rng, (centre - position).normalize(), 0.6).as_vec3a(),
+                        intensity,
+                        attenuation,
+                        cos_cutoff: rng.range(2f64, 40.0).to_radians().cos() as f32,
+                        exponent: rng.range(0.0, 10.0) as f32,
+                    },
+                    _ => Light::Directional {
+                        to_light: rng.unit().as_vec3a(),
+                        intensity: intensity * 0.05,
+                    },
+                };
+                SceneLight {
+                    light,
+                    cast_shadows: false,
+                    index: i,
+                }
+            })
+            .collect();
+        let scene = (centre - 5.0).as_vec3a();
+        let tree = LightTree::build(&lights, Some((scene, (centre + 5.0).as_vec3a())));
+        let mut out = Selection::default();
+        for (cutoff, typed) in [
+            (0.0f32, false),
+            (1e-3, true),
+            (1.0 / 255.0, false),
+            (0.03, true),
+        ] {
+            tree.select(&lights, &region, cutoff, typed, &mut out);
+            let chosen: Vec<bool> = (0..lights.len() as u32)
+                .map(|i| out.lights.contains(&i))
+                .collect();
+            for &(p, n, v, lobe) in &hits {
+                let mut missed = 0.0;
+                for (l, &kept) in lights.iter().zip(&chosen) {
+                    if !kept {
+                        let t = term(&l.light, (p, n, v), lobe);
+                        missed += t;
+                        if cutoff == 0.0 {
+                            assert!(t < 1e-7, "round {round}: a light with term {t} was culled");
+                        }
+                    }
+                }
+                assert!(
+                    missed <= out.bound as f64 * (1.0 + 1e-4) + 1e-7,
+                    "round {round}, cutoff {cutoff}: skipped terms sum to {missed}, bound {}",
+                    out.bound
+                );
+                if missed > 1e-4 {
+                    tightest = tightest.min(out.bound as f64 / missed);
+                }
+            }
+            kept += out.lights.len();
+            skipped += chosen.iter().filter(|&&c| !c).count();
+        }
+    }
+    assert!(
+        skipped > 1000 && kept > 1000,
+        "{skipped} skipped, {kept} kept"
+    );
+    eprintln!("tightest bound over the skipped terms: {tightest:.3}");
 }

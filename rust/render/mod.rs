@@ -38,6 +38,7 @@ use crate::error::{Error, Result};
 use crate::render::adaptive::{refine_mask, Phase, PixelSum};
 use crate::render::band::render_band;
 use crate::render::film::{split, Band, Frame};
+use crate::render::lights::LightTree;
 use crate::render::plan::Plan;
 pub use crate::render::pool::{spawn_on_threads, with_threads};
 pub use crate::render::stats::{Progress, Stats};
@@ -58,6 +59,7 @@ pub fn render_with<K: Kernel>(
     let mut frame = Frame::new(width, height, &plan.outputs, plan.background.to_array());
     let mut bands = frame.bands(TILE);
     let cancelled = || progress.cancel.load(Ordering::Relaxed);
+    let lights = LightTree::build(&plan.lights, geometry.bounds());
     let any_color = plan.outputs.any_samples() || k.terms();
     let run = |bands: &mut [Band], phases: Vec<Phase>, share: fn(usize) -> usize| -> Vec<Stats> {
         bands
@@ -67,7 +69,15 @@ pub fn render_with<K: Kernel>(
                 if cancelled() {
                     return Stats::default();
                 }
-                let s = render_band(k, geometry, camera, plan, band, phase, &progress.cancel);
+                let s = render_band(
+                    k,
+                    geometry,
+                    camera,
+                    (plan, &lights),
+                    band,
+                    phase,
+                    &progress.cancel,
+                );
                 progress
                     .rows_done
                     .fetch_add(share(band.rows), Ordering::Relaxed);

@@ -9,7 +9,6 @@
 use glam::Vec3A;
 
 use crate::error::{Error, Result};
-use crate::render::lights::LightTree;
 use crate::render::sample::Sampler;
 use crate::scene::light::Light;
 pub use crate::scene::light::SceneLight;
@@ -269,11 +268,9 @@ pub struct Plan {
     /// With `packets`, shadow rays in packets too (`render/shadows.rs`); benchmarks set it
     /// false to time the single-ray shadows beside the same camera packets.
     pub shadow_packets: bool,
-    /// Lights looked up per tile in `light_tree` (always, but for benchmarks timing every
-    /// light at every hit).
+    /// Lights looked up per tile in a `LightTree` built per render (always, but for
+    /// benchmarks timing every light at every hit).
     pub cull_lights: bool,
-    /// The tree over `lights` the tiles select their lights from (`render/lights.rs`).
-    pub light_tree: LightTree,
     /// `Options::light_cutoff`.
     pub light_cutoff: f32,
     /// Per scene light (by index): where it sits if it is a point or spot light, in render
@@ -423,7 +420,6 @@ impl Plan {
             packets,
             shadow_packets: true,
             cull_lights: true,
-            light_tree: LightTree::build(&direct),
             light_cutoff: light_cutoff as f32,
             positions,
             max_depth,

@@ -278,7 +278,7 @@ pub(crate) fn run_pass<K: Kernel>(
         buf.prepared[j] = match (&buf.hits[j], job.sample != CENTRE) {
             (Some(hit), true) => {
                 let p = ctx.prepare(&buf.rays[j], hit, plan.cone.0);
-                region.add(p.surf.at.point, p.material.diffuse, p.material.specular);
+                region.add(p.surf.at.point, p.lobes(), p.lobe());
                 Some(p)
             }
             _ => None,
@@ -286,7 +286,11 @@ pub(crate) fn run_pass<K: Kernel>(
     }
     let lights = &mut buf.lights;
     if !region.is_empty() {
-        region.normals(buf.prepared[..n].iter().flatten().map(|p| p.surf.at.normal));
+        let hits = buf.prepared[..n].iter().flatten();
+        region.cones(
+            hits.clone().map(|p| p.surf.at.normal),
+            hits.map(|p| p.surf.at.to_eye),
+        );
         ctx.select(&region, lights, counts);
     }
     for (j, job) in jobs.iter().enumerate() {
@@ -489,7 +493,10 @@ fn shade_batched<K: Kernel>(
                 batch.resolve(ctx.simd, k);
                 batch.bound(&mut region);
             }
-            region.normals(batches.iter().flat_map(|(b, _)| b.normals()));
+            region.cones(
+                batches.iter().flat_map(|(b, _)| b.normals()),
+                batches.iter().flat_map(|(b, _)| b.to_eye()),
+            );
         }
         ctx.select(&region, lights, counts);
     }

@@ -266,8 +266,8 @@ impl Batch {
         for l in 0..self.len {
             region.add(
                 at(&self.point, l),
-                at(&self.diffuse, l),
-                at(&self.specular, l),
+                (at(&self.diffuse, l), at(&self.specular, l)),
+                (self.shininess[l], self.phong & (1 << l) != 0),
             );
         }
     }
@@ -275,6 +275,11 @@ impl Batch {
     /// The lanes' unit shading normals (after `resolve`).
     pub(crate) fn normals(&self) -> impl Iterator<Item = Vec3A> + Clone + '_ {
         (0..self.len).map(|l| at(&self.normal, l))
+    }
+
+    /// The lanes' unit directions to the eye (after `resolve`).
+    pub(crate) fn to_eye(&self) -> impl Iterator<Item = Vec3A> + Clone + '_ {
+        (0..self.len).map(|l| at(&self.to_eye, l))
     }
 }
 
@@ -372,7 +377,7 @@ mod tests {
     use crate::num::lanes::Avx;
     use crate::num::lanes::Portable;
     use crate::num::real::pow01_lanes;
-    use crate::render::lights::Selection;
+    use crate::render::lights::{LightTree, Selection};
     use crate::render::plan::{Options, SceneLight};
     use crate::scene::light::Light;
     use crate::shade::kernel::Fixed;
@@ -477,7 +482,7 @@ mod tests {
         ];
         let plan = Plan::new(Options::default(), &lights, materials.clone(), false).unwrap();
         let mut every = Selection::default();
-        plan.light_tree.every(true, &mut every);
+        LightTree::build(&plan.lights, None).every(true, &mut every);
         let mut rng = Rng(0x9e37_79b9_7f4a_7c15);
         let mut worst = 0.0f32;
         for round in 0..400 {

@@ -11,12 +11,12 @@ use obvhs::ray::Ray;
 use crate::accel::geometry::Geometry;
 use crate::accel::triangle::{new_ray, offset_origin, Hit};
 use crate::num::simd::Simd;
-use crate::render::lights::{Region, Selection};
+use crate::render::lights::{LightTree, Region, Selection};
 use crate::render::plan::{
     Plan, TERM_AMBIENT, TERM_DIFFUSE, TERM_EMISSIVE, TERM_LIGHT0, TERM_REFLECTED, TERM_SPECULAR,
 };
 use crate::scene::light::Light;
-use crate::scene::material::Material;
+use crate::scene::material::{Material, SpecularModel};
 use crate::shade::kernel::Kernel;
 use crate::shade::model::{self, Occluder, Reach, ShadingPoint};
 use crate::shade::varying::{self, At, Resolved};
@@ -95,6 +95,19 @@ pub(crate) struct Prepared {
     pub(crate) width: f32,
 }
 
+impl Prepared {
+    /// Its material's `kd` and `ks`, as a light's `Region` takes them.
+    pub(crate) fn lobes(&self) -> (Vec3A, Vec3A) {
+        (self.material.diffuse, self.material.specular)
+    }
+
+    /// Its material's `ns` and whether its lobe is Phong's.
+    pub(crate) fn lobe(&self) -> (f32, bool) {
+        let m = &self.material;
+        (m.shininess, m.model == SpecularModel::Phong)
+    }
+}
+
 /// Everything shading reads, bundled so the recursion passes one reference.
 pub(crate) struct Ctx<'a, K: Kernel> {
     /// The kernel's effects.
@@ -105,6 +118,8 @@ pub(crate) struct Ctx<'a, K: Kernel> {
     pub(crate) plan: &'a Plan,
     /// The compiled copy of the eight-lane code.
     pub(crate) simd: Simd,
+    /// The tree the tiles select their lights from, built once per render.
+    pub(crate) lights: &'a LightTree,
 }
 
 /// Shadow queries of the one-hit path: one occlusion ray per lit point.
@@ -204,7 +219,7 @@ impl<K: Kernel> Ctx<'_, K> {
     fn select_for(&self, region: &Region, out: &mut Selection, counts: &mut Secondary) {
         let plan = self.plan;
         if plan.cull_lights {
-            plan.light_tree.select(
+            self.lights.select(
                 &plan.lights,
                 region,
                 plan.light_cutoff,
@@ -213,7 +228,7 @@ impl<K: Kernel> Ctx<'_, K> {
             );
             counts.cutoff_bound = counts.cutoff_bound.max(out.bound);
         } else {
-            plan.light_tree.every(self.k.typed_lights(), out);
+            self.lights.every(self.k.typed_lights(), out);
         }
     }
 
@@ -327,8 +342,8 @@ impl<K: Kernel> Ctx<'_, K> {
         // The mirror hit's own lights: a region of one point.
         let mut region = Region::empty();
         let at = &hit.surf.at;
-        region.add(at.point, hit.material.diffuse, hit.material.specular);
-        region.normals(std::iter::once(at.normal));
+        region.add(at.point, hit.lobes(), hit.lobe());
+        region.cones(std::iter::once(at.normal), std::iter::once(at.to_eye));
         let d = depth as usize;
         if counts.bounces.len() <= d {
             counts.bounces.resize_with(d + 1, Selection::default);
