@@ -773,7 +773,7 @@ fn light_bound(
             if !tight {
                 // Only the exact tests: the bound is compared with a cutoff of 0.
             } else if let Some(c) = Angle::from(half).plus(Angle::MARGIN) {
-                let fspot = nearest_cos(dir.dot(axis), c).max(0.0).powf(exponent);
+                let fspot = power_bound(nearest_cos(dir.dot(axis), c), exponent);
                 if fspot < 1.0 {
                     most *= fspot * (1.0 + 1e-4);
                 }
@@ -819,12 +819,26 @@ fn reflectance(region: &Region, to_light: Vec3A, half: (f32, f32)) -> Vec3A {
             };
             if let Some(a) = spread.plus(off) {
                 let c = nearest_cos(region.axis.dot(h) / len, a).max(0.0);
-                lobe = (c.powf(region.shininess) * (1.0 + 1e-3)).min(1.0);
+                lobe = power_bound(c, region.shininess);
             }
         }
     }
     let slack = 1.0 + 1e-4;
     region.diffuse * (n_l * slack).min(1.0) + region.specular * lobe
+}
+
+/// An upper bound of `c^n` for `c` in [0, 1] and `n >= 0`, without `powf` (the lookup takes
+/// one per light): `c^n = e^(n ln c) <= e^(-x)` with `x = n (1 - c)`, since `ln c <= c - 1`,
+/// and `e^(-x) <= 1 / (1 + x + x^2/2 + x^3/6 + x^4/24)` for `x >= 0`; widened for rounding.
+#[inline(always)]
+fn power_bound(c: f32, n: f32) -> f32 {
+    let x = n * (1.0 - c.clamp(0.0, 1.0));
+    if x.is_nan() || x <= 0.0 {
+        // n = 0, c = 1 or NaN: at most 1.
+        return 1.0;
+    }
+    let e = 1.0 + x * (1.0 + x * 0.5 * (1.0 + x / 3.0 * (1.0 + x * 0.25)));
+    (1.0 / e * (1.0 + 1e-4)).min(1.0)
 }
 
 /// The largest cosine between a direction at cosine `cos` to an axis and a direction within
@@ -878,4 +892,31 @@ fn box_distance((alo, ahi): (Vec3A, Vec3A), (blo, bhi): (Vec3A, Vec3A)) -> f32 {
 /// Distance from a point to a box, shortened for rounding.
 fn point_box_distance(p: Vec3A, b: (Vec3A, Vec3A)) -> f32 {
     box_distance(b, (p, p))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_power_bound_is_above_the_power_and_falls_with_it() {
+        for i in 0..=1000 {
+            let c = i as f32 / 1000.0;
+            for n in [0.0f32, 0.5, 1.0, 2.0, 8.0, 64.0, 700.0, 1e5] {
+                let b = power_bound(c, n);
+                let p = (c as f64).powf(n as f64);
+                assert!(b as f64 >= p, "{c}^{n} = {p} above its bound {b}");
+                assert!(b <= 1.0);
+                // Near 1, where lobes and spot falloffs are lit, within a small factor: at
+                // most e^x / (1 + x + ... + x^4 / 24) (7 at x = n (1 - c) = 8) from the
+                // polynomial times e^(n (c - 1 - ln c)) (1.5 at c = 0.9) from the logarithm.
+                let x = n as f64 * (1.0 - c as f64);
+                if c >= 0.9 && x <= 8.0 {
+                    assert!((b as f64) < 12.0 * p, "{c}^{n}: bound {b} for {p}");
+                }
+            }
+        }
+        assert_eq!(power_bound(f32::NAN, 2.0), 1.0);
+        assert_eq!(power_bound(0.3, 0.0), 1.0);
+    }
 }
