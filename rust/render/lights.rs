@@ -54,6 +54,8 @@ pub(crate) struct Region {
     /// The angle from `axis` past which a light is behind every normal of the cone
     /// (`PI / 2` plus its half-angle and `MARGIN`); `None` past `PI` (normals every way).
     behind: Option<Angle>,
+    /// Whether `cones` bounds the directions to the eye (only the cutoff's bound reads them).
+    views: bool,
     /// Unit axis of a cone holding every direction to the eye, and the largest chord
     /// `|V - eye|` (`2 sin` of half its angle, widened; infinite when unbounded).
     eye: Vec3A,
@@ -67,9 +69,11 @@ pub(crate) struct Region {
 }
 
 impl Region {
-    /// An empty region, to grow with `add`.
-    pub(crate) fn empty() -> Self {
+    /// An empty region, to grow with `add`; `views`: bound the directions to the eye too (for
+    /// a cutoff: exact culling does not need them).
+    pub(crate) fn empty(views: bool) -> Self {
         Region {
+            views,
             lo: Vec3A::splat(f32::INFINITY),
             hi: Vec3A::splat(f32::NEG_INFINITY),
             axis: Vec3A::ZERO,
@@ -100,15 +104,16 @@ impl Region {
         self.phong |= phong;
     }
 
-    /// Sets the normal cone from the unit shading normals and the view cone from the unit
-    /// directions to the eye of the hits (called after `add`): each axis is the normalised sum,
-    /// each half-angle the largest angle to it.
+    /// Sets the normal cone from the unit shading normals and (with `views`) the view cone from
+    /// the unit directions to the eye of the hits (called after `add`): each axis is the
+    /// normalised sum, each half-angle the largest angle to it.
     pub(crate) fn cones(
         &mut self,
         normals: impl Iterator<Item = Vec3A> + Clone,
         to_eye: impl Iterator<Item = Vec3A> + Clone,
     ) {
-        match cone(to_eye) {
+        let view = if self.views { cone(to_eye) } else { None };
+        match view {
             Some((axis, c)) => {
                 self.eye = axis;
                 // The chord between unit vectors at angle a is 2 sin(a / 2) = sqrt(2 - 2 cos a).

@@ -434,7 +434,7 @@ fn every_skipped_light_stays_within_its_bound_at_every_hit() {
                 ((p), n, (eye - p).normalize(), lobes[k % 3])
             })
             .collect();
-        let mut region = Region::empty();
+        let mut region = Region::empty(true);
         for &(p, _, _, (kd, ks, ns, phong)) in &hits {
             region.add(p.as_vec3a(), (kd, ks), (ns, phong));
         }

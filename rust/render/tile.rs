@@ -273,7 +273,7 @@ pub(crate) fn run_pass<K: Kernel>(
     }
     // Shade and accumulate, one hit at a time (per-term outputs and reflections): first each
     // shaded hit's point and material, which select the pass's lights, then the colours.
-    let mut region = Region::empty();
+    let mut region = Region::empty(plan.light_cutoff > 0.0);
     for (j, job) in jobs.iter().enumerate() {
         buf.prepared[j] = match (&buf.hits[j], job.sample != CENTRE) {
             (Some(hit), true) => {
@@ -487,7 +487,7 @@ fn shade_batched<K: Kernel>(
     if !batches.is_empty() {
         // The lights that can reach the pass's hits (`lights.rs`), from the hits resolved in
         // place: exactly the shading points the lanes shade.
-        let mut region = Region::empty();
+        let mut region = Region::empty(plan.light_cutoff > 0.0);
         if plan.cull_lights {
             for (batch, _) in &mut batches {
                 batch.resolve(ctx.simd, k);

@@ -340,7 +340,7 @@ impl<K: Kernel> Ctx<'_, K> {
         };
         let hit = self.prepare(&ray, &hit, width);
         // The mirror hit's own lights: a region of one point.
-        let mut region = Region::empty();
+        let mut region = Region::empty(self.plan.light_cutoff > 0.0);
         let at = &hit.surf.at;
         region.add(at.point, hit.lobes(), hit.lobe());
         region.cones(std::iter::once(at.normal), std::iter::once(at.to_eye));
