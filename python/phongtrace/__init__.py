@@ -22,6 +22,7 @@ from .scene import BVH_PRESETS, Scene
 from .scenefile import SceneFile, load_scene, save_scene
 from .shapes import uv_sphere
 from .texture import Texture
+from .viewer import view
 
 try:
     __version__ = version("phongtrace")
@@ -70,4 +71,5 @@ __all__ = [
     "save_scene",
     "turntable",
     "uv_sphere",
+    "view",
 ]

@@ -1,7 +1,8 @@
 """The command line: ``phongtrace render [MODEL.obj | SCENE.json] [-o out.png] [--width W --height H --spp N]``
 (and the scene, camera and output flags ``phongtrace render --help`` lists),
 ``phongtrace turntable [MODEL.obj | SCENE.json] [-o spin.gif] [--frames N]`` and
-``phongtrace accuracy [MODEL.obj | SCENE.json] [-o DIR] [--rows LABEL,...]``."""
+``phongtrace accuracy [MODEL.obj | SCENE.json] [-o DIR] [--rows LABEL,...]`` and
+``phongtrace view [MODEL.obj | SCENE.json] [--host 127.0.0.1] [--port 0] [--no-browser]``."""
 
 from __future__ import annotations
 
@@ -54,6 +55,10 @@ class _ProgressLine:
 #: default scene's full report then takes about 1 minute on a 2-core machine shared with other
 #: jobs, 9 s of it the texture rows (the 2-minute budget of issue 4).
 ACCURACY_SIZE = (480, 360)
+
+
+#: The page size ``phongtrace view`` starts at (16:9, as most screens).
+VIEW_SIZE = (640, 360)
 
 
 #: The crease angle of ``--smooth`` without a value: Blender's auto-smooth default, which keeps a
@@ -186,7 +191,15 @@ def _parser() -> argparse.ArgumentParser:
     a.add_argument("--threshold", type=float, default=1 / 255, help="error threshold per channel (default: 1/255)")
     a.add_argument("--no-plot", action="store_true", help="write the tables and error images only")
     a.set_defaults(spp=None, smooth=None, shadows=False, preset=None)
-    for p in (r, t, a):
+    v = sub.add_parser("view", help="an interactive viewer in the browser (needs the viewer extra)")
+    v.add_argument("model", nargs="?", help=f"model file ({', '.join(SUFFIXES)}) or .json scene file (default: the "
+                   "built-in scene)")
+    v.add_argument("--host", default="127.0.0.1", help="address to listen on (default: %(default)s, this machine "
+                   "only; use an SSH tunnel for a remote one)")
+    v.add_argument("--port", type=int, default=0, help="port (default: 0, a free one)")
+    v.add_argument("--no-browser", action="store_true", help="print the URL only, do not open a browser")
+    v.set_defaults(width=None, height=None, spp=None, smooth=None, shadows=False, preset=None, bvh=None)
+    for p in (r, t, a, v):
         p.set_defaults(subparser=p)
     return parser
 
@@ -406,6 +419,18 @@ def _accuracy(args: argparse.Namespace, argv: list[str]) -> int:
     return 0
 
 
+def _view_command(args: argparse.Namespace) -> int:
+    from .viewer import view
+
+    if args.model is not None and args.model.lower().endswith(".json"):
+        scene: object = load_scene(args.model)  # a SceneFile: saving the view refers to its OBJ files again
+        camera = None
+    else:
+        scene, camera, _, _ = _load(args, *VIEW_SIZE)
+    view(scene, camera, host=args.host, port=args.port, no_browser=args.no_browser)
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``phongtrace`` command."""
     argv = sys.argv[1:] if argv is None else argv
@@ -418,6 +443,8 @@ def main(argv: list[str] | None = None) -> int:
             return _turntable(args)
         if args.command == "accuracy":
             return _accuracy(args, argv)
+        if args.command == "view":
+            return _view_command(args)
     except _FlagError as exc:
         args.subparser.error(str(exc))  # exits with status 2, after the usage line
     except (OSError, ValueError, TypeError, ImportError) as exc:
