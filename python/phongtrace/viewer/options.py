@@ -120,15 +120,15 @@ def _flag(name: str, value: object) -> bool:
 
 
 def _shadows(value: object, casters: tuple[bool, ...]) -> tuple[bool, ...]:
-    """``0`` or ``1`` for every light that can cast, or one 0/1 per light (``"1,0,1,0"``)."""
-    parts = value.split(",") if isinstance(value, str) else value
-    if not isinstance(parts, (list, tuple)):
-        parts = [parts]
-    if len(parts) == 1:
-        on = _flag("shadows", parts[0])
+    """``0`` or ``1`` for every light that can cast, or one 0/1 per light (``"1,0,1,0"`` in a
+    query, a list in JSON)."""
+    if isinstance(value, str) and "," not in value or isinstance(value, (bool, int)):
+        on = _flag("shadows", value)
         return tuple(on and can for can in casters)
-    if len(parts) != len(casters):
-        raise OptionError(f"shadows must be 0, 1 or one 0/1 per light ({len(casters)} lights), got {len(parts)} values")
+    parts = value.split(",") if isinstance(value, str) else value
+    if not isinstance(parts, (list, tuple)) or len(parts) != len(casters):
+        got = f"{len(parts)} values" if isinstance(parts, (list, tuple)) else type(parts).__name__
+        raise OptionError(f"shadows must be 0, 1 or one 0/1 per light ({len(casters)} lights), got {got}")
     flags = tuple(_flag(f"shadows[{i}]", p) for i, p in enumerate(parts))
     refused = [i for i, (on, can) in enumerate(zip(flags, casters)) if on and not can]
     if refused:

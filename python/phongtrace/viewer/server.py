@@ -249,6 +249,10 @@ class Viewer:
                     latest.cancelled += 1
                     self.cancelled += 1
                     break
+                except asyncio.CancelledError:  # the client has gone: its render is told to stop
+                    flight.set()
+                    self.cancelled += 1
+                    raise
                 except (OptionError, RuntimeError) as exc:  # RuntimeError: the core's internal fault
                     if isinstance(exc, RuntimeError):
                         print(f"phongtrace view: internal error: {exc}", file=sys.stderr)

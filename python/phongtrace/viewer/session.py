@@ -24,7 +24,7 @@ from ..defaults import frame_camera
 from ..frame import Frame, png_bytes
 from ..light import AmbientLight
 from ..material import TEXTURABLE, Material
-from ..render import LAYOUTS, OUTPUTS, PRECISIONS, SAMPLERS, TERMS, explain, render
+from ..render import LAYOUTS, OUTPUTS, PRECISIONS, SAMPLERS, TERMS, _native_args, explain, render
 from ..scene import BVH_PRESETS, Scene
 from ..scenefile import SceneFile, _dump, save_scene
 from ..texture import FILTERS, Texture
@@ -121,7 +121,6 @@ class ViewScene:
         self.casters = tuple(not isinstance(light, AmbientLight) for light in self.lights)
         self._filtered: dict[tuple[int, str | None], Material] = {}
         self._filter: str | None = None
-        self.lock = threading.Lock()
 
     def describe(self) -> dict:
         """What the page builds its controls from: the lights, the outputs and every setting's choices."""
@@ -150,8 +149,16 @@ class ViewScene:
         }
 
     def parse(self, values: dict) -> ViewRequest:
-        """A request for this scene (its number of lights) from query or JSON values."""
-        return options.parse(values, self.casters)
+        """A request for this scene from query or JSON values, refused now (with ``pt.render``'s
+        message) if ``pt.render`` would refuse it, so no step of a refinement renders first."""
+        request = options.parse(values, self.casters)
+        try:
+            _native_args(self.scene, request.camera(), request.spp, (request.output,), request.seed, request.max_depth,
+                         None, request.sampler, request.tolerance, request.precision, request.layout,
+                         request.light_cutoff)
+        except (TypeError, ValueError) as exc:
+            raise OptionError(str(exc)) from None
+        return request
 
     # -- on the render thread only --
 
