@@ -23,7 +23,9 @@ esac
 "$work/build/bin/python" - "$wheel" <<'PY'
 import sys, zipfile
 names = zipfile.ZipFile(sys.argv[1]).namelist()
-for want in ("phongtrace/_core.pyi", "phongtrace/py.typed", "phongtrace/data/spot.obj", "phongtrace/__init__.py"):
+for want in ("phongtrace/_core.pyi", "phongtrace/py.typed", "phongtrace/data/spot.obj", "phongtrace/__init__.py",
+             "phongtrace/viewer/static/index.html", "phongtrace/viewer/static/viewer.js",
+             "phongtrace/viewer/static/viewer.css"):
     assert want in names, f"{want} missing from the wheel"
 assert any(n.startswith("phongtrace/_core.") and n.endswith(".so") for n in names), "no native module"
 PY

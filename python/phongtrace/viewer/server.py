@@ -13,7 +13,8 @@ Routes (each needs ``?token=...``, else 403):
   the settings' choices); the page sends ``{"type": "view", "id": n, "moving": bool,
   "preview": scale, "params": {...options}}``; each rendered step comes back as a text message
   ``{"type": "frame", "id", "spp", "final", "stats", "explain", ...}`` followed by a binary one,
-  the image. Bad messages get ``{"type": "error", "id", "message"}`` and the socket stays open.
+  the image (``final``: the last step of a still view). Bad messages get ``{"type": "error",
+  "id", "message"}`` and the socket stays open.
 
 Renders run one at a time on one thread (the renderer uses every core; the scene's lights and
 materials are set per request there); the event loop only parses, sends and stops renders.
@@ -234,12 +235,12 @@ class Viewer:
         except OptionError as exc:
             await ws.send_json({"type": "error", "id": ident, "message": str(exc)})
             return
-        latest.put((ident, [preview(view, scale)] if moving else refinement(view)))
+        latest.put((ident, moving, [preview(view, scale)] if moving else refinement(view)))
 
     async def _frames(self, ws: web.WebSocketResponse, latest: Latest) -> None:
         """Renders the newest request's steps and sends each, until a newer request comes."""
         while True:
-            (ident, steps), flight = await latest.take()
+            (ident, moving, steps), flight = await latest.take()
             for n, step in enumerate(steps):
                 self._flights.add(flight)
                 try:
@@ -262,7 +263,7 @@ class Viewer:
                     self._flights.discard(flight)
                 try:
                     await ws.send_json({
-                        "type": "frame", "id": ident, "spp": step.spp, "final": n == len(steps) - 1,
+                        "type": "frame", "id": ident, "spp": step.spp, "final": not moving and n == len(steps) - 1,
                         "width": step.width, "height": step.height, "output": step.output, "mime": shown.mime,
                         "stats": shown.stats, "explain": shown.explain, "encode_ms": shown.encode_ms,
                         "replaced": latest.replaced, "cancelled": latest.cancelled,
