@@ -344,6 +344,20 @@ def test_latest_keeps_only_the_newest_and_stops_the_one_in_flight():
     assert asyncio.run(run()) == ("a", True, "c", False, 1, False)
 
 
+def test_a_preview_in_flight_finishes_unless_a_still_view_comes():
+    async def run():
+        latest: Latest = Latest()
+        latest.put("moving 1", preview=True)
+        _, flight = await latest.take()
+        latest.put("moving 2", preview=True)
+        kept = not flight.is_set()
+        latest.put("still", preview=False)
+        return kept, flight.is_set(), await latest.take()
+
+    kept, stopped, (newest, _) = asyncio.run(run())
+    assert kept and stopped and newest == "still"
+
+
 def test_refinement_and_preview_steps():
     request = options.parse({"eye": "0,0,5", "target": "0,0,0", "fov": 40, "width": 640, "height": 360, "spp": 64,
                              "tolerance": 0.01}, (False,))
@@ -376,8 +390,8 @@ def test_every_output_is_shown():
     for name in names:
         request = shown_scene.parse({"eye": list(EYE), "target": list(TARGET), "fov": 35, "width": 64,
                                      "height": 36, "output": name})
-        shown = shown_scene.show(request, threading.Event())
-        assert Image.open(io.BytesIO(shown.image)).size == (64, 36), name
+        image, _ = session.encode_for_page(shown_scene.draw(request, threading.Event()))
+        assert Image.open(io.BytesIO(image)).size == (64, 36), name
 
 
 def test_view_has_the_issues_signature():

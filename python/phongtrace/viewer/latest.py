@@ -1,9 +1,12 @@
 """Newest-request-only: the one slot between a socket's messages and its renders.
 
-A request that arrives while another waits replaces it (no queue of stale frames), and each
+A request that arrives while another waits replaces it (no queue of stale frames), and an
 arrival tells the render in flight to stop: ``flight`` is a ``threading.Event`` the render's
 ``progress`` callback polls (about 20 times a second), raising :class:`Superseded` once it is set.
-Everything here runs on the event loop's thread except that poll.
+One exception: a preview (the camera moving) in flight is not stopped by the next preview. It is
+at most one event old, and stopping it would show nothing at all while events come faster than
+frames render; the newest preview waits and renders next. Everything here runs on the event
+loop's thread except that poll.
 """
 
 from __future__ import annotations
@@ -34,6 +37,8 @@ class Latest(Generic[T]):
 
     def __init__(self) -> None:
         self._pending: T | None = None
+        self._pending_preview = False
+        self._flying_preview = False
         self._ready = asyncio.Event()
         self._flight = threading.Event()
         #: Requests replaced before any render of them started.
@@ -41,12 +46,14 @@ class Latest(Generic[T]):
         #: Renders stopped in flight because a newer request came.
         self.cancelled = 0
 
-    def put(self, item: T) -> None:
-        """Makes ``item`` the newest request, dropping a waiting one and stopping the render in flight."""
+    def put(self, item: T, preview: bool = False) -> None:
+        """Makes ``item`` the newest request, dropping a waiting one and stopping the render in
+        flight (unless both it and ``item`` are previews)."""
         if self._pending is not None:
             self.replaced += 1
-        self._pending = item
-        self._flight.set()
+        self._pending, self._pending_preview = item, preview
+        if not (preview and self._flying_preview):
+            self._flight.set()
         self._ready.set()
 
     @property
@@ -60,6 +67,7 @@ class Latest(Generic[T]):
             self._ready.clear()
             await self._ready.wait()
         item, self._pending = self._pending, None
+        self._flying_preview = self._pending_preview
         self._flight = threading.Event()
         return item, self._flight
 

@@ -35,7 +35,7 @@ from aiohttp import WSMsgType, web
 
 from .latest import Latest, Superseded
 from .options import OptionError
-from .session import ViewScene, preview, refinement
+from .session import ViewScene, encode_for_page, preview, refinement
 
 #: The largest socket message accepted (a view message is about 600 bytes).
 MAX_MESSAGE = 64 * 1024
@@ -61,6 +61,7 @@ class Viewer:
         self.cancelled = 0
         self._files = {name: _static(name) for name in ("index.html", *_STATIC)}
         self._render_thread = ThreadPoolExecutor(max_workers=1, thread_name_prefix="phongtrace-view")
+        self._encode_thread = ThreadPoolExecutor(max_workers=1, thread_name_prefix="phongtrace-view-encode")
         self._flights: set[threading.Event] = set()
         self._loop: asyncio.AbstractEventLoop | None = None
         self._runner: web.AppRunner | None = None
@@ -108,6 +109,7 @@ class Viewer:
             self._loop.call_soon_threadsafe(self._loop.stop)
             self._thread.join()
         self._render_thread.shutdown(wait=True, cancel_futures=True)
+        self._encode_thread.shutdown(wait=True, cancel_futures=True)
 
     async def _open(self) -> None:
         app = web.Application(middlewares=[self._check_token], client_max_size=MAX_MESSAGE)
@@ -235,41 +237,52 @@ class Viewer:
         except OptionError as exc:
             await ws.send_json({"type": "error", "id": ident, "message": str(exc)})
             return
-        latest.put((ident, moving, [preview(view, scale)] if moving else refinement(view)))
+        latest.put((ident, moving, [preview(view, scale)] if moving else refinement(view)), preview=moving)
 
     async def _frames(self, ws: web.WebSocketResponse, latest: Latest) -> None:
-        """Renders the newest request's steps and sends each, until a newer request comes."""
-        while True:
-            (ident, moving, steps), flight = await latest.take()
-            for n, step in enumerate(steps):
-                self._flights.add(flight)
-                try:
-                    shown = await asyncio.get_running_loop().run_in_executor(
-                        self._render_thread, self.scene.show, step, flight)
-                except Superseded:
-                    latest.cancelled += 1
-                    self.cancelled += 1
-                    break
-                except asyncio.CancelledError:  # the client has gone: its render is told to stop
-                    flight.set()
-                    self.cancelled += 1
-                    raise
-                except (OptionError, RuntimeError) as exc:  # RuntimeError: the core's internal fault
-                    if isinstance(exc, RuntimeError):
-                        print(f"phongtrace view: internal error: {exc}", file=sys.stderr)
-                    await ws.send_json({"type": "error", "id": ident, "message": str(exc)})
-                    break
-                finally:
-                    self._flights.discard(flight)
-                try:
-                    await ws.send_json({
-                        "type": "frame", "id": ident, "spp": step.spp, "final": not moving and n == len(steps) - 1,
-                        "width": step.width, "height": step.height, "output": step.output, "mime": shown.mime,
-                        "stats": shown.stats, "explain": shown.explain, "encode_ms": shown.encode_ms,
-                        "replaced": latest.replaced, "cancelled": latest.cancelled,
-                    })
-                    await ws.send_bytes(shown.image)
-                except ConnectionResetError:  # the client went away between two messages
-                    return
-                if latest.waiting:
-                    break
+        """Renders the newest request's steps and sends each, until a newer request comes. A
+        step's image is encoded and sent while the next step (or request) renders."""
+        sending: asyncio.Task | None = None
+        try:
+            while True:
+                (ident, moving, steps), flight = await latest.take()
+                for n, step in enumerate(steps):
+                    self._flights.add(flight)
+                    try:
+                        drawn = await asyncio.get_running_loop().run_in_executor(
+                            self._render_thread, self.scene.draw, step, flight)
+                    except Superseded:
+                        latest.cancelled += 1
+                        self.cancelled += 1
+                        break
+                    except asyncio.CancelledError:  # the client has gone: its render is told to stop
+                        flight.set()
+                        self.cancelled += 1
+                        raise
+                    except (OptionError, RuntimeError) as exc:  # RuntimeError: the core's internal fault
+                        if isinstance(exc, RuntimeError):
+                            print(f"phongtrace view: internal error: {exc}", file=sys.stderr)
+                        await ws.send_json({"type": "error", "id": ident, "message": str(exc)})
+                        break
+                    finally:
+                        self._flights.discard(flight)
+                    if sending is not None:
+                        await sending  # frames go out in order, at most one behind the renders
+                    header = {"type": "frame", "id": ident, "spp": step.spp, "width": step.width,
+                              "height": step.height, "output": step.output, "mime": f"image/{step.format}",
+                              "final": not moving and n == len(steps) - 1, "stats": drawn.stats,
+                              "explain": drawn.explain, "replaced": latest.replaced, "cancelled": latest.cancelled}
+                    sending = asyncio.create_task(self._send(ws, drawn, header))
+                    if latest.waiting:
+                        break
+        except ConnectionResetError:  # the client went away between two messages
+            return
+        finally:
+            if sending is not None:
+                sending.cancel()
+
+    async def _send(self, ws: web.WebSocketResponse, drawn, header: dict) -> None:
+        image, header["encode_ms"] = await asyncio.get_running_loop().run_in_executor(
+            self._encode_thread, encode_for_page, drawn)
+        await ws.send_json(header)
+        await ws.send_bytes(image)

@@ -41,15 +41,13 @@ ORTHOGRAPHIC_FOV = 35.0
 
 
 @dataclass
-class Shown:
-    """One rendered step for the page: its image and what it cost."""
+class Drawn:
+    """One rendered step for the page: the frame, its stats and explain() rows."""
 
     request: ViewRequest
-    image: bytes
-    mime: str
+    frame: Frame
     stats: dict
     explain: list
-    encode_ms: float
 
 
 def refinement(request: ViewRequest) -> list[ViewRequest]:
@@ -63,6 +61,14 @@ def preview(request: ViewRequest, scale: float) -> ViewRequest:
     """The frame shown while the camera moves: ``scale`` of the size, one sample, JPEG."""
     width, height = max(1, round(request.width * scale)), max(1, round(request.height * scale))
     return dataclasses.replace(request.with_spp(1, None), width=width, height=height, format="jpeg")
+
+
+def encode_for_page(drawn: Drawn) -> tuple[bytes, float]:
+    """The image bytes of a drawn step (its output, in its format) and the milliseconds they took.
+    Reads only the frame, so it runs off the render thread, beside the next render."""
+    t0 = time.perf_counter()
+    image = encode(false_color(drawn.frame, drawn.request.output), drawn.request.format)
+    return image, 1e3 * (time.perf_counter() - t0)
 
 
 def _json_safe(value: object) -> object:
@@ -199,8 +205,8 @@ class ViewScene:
         except (TypeError, ValueError) as exc:
             raise OptionError(str(exc)) from None
 
-    def show(self, request: ViewRequest, flight: threading.Event) -> Shown:
-        """The request rendered, encoded for the page, with its explain() rows and stats."""
+    def draw(self, request: ViewRequest, flight: threading.Event) -> Drawn:
+        """The request rendered for the page, with its explain() rows and stats."""
         frame = self.render(request, flight)
         try:
             rows = explain(self.scene, request.camera(), request.spp, (request.output,), seed=request.seed,
@@ -208,11 +214,7 @@ class ViewScene:
                            light_cutoff=request.light_cutoff, frame=frame)
         except (TypeError, ValueError) as exc:  # explain has no f64 path: say why rather than fail the frame
             rows = [("explain", False, str(exc))]
-        t0 = time.perf_counter()
-        image = encode(false_color(frame, request.output), request.format)
-        encode_ms = 1e3 * (time.perf_counter() - t0)
-        return Shown(request, image, f"image/{request.format}", _json_safe(frame.stats), [list(r) for r in rows],
-                     encode_ms)
+        return Drawn(request, frame, _json_safe(frame.stats), [list(r) for r in rows])
 
     def png(self, request: ViewRequest, flight: threading.Event) -> tuple[bytes, dict]:
         """``GET /render``: the PNG ``frame.save`` writes for the colour (the false-colour image

@@ -1,7 +1,7 @@
 // phongtrace view: the page. It keeps the camera, turns pointer, wheel and touch input into
 // camera moves, and asks the server (over one WebSocket) for frames:
-// - while the camera moves, one preview request at a time (the next is sent as soon as the
-//   previous frame's header arrives, carrying the newest camera), so frames never queue;
+// - while the camera moves, at most one preview request per animation frame; the server keeps
+//   only the newest one waiting (the preview rendering finishes), so frames never queue;
 // - when it stops (250 ms without input) or a control changes, one still request, which the
 //   server refines (1, 4, 16... samples per pixel) and which stops anything in flight.
 // No build step and no dependencies: plain ES2017 in every current browser.
@@ -31,7 +31,7 @@
 
   const state = {
     hello: null, camera: null, start: null, socket: null,
-    nextId: 1, eventAt: new Map(), inflight: null, inflightAt: 0, dirty: false, firstEventAt: null,
+    nextId: 1, eventAt: new Map(), scheduled: false, firstEventAt: null,
     header: null, shown: [], frames: 0, stillTimer: null, turning: false, turnAt: 0,
   };
 
@@ -91,18 +91,17 @@
     const id = state.nextId++;
     state.eventAt.set(id, state.firstEventAt || performance.now());
     state.firstEventAt = null;
-    state.dirty = false;
-    if (moving) { state.inflight = id; state.inflightAt = performance.now(); } else { state.inflight = null; }
     ws.send(JSON.stringify({ type: "view", id, moving, preview: Number($("preview").value), params: params() }));
   }
-  // A camera event: send a preview now if none is in flight (else when its frame comes), and
-  // the still view once input stops.
+  // A camera event: a preview at the next animation frame (events in between join it), and the
+  // still view once input stops. The event's time is kept for the panel's "event to image".
   function moved() {
     if (state.firstEventAt === null) state.firstEventAt = performance.now();
-    state.dirty = true;
     showCamera();
-    const stale = state.inflight !== null && performance.now() - state.inflightAt > 2000;
-    if (state.inflight === null || stale) send(true);
+    if (!state.scheduled) {
+      state.scheduled = true;
+      requestAnimationFrame(() => { state.scheduled = false; if (state.firstEventAt !== null) send(true); });
+    }
     clearTimeout(state.stillTimer);
     if (!state.turning) state.stillTimer = setTimeout(still, STILL_AFTER_MS);
   }
@@ -173,17 +172,25 @@
   // --- frames from the server ---
   function onHeader(header) {
     state.header = header;
-    if (header.id === state.inflight) {
-      state.inflight = null;
-      if (state.dirty) send(true);  // the newest camera, as soon as the server is free
-    }
   }
-  // Images are drawn in the order they came (decoding one may take longer than the next).
-  let drawing = Promise.resolve();
+  // One image is decoded and drawn at a time; of those that come meanwhile only the newest is
+  // kept (on a busy machine the page would otherwise fall behind the server).
+  let nextImage = null, drawingNow = false;
   function onImage(data) {
     const header = state.header;
     state.header = null;
-    if (header) drawing = drawing.then(() => draw(header, data));
+    if (!header) return;
+    nextImage = { header, data };
+    if (!drawingNow) drawNewest();
+  }
+  async function drawNewest() {
+    drawingNow = true;
+    while (nextImage) {
+      const { header, data } = nextImage;
+      nextImage = null;
+      await draw(header, data);
+    }
+    drawingNow = false;
   }
   async function draw(header, data) {
     const bitmap = await createImageBitmap(new Blob([data], { type: header.mime }));
@@ -313,7 +320,6 @@
       else if (message.type === "frame") onHeader(message);
       else if (message.type === "error") {
         $("error").textContent = message.message;
-        if (message.id === state.inflight) state.inflight = null;
       }
     };
   }
