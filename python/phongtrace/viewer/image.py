@@ -5,8 +5,9 @@ The colour's codes come from a table over the bits of the float32 values: for va
 the bit patterns are ordered as the values, and the code is a non-decreasing function of them, so
 the table stores the code at the start of each bucket of 2^13 patterns and the one pattern in
 the bucket where the code steps up (no bucket holds two steps; ``_table`` checks). 640x360 takes
-4 ms this way against 21 ms for ``to_srgb8`` (numpy's float32 pow), the difference between 15
-and 20 frames per second in the viewer.
+5 ms this way against 21 ms for ``to_srgb8`` (numpy's float32 pow), on a 50 ms frame. The codes
+equal ``to_srgb8``'s for every float32 in [0, 1] (checked exhaustively once; a test checks the
+values around each step).
 """
 
 from __future__ import annotations
