@@ -43,9 +43,8 @@ def main() -> int:
     from selenium.webdriver.chrome.service import Service
     from selenium.webdriver.support.ui import Select, WebDriverWait
 
-    env = {**os.environ, "PYTHONPATH": str(ROOT / "python") + os.pathsep + os.environ.get("PYTHONPATH", "")}
     server = subprocess.Popen([sys.executable, "-m", "phongtrace", "view", "--no-browser"], stdout=subprocess.PIPE,
-                              text=True, env=env)
+                              text=True)
     url = server.stdout.readline().strip()
     options = webdriver.ChromeOptions()
     options.binary_location = "/usr/bin/chromium"

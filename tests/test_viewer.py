@@ -9,7 +9,6 @@ import dataclasses
 import inspect
 import io
 import json
-import os
 import signal
 import subprocess
 import sys
@@ -402,10 +401,10 @@ def test_view_has_the_issues_signature():
 
 
 def test_the_command_prints_the_url_first_and_stops_on_ctrl_c():
-    env = {**os.environ, "PYTHONPATH": str(ROOT / "python")}
+    # The installed package, as a user runs it (the source tree has no built core after `pip install .`).
     process = subprocess.Popen([sys.executable, "-m", "phongtrace", "view", str(ROOT / "examples" / "boxes.json"),
                                 "--no-browser", "--port", "0"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                               text=True, env=env)
+                               text=True)
     try:
         url = process.stdout.readline().strip()
         assert url.startswith("http://127.0.0.1:") and "/?token=" in url
