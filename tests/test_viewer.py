@@ -379,7 +379,18 @@ def test_srgb8_is_to_srgb8():
     x = x[: len(x) // 3 * 3].reshape(-1, 1, 3)
     frame = pt.Frame({"stats": {}, "color": x})
     assert np.array_equal(image.srgb8(x), frame.to_srgb8())
+    assert np.array_equal(image.srgb8_numpy(x), frame.to_srgb8())
     assert len(steps) == 255
+    # The core's lookup on an image's shape and on a strided view (copied first).
+    picture = x[: 360 * 400].reshape(360, 400, 3)
+    assert np.array_equal(image.srgb8(picture), pt.Frame({"stats": {}, "color": picture}).to_srgb8())
+    assert np.array_equal(image.srgb8(picture[::2, ::3]), image.srgb8_numpy(picture[::2, ::3]))
+
+
+def test_the_cores_table_lookup_refuses_a_short_table():
+    first, step = image._table()
+    with pytest.raises(ValueError, match="first"):
+        pt._core.codes_by_table(np.zeros((1, 1, 3), np.float32), first[:100], step[:100], image._SHIFT)
 
 
 def test_every_output_is_shown():

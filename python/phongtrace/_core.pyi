@@ -246,6 +246,16 @@ def camera_frame(
     """A camera's intrinsics ``(fx, fy, cx, cy)`` (None when orthographic) and its OpenCV axes
     ``(right, down, forward)`` in world space, as the core computes them."""
 
+def codes_by_table(
+    linear: npt.NDArray[np.float32],
+    first: npt.NDArray[np.uint8],
+    step: npt.NDArray[np.uint32],
+    shift: int,
+) -> npt.NDArray[np.uint8]:
+    """``(H, W, C)`` float32 linear values as 8-bit codes through a table over their float bits:
+    per bucket of ``2**shift`` bit patterns its first code and the pattern where the code steps
+    up (``phongtrace.viewer.image`` builds it). Releases the GIL."""
+
 def brdf(
     material: _Material,
     w_in: npt.NDArray[np.float64],

@@ -21,8 +21,10 @@ mod scene;
 mod texture;
 
 use glam::Vec3A;
-use numpy::ndarray::Array2;
-use numpy::{IntoPyArray, PyArray2, PyReadonlyArray2};
+use numpy::ndarray::{Array2, Array3};
+use numpy::{
+    IntoPyArray, PyArray2, PyArray3, PyReadonlyArray1, PyReadonlyArray2, PyReadonlyArray3,
+};
 use pyo3::prelude::*;
 
 use crate::error::Error;
@@ -77,6 +79,45 @@ fn camera_frame(camera: convert::CameraArg) -> PyResult<(Option<[f64; 4]>, [[f64
     Ok((spec.intrinsics()?, axes))
 }
 
+/// `(H, W, C)` float32 linear values as 8-bit codes through a table over their float bits
+/// (`render::film::codes_by_table`): `first` code and `step` pattern per bucket of `2^shift`
+/// patterns, as `phongtrace.viewer.image` builds them. The GIL is released meanwhile.
+#[pyfunction]
+fn codes_by_table<'py>(
+    py: Python<'py>,
+    linear: PyReadonlyArray3<'py, f32>,
+    first: PyReadonlyArray1<'py, u8>,
+    step: PyReadonlyArray1<'py, u32>,
+    shift: u32,
+) -> PyResult<Bound<'py, PyArray3<u8>>> {
+    let (first, step) = (first.as_slice()?, step.as_slice()?);
+    if shift > 31 || first.len() != step.len() || first.len() <= (0x3f80_0000u32 >> shift) as usize
+    {
+        return Err(Error::value(
+            "first",
+            format!(
+                "the table must have one entry per bucket up to 1.0's, got {} and {} for shift {shift}",
+                first.len(),
+                step.len()
+            ),
+        )
+        .into());
+    }
+    let view = linear.as_array();
+    let shape = view.dim();
+    let values: std::borrow::Cow<[f32]> = match view.as_slice() {
+        Some(s) => s.into(),
+        None => view.iter().copied().collect::<Vec<_>>().into(),
+    };
+    let mut out = vec![0u8; values.len()];
+    py.detach(|| {
+        crate::render::film::codes_by_table(&values, (first, step, shift), &mut out);
+    });
+    let array = Array3::from_shape_vec(shape, out)
+        .map_err(|e| Error::internal("codes_by_table", e.to_string()))?;
+    Ok(array.into_pyarray(py))
+}
+
 /// The native core of phongtrace.
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
@@ -87,6 +128,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(mesh::load_obj, m)?)?;
     m.add_function(wrap_pyfunction!(brdf, m)?)?;
     m.add_function(wrap_pyfunction!(camera_frame, m)?)?;
+    m.add_function(wrap_pyfunction!(codes_by_table, m)?)?;
     m.add("MAX_SPP", crate::render::plan::MAX_SPP)?;
     m.add("OUTPUTS", crate::render::plan::Outputs::NAMES.to_vec())?;
     m.add("MAX_DEPTH", crate::render::plan::MAX_DEPTH)?;

@@ -181,3 +181,28 @@ impl Frame {
             .collect()
     }
 }
+
+/// 8-bit codes of linear values through a table over their float bits (how the viewer makes a
+/// frame's colour 8-bit, `phongtrace/viewer/image.py`, which builds the table): a value is
+/// clamped to [0, 1] by its bits (NaN and negative values, whose patterns lie above +inf's, to
+/// 0), its bucket is `bits >> shift`, and its code is the bucket's `first` code, plus one from
+/// the bucket's `step` pattern on. A table shorter than `1.0`'s bucket is the caller's error.
+pub fn codes_by_table(linear: &[f32], (first, step, shift): (&[u8], &[u32], u32), out: &mut [u8]) {
+    const ONE: u32 = 0x3f80_0000;
+    const INFINITY: u32 = 0x7f80_0000;
+    debug_assert!(first.len() > (ONE >> shift) as usize && step.len() == first.len());
+    let code = |v: f32| {
+        let bits = v.to_bits();
+        let clamped = if bits > INFINITY { 0 } else { bits.min(ONE) };
+        let bucket = (clamped >> shift) as usize;
+        first[bucket] + u8::from(clamped >= step[bucket])
+    };
+    const CHUNK: usize = 1 << 15;
+    out.par_chunks_mut(CHUNK)
+        .zip(linear.par_chunks(CHUNK))
+        .for_each(|(out, linear)| {
+            for (o, &v) in out.iter_mut().zip(linear) {
+                *o = code(v);
+            }
+        });
+}

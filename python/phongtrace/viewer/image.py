@@ -4,10 +4,11 @@ gives, from a lookup table) or of any other output in false colour, and their PN
 The colour's codes come from a table over the bits of the float32 values: for values in [0, 1]
 the bit patterns are ordered as the values, and the code is a non-decreasing function of them, so
 the table stores the code at the start of each bucket of 2^13 patterns and the one pattern in
-the bucket where the code steps up (no bucket holds two steps; ``_table`` checks). 640x360 takes
-5 ms this way against 21 ms for ``to_srgb8`` (numpy's float32 pow), on a 50 ms frame. The codes
-equal ``to_srgb8``'s for every float32 in [0, 1] (checked exhaustively once; a test checks the
-values around each step).
+the bucket where the code steps up (no bucket holds two steps; ``_table`` checks). The core looks
+the codes up (``_core.codes_by_table``, in parallel): 1.1 ms at 640x360, against 7.1 ms for the
+same lookup in NumPy (:func:`srgb8_numpy`) and 21 ms for ``to_srgb8`` (numpy's float32 pow). The
+codes equal ``to_srgb8``'s for every float32 in [0, 1] (checked exhaustively once; a test checks
+the values around each step).
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ from functools import lru_cache
 
 import numpy as np
 
+from .. import _core
 from ..frame import Frame, _srgb_encode
 
 _ONE = 0x3F800000  # the bits of float32 1.0
@@ -54,7 +56,17 @@ def _table() -> tuple[np.ndarray, np.ndarray]:
 
 def srgb8(linear: np.ndarray) -> np.ndarray:
     """The (H, W, 3) uint8 codes ``Frame.to_srgb8`` gives for float32 linear values: clamped to
-    [0, 1] (NaN as 0), sRGB-encoded, rounded."""
+    [0, 1] (NaN as 0), sRGB-encoded, rounded; the table's lookup runs in the core, in parallel
+    (:func:`srgb8_numpy` is the same lookup in NumPy)."""
+    first, step = _table()
+    linear = np.ascontiguousarray(linear, dtype=np.float32)
+    if linear.ndim != 3:
+        return srgb8_numpy(linear)
+    return _core.codes_by_table(linear, first, step, _SHIFT)
+
+
+def srgb8_numpy(linear: np.ndarray) -> np.ndarray:
+    """:func:`srgb8` in NumPy."""
     first, step = _table()
     bits = np.ascontiguousarray(linear, dtype=np.float32).view(np.uint32)
     # NaNs and negative values (sign bit set) have patterns above +inf's; they clamp to 0.

@@ -12,7 +12,7 @@ Routes (each needs ``?token=...``, else 403):
 - ``/ws`` the socket. The server first sends ``{"type": "hello", ...}`` (lights, outputs and
   the settings' choices); the page sends ``{"type": "view", "id": n, "moving": bool,
   "preview": scale, "params": {...options}}``; each rendered step comes back as a text message
-  ``{"type": "frame", "id", "spp", "final", "stats", "explain", ...}`` followed by a binary one,
+  ``{"type": "frame", "id", "spp", "moving", "final", "stats", "explain", ...}`` followed by a binary one,
   the image (``final``: the last step of a still view). Bad messages get ``{"type": "error",
   "id", "message"}`` and the socket stays open.
 
@@ -270,7 +270,7 @@ class Viewer:
                         await sending  # frames go out in order, at most one behind the renders
                     header = {"type": "frame", "id": ident, "spp": step.spp, "width": step.width,
                               "height": step.height, "output": step.output, "mime": f"image/{step.format}",
-                              "final": not moving and n == len(steps) - 1, "stats": drawn.stats,
+                              "moving": moving, "final": not moving and n == len(steps) - 1, "stats": drawn.stats,
                               "explain": drawn.explain, "replaced": latest.replaced, "cancelled": latest.cancelled}
                     sending = asyncio.create_task(self._send(ws, drawn, header))
                     if latest.waiting:

@@ -12,6 +12,8 @@
   const canvas = $("frame");
   const context = canvas.getContext("2d");
   const STILL_AFTER_MS = 250;
+  // How often at most the cost panel follows the frames of a moving camera.
+  const PANEL_MS = 250;
   const ORBIT_RAD_PER_PX = 0.008;
   const TURN_RAD_PER_S = 0.5;
 
@@ -95,9 +97,10 @@
   }
   // A camera event: a preview at the next animation frame (events in between join it), and the
   // still view once input stops. The event's time is kept for the panel's "event to image".
+  // The camera's text is updated when a frame is drawn, not per event: each change of the page
+  // repaints it, which a browser without a GPU does on the CPU the renderer needs.
   function moved() {
     if (state.firstEventAt === null) state.firstEventAt = performance.now();
-    showCamera();
     if (!state.scheduled) {
       state.scheduled = true;
       requestAnimationFrame(() => { state.scheduled = false; if (state.firstEventAt !== null) send(true); });
@@ -107,6 +110,7 @@
   }
   function still() {
     clearTimeout(state.stillTimer);
+    showCamera();
     if (state.firstEventAt === null) state.firstEventAt = performance.now();
     send(false);
   }
@@ -207,40 +211,56 @@
     const fps = state.shown.length > 1 && span > 0 ? (state.shown.length - 1) * 1000 / span : 0;
     const sentAt = state.eventAt.get(header.id);
     for (const id of state.eventAt.keys()) if (id <= header.id) state.eventAt.delete(id);
-    showCost(header, fps, sentAt === undefined ? null : now - sentAt);
+    $("frame").dataset.frames = String(state.frames);
+    $("frame").dataset.final = String(header.final);
+    // While the camera moves the panel follows at most every PANEL_MS (each repaint costs the
+    // renderer CPU on a machine without a GPU); a still view's frames always update it.
+    if (header.final || !header.moving || now - panelAt >= PANEL_MS) {
+      panelAt = now;
+      showCost(header, fps, sentAt === undefined ? null : now - sentAt);
+      showCamera();
+    }
   }
+  let panelAt = -Infinity;
 
   // --- the panel ---
   const ms = (s) => (s === null || s === undefined ? "" : (1000 * s).toFixed(1) + " ms");
   const count = (n) => (n === null || n === undefined ? "" : Number(n).toLocaleString("en-US"));
+  // Text is set only where it changed, and the explain() table rebuilt only when its rows
+  // change: the panel is redrawn on every frame, and in a browser without a GPU its layout
+  // and paint take CPU time from the renderer on the same cores.
+  const put = (id, text) => { const e = $(id); if (e.textContent !== text) e.textContent = text; };
+  let explained = "";
   function showCost(h, fps, latency) {
     const s = h.stats;
-    $("frame-info").textContent = `${h.width}x${h.height}, spp ${h.spp}${h.final ? "" : " (refining)"}`;
-    $("fps").textContent = fps ? fps.toFixed(1) : "";
-    $("latency").textContent = latency === null ? "" : latency.toFixed(1) + " ms";
-    $("render_ms").textContent = ms(s.render_s);
-    $("build_ms").textContent = ms(s.build_s);
-    $("trace_ms").textContent = ms(s.trace_s);
-    $("shade_ms").textContent = ms(s.shade_s);
-    $("encode_ms").textContent = h.encode_ms.toFixed(1) + " ms";
-    for (const k of ["camera_rays", "shadow_rays", "reflection_rays", "samples"]) $(k).textContent = count(s[k]);
-    $("lights_per_tile").textContent = s.lights_per_tile === undefined ? "" : Number(s.lights_per_tile).toFixed(2);
-    $("cutoff_bound").textContent = s.cutoff_bound === undefined ? "" : Number(s.cutoff_bound).toPrecision(3);
-    $("frames").textContent = String(state.frames);
-    $("cancelled").textContent = String(h.cancelled);
-    $("frame").dataset.frames = String(state.frames);
-    $("frame").dataset.final = String(h.final);
-    const table = $("explain");
-    table.textContent = "";
-    for (const [effect, on, why] of h.explain) {
-      const row = table.insertRow();
-      row.insertCell().textContent = effect;
-      const cell = row.insertCell();
-      cell.textContent = on ? "on" : "off";
-      cell.className = on ? "on" : "off";
-      row.insertCell().textContent = why;
+    put("frame-info", `${h.width}x${h.height}, spp ${h.spp}${h.final ? "" : " (refining)"}`);
+    put("fps", fps ? fps.toFixed(1) : "");
+    put("latency", latency === null ? "" : latency.toFixed(1) + " ms");
+    put("render_ms", ms(s.render_s));
+    put("build_ms", ms(s.build_s));
+    put("trace_ms", ms(s.trace_s));
+    put("shade_ms", ms(s.shade_s));
+    put("encode_ms", h.encode_ms.toFixed(1) + " ms");
+    for (const k of ["camera_rays", "shadow_rays", "reflection_rays", "samples"]) put(k, count(s[k]));
+    put("lights_per_tile", s.lights_per_tile === undefined ? "" : Number(s.lights_per_tile).toFixed(2));
+    put("cutoff_bound", s.cutoff_bound === undefined ? "" : Number(s.cutoff_bound).toPrecision(3));
+    put("frames", String(state.frames));
+    put("cancelled", String(h.cancelled));
+    const rows = JSON.stringify(h.explain);
+    if (rows !== explained) {
+      explained = rows;
+      const table = $("explain");
+      table.textContent = "";
+      for (const [effect, on, why] of h.explain) {
+        const row = table.insertRow();
+        row.insertCell().textContent = effect;
+        const cell = row.insertCell();
+        cell.textContent = on ? "on" : "off";
+        cell.className = on ? "on" : "off";
+        row.insertCell().textContent = why;
+      }
     }
-    $("error").textContent = "";
+    put("error", "");
   }
   function showCamera() {
     const c = state.camera, f = (v) => v.map((x) => x.toPrecision(4)).join(", ");
