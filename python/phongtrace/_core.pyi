@@ -14,7 +14,8 @@ from typing import Any, Protocol, TypedDict, final
 import numpy as np
 import numpy.typing as npt
 
-__all__ = ["MAX_DEPTH", "MAX_SPP", "OUTPUTS", "Image", "Mesh", "Scene", "Texture", "brdf", "camera_frame", "load_obj"]
+__all__ = ["MAX_DEPTH", "MAX_SPP", "OUTPUTS", "Image", "Mesh", "Scene", "Texture", "brdf", "camera_frame",
+           "codes_by_table", "load_obj"]
 
 _Rgb = tuple[float, float, float]
 
