@@ -33,7 +33,7 @@
 
   const state = {
     hello: null, camera: null, start: null, socket: null,
-    nextId: 1, eventAt: new Map(), scheduled: false, firstEventAt: null,
+    nextId: 1, drawnId: 0, eventAt: new Map(), scheduled: false, firstEventAt: null,
     header: null, shown: [], frames: 0, stillTimer: null, turning: false, turnAt: 0,
   };
 
@@ -103,10 +103,19 @@
     if (state.firstEventAt === null) state.firstEventAt = performance.now();
     if (!state.scheduled) {
       state.scheduled = true;
-      requestAnimationFrame(() => { state.scheduled = false; if (state.firstEventAt !== null) send(true); });
+      requestAnimationFrame(() => { state.scheduled = false; if (state.firstEventAt !== null) preview(); });
     }
     clearTimeout(state.stillTimer);
     if (!state.turning) state.stillTimer = setTimeout(still, STILL_AFTER_MS);
+  }
+  // A preview is sent while fewer than two are on their way (one rendering, one waiting): the
+  // server keeps only the newest anyway, and the events in between join the next one, sent when
+  // a frame arrives.
+  let deferred = false;
+  function preview() {
+    if (state.nextId - 1 - state.drawnId >= 2) { deferred = true; return; }
+    deferred = false;
+    send(true);
   }
   function still() {
     clearTimeout(state.stillTimer);
@@ -209,6 +218,8 @@
     while (state.shown.length > 2 && now - state.shown[0] > 1000) state.shown.shift();
     const span = state.shown[state.shown.length - 1] - state.shown[0];
     const fps = state.shown.length > 1 && span > 0 ? (state.shown.length - 1) * 1000 / span : 0;
+    state.drawnId = Math.max(state.drawnId, header.id);
+    if (deferred && state.firstEventAt !== null) preview();
     const sentAt = state.eventAt.get(header.id);
     for (const id of state.eventAt.keys()) if (id <= header.id) state.eventAt.delete(id);
     $("frame").dataset.frames = String(state.frames);
@@ -340,6 +351,11 @@
       else if (message.type === "frame") onHeader(message);
       else if (message.type === "error") {
         $("error").textContent = message.message;
+        // A refused request gets no frame: it is no longer on its way.
+        if (Number.isInteger(message.id)) {
+          state.drawnId = Math.max(state.drawnId, message.id);
+          if (deferred && state.firstEventAt !== null) preview();
+        }
       }
     };
   }
