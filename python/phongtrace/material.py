@@ -18,6 +18,23 @@ Coefficient = Union[RGB, Texture]
 #: The coefficients a texture may replace.
 TEXTURABLE = ("emissive", "ambient", "diffuse", "specular", "shininess")
 
+#: The diffuse lobes: ``kd (N.L)``, Oren-Nayar's rough surface, Gooch's cool-to-warm tones.
+DIFFUSE_MODELS = ("lambert", "oren_nayar", "gooch")
+#: The specular lobes: Blinn's ``(N.H)^ns``, Phong's ``(R.V)^ns``, the GGX microfacet lobe.
+SPECULAR_MODELS = ("blinn", "phong", "ggx")
+#: Each model parameter, the argument that selects its model, and that model.
+_PARAMETER_OF = {
+    "roughness": ("specular_model", "ggx"),
+    "sigma": ("diffuse_model", "oren_nayar"),
+    "b": ("diffuse_model", "gooch"),
+    "y": ("diffuse_model", "gooch"),
+    "alpha": ("diffuse_model", "gooch"),
+    "beta": ("diffuse_model", "gooch"),
+}
+#: A model parameter's value when its model is selected and the parameter is not given (Gooch's
+#: are the paper's).
+MODEL_DEFAULTS = {"roughness": 0.5, "sigma": 0.3, "b": 0.4, "y": 0.4, "alpha": 0.2, "beta": 0.6}
+
 #: Presets for :meth:`Material.preset`, as multiples of the colour passed in (``"white"`` = 1, 1, 1).
 #: ``kd + ks <= 1`` per channel for any colour in [0, 1], and ``ka = 0.1 * colour``.
 PRESETS: dict[str, dict[str, object]] = {
@@ -56,6 +73,23 @@ class Material:
     coefficient at a point is then the texture's value at the mesh's ``uvs`` there, times the
     texture's ``scale``. A mesh's vertex ``colors`` multiply ``diffuse``, textured or not. A
     textured material on a mesh without ``uvs`` reads its textures at uv (0, 0).
+
+    Lobes beyond the textbook model (each is compiled into the kernel only when a scene uses it):
+
+    - ``diffuse_model="oren_nayar"`` with ``sigma`` (radians, the slope deviation of the surface's
+      facets; default 0.3): ``kd (N.L) (A + B max(0, cos(phi_i - phi_r)) sin(a) tan(b))``
+      (Oren and Nayar 1994), ``A = 1 - 0.5 s^2/(s^2 + 0.33)``, ``B = 0.45 s^2/(s^2 + 0.09)``;
+      ``sigma=0`` is Lambert's.
+    - ``diffuse_model="gooch"`` with ``b``, ``y``, ``alpha``, ``beta`` (Gooch et al. 1998, named as
+      in the paper; defaults 0.4, 0.4, 0.2, 0.6): ``I [t k_warm + (1 - t) k_cool]`` with
+      ``k_cool = (0, 0, b) + alpha kd``, ``k_warm = (y, y, 0) + beta kd``, ``t = (1 + N.L)/2``. The
+      warm tone faces the light (the reading of Real-Time Rendering and most implementations),
+      and the term lights both sides of the surface; where a shadow ray is blocked, ``t = 0``.
+    - ``specular_model="ggx"`` with ``roughness`` (GGX ``alpha``, in (0, 1]; default 0.5):
+      ``F D G / (4 (N.L)(N.V))`` with the GGX (Trowbridge-Reitz) ``D``, the separable Smith
+      ``G = G1(L) G1(V)`` and Schlick's ``F`` with ``F0 = specular``; ``shininess`` is not read.
+
+    A model's parameters are an error with another model selected.
     """
 
     emissive: Coefficient = (0.0, 0.0, 0.0)
@@ -65,6 +99,13 @@ class Material:
     shininess: float | Texture = 32.0
     specular_model: str = "blinn"
     reflectivity: RGB = (0.0, 0.0, 0.0)
+    diffuse_model: str = "lambert"
+    roughness: float | None = None
+    sigma: float | None = None
+    b: float | None = None
+    y: float | None = None
+    alpha: float | None = None
+    beta: float | None = None
 
     def __init__(
         self,
@@ -75,6 +116,13 @@ class Material:
         shininess: object = 32.0,
         specular_model: str = "blinn",
         reflectivity: object = 0.0,
+        diffuse_model: str = "lambert",
+        roughness: object = None,
+        sigma: object = None,
+        b: object = None,
+        y: object = None,
+        alpha: object = None,
+        beta: object = None,
     ) -> None:
         set_ = object.__setattr__
         set_(self, "emissive", _coefficient("emissive", emissive))
@@ -93,9 +141,30 @@ class Material:
             set_(self, "shininess", ns)
         if not isinstance(specular_model, str):
             raise TypeError(f"specular_model must be a str, got {type(specular_model).__name__}")
-        if specular_model not in ("blinn", "phong"):
-            raise ValueError(f'specular_model must be "blinn" or "phong", got {specular_model!r}')
+        if specular_model not in SPECULAR_MODELS:
+            raise ValueError(f'specular_model must be "blinn", "phong" or "ggx", got {specular_model!r}')
         set_(self, "specular_model", specular_model)
+        if not isinstance(diffuse_model, str):
+            raise TypeError(f"diffuse_model must be a str, got {type(diffuse_model).__name__}")
+        if diffuse_model not in DIFFUSE_MODELS:
+            raise ValueError(f'diffuse_model must be "lambert", "oren_nayar" or "gooch", got {diffuse_model!r}')
+        set_(self, "diffuse_model", diffuse_model)
+        given = {"roughness": roughness, "sigma": sigma, "b": b, "y": y, "alpha": alpha, "beta": beta}
+        for name, value in given.items():
+            model_key, model = _PARAMETER_OF[name]
+            selected = specular_model if model_key == "specular_model" else diffuse_model
+            if value is None:
+                set_(self, name, MODEL_DEFAULTS[name] if selected == model else None)
+                continue
+            if selected != model:
+                raise ValueError(f'{name} is a parameter of {model_key}="{model}", but the material has '
+                                 f'{model_key}="{selected}" (got {name}={value!r})')
+            v = number(name, value)
+            if name == "roughness" and not 0 < v <= 1:
+                raise ValueError(f"roughness must be in (0, 1] (GGX alpha), got {v}")
+            if v < 0:
+                raise ValueError(f"{name} must be >= 0, got {v}")
+            set_(self, name, v)
         kr = rgb("reflectivity", reflectivity)
         if max(kr) > 1:
             raise ValueError(f"reflectivity must be in [0, 1], got {kr}")
@@ -155,9 +224,12 @@ def brdf(material: Material, w_in: object, w_out: object, normal: object = (0.0,
 
     ``w_in`` points from the surface toward the light, ``w_out`` toward the viewer (both are
     normalised here); shapes ``(..., 3)`` broadcast together with ``normal``. Returns RGB of shape
-    ``(..., 3)``: ``[kd (N.L) + ks spec^ns] / (N.L)``, so ``f_r * (N.L) * I`` is exactly what the
-    renderer adds for a light of intensity ``I``; zero where either direction is on or below the
-    surface. There is no ``1/pi`` normalisation: this is the textbook local model.
+    ``(..., 3)``: the diffuse lobe plus the specular lobe of the material's models, divided by
+    ``N.L`` (Blinn-Phong: ``[kd (N.L) + ks spec^ns] / (N.L)``; GGX: ``F D G / (4 (N.L)(N.V))``), so
+    ``f_r * (N.L) * I`` is exactly what the renderer adds for a light of intensity ``I``; zero where
+    either direction is on or below the surface. There is no ``1/pi`` in the Lambert and
+    Blinn-Phong lobes: this is the textbook local model (GGX's ``D`` has its own ``1/pi``). Gooch's
+    tones also light ``N.L <= 0``, which no BRDF times ``N.L`` can say: there this returns 0 too.
     """
     if not isinstance(material, Material):
         raise TypeError(f"material must be a Material, got {type(material).__name__}")

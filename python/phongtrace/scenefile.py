@@ -551,7 +551,8 @@ def _camera_entry(camera: Camera) -> dict:
 
 
 def _material_entry(material: Material, where: str, folder: Path) -> dict:
-    values = {k: getattr(material, k) for k in _MATERIAL_KEYS}
+    # A model parameter is None unless its model is selected: such keys are left out.
+    values = {k: getattr(material, k) for k in _MATERIAL_KEYS if getattr(material, k) is not None}
     return {k: _texture_entry(v, f"{where}: {k}", folder) if isinstance(v, Texture) else list(v) if isinstance(v, tuple)
             else v for k, v in values.items()}
 

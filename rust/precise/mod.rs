@@ -185,6 +185,7 @@ fn reach(light: &LightF64, point: V3<f64>) -> Option<(Reach<V3<f64>>, bool)> {
             Reach {
                 to_light: to_light.into(),
                 intensity: intensity.into(),
+                falloff: 1.0,
                 distance: f64::INFINITY,
                 valid: true,
             },
@@ -213,6 +214,7 @@ fn reach(light: &LightF64, point: V3<f64>) -> Option<(Reach<V3<f64>>, bool)> {
                 Reach {
                     to_light,
                     intensity,
+                    falloff: f,
                     distance: r,
                     valid,
                 },
@@ -321,6 +323,8 @@ impl Shader<'_> {
             shininess: m.shininess,
             phong: u32::from(m.phong),
             glossy: u32::from(m.specular.max_element() > 0.0),
+            lobes: None,
+            paired: None,
         };
         let mut color = model::base(m.emissive.into(), m.ambient.into(), self.ambient);
         let mut shadows = Shadows {

@@ -13,10 +13,14 @@ use pyo3::prelude::*;
 use crate::accel::bvh::BuildQuality;
 use crate::error::{Error, Result};
 use crate::python::texture::PyTexture;
-use crate::render::plan::{Options, Outputs};
+use crate::render::plan::{Options, Outputs, Spectral};
 use crate::render::sample::Sampler;
 use crate::scene::camera::{Orientation, Projection};
-use crate::scene::material::{Maps, Material, SpecularModel};
+use std::sync::Arc;
+
+use glam::Vec3A;
+
+use crate::scene::material::{DiffuseModel, Maps, Material, SpecularModel};
 use crate::scene::place::{CameraSpec, LightKind, LightSpec, MaterialSpec, RenderSpec};
 use crate::scene::texture::Texture;
 
@@ -119,6 +123,20 @@ pub(crate) struct MaterialArg {
     shininess: ScalarArg,
     specular_model: String,
     reflectivity: Rgb,
+    #[pyo3(default)]
+    diffuse_model: Option<String>,
+    #[pyo3(default)]
+    roughness: Option<f64>,
+    #[pyo3(default)]
+    sigma: Option<f64>,
+    #[pyo3(default)]
+    b: Option<f64>,
+    #[pyo3(default)]
+    y: Option<f64>,
+    #[pyo3(default)]
+    alpha: Option<f64>,
+    #[pyo3(default)]
+    beta: Option<f64>,
 }
 
 /// A render's arguments, as the dict `phongtrace.render` validated and built (one key each).
@@ -140,6 +158,10 @@ pub(crate) struct RenderArgs {
     precision: String,
     layout: String,
     light_cutoff: f64,
+    /// A spectral render's colours: the pairs `(M, L, 6)` and the lights' colours `(L, 3)`,
+    /// flattened (`None`: RGB).
+    #[pyo3(default)]
+    spectral: Option<(Vec<f32>, Vec<f32>)>,
 }
 
 /// A render request in core terms.
@@ -240,13 +262,27 @@ impl TryFrom<MaterialArg> for MaterialSpec {
         let model = match m.specular_model.as_str() {
             "blinn" => SpecularModel::Blinn,
             "phong" => SpecularModel::Phong,
+            "ggx" => SpecularModel::Ggx,
             other => {
                 return Err(Error::value(
                     "specular_model",
-                    format!("must be \"blinn\" or \"phong\", got {other:?}"),
+                    format!("must be \"blinn\", \"phong\" or \"ggx\", got {other:?}"),
                 ))
             }
         };
+        let diffuse_model = match m.diffuse_model.as_deref().unwrap_or("lambert") {
+            "lambert" => DiffuseModel::Lambert,
+            "oren_nayar" => DiffuseModel::OrenNayar,
+            "gooch" => DiffuseModel::Gooch,
+            other => {
+                return Err(Error::value(
+                    "diffuse_model",
+                    format!("must be \"lambert\", \"oren_nayar\" or \"gooch\", got {other:?}"),
+                ))
+            }
+        };
+        let defaults = MaterialSpec::default();
+        let g = defaults.gooch;
         let (emissive, emissive_map) = m.emissive.split();
         let (ambient, ambient_map) = m.ambient.split();
         let (diffuse, diffuse_map) = m.diffuse.split();
@@ -274,6 +310,15 @@ impl TryFrom<MaterialArg> for MaterialSpec {
             shininess,
             model,
             reflectivity: m.reflectivity,
+            diffuse_model,
+            roughness: m.roughness.unwrap_or(defaults.roughness),
+            sigma: m.sigma.unwrap_or(defaults.sigma),
+            gooch: [
+                m.b.unwrap_or(g[0]),
+                m.y.unwrap_or(g[1]),
+                m.alpha.unwrap_or(g[2]),
+                m.beta.unwrap_or(g[3]),
+            ],
             maps: Maps {
                 emissive: emissive_map,
                 ambient: ambient_map,
@@ -291,7 +336,19 @@ impl From<&Material> for MaterialArg {
         let model = match s.model {
             SpecularModel::Blinn => "blinn",
             SpecularModel::Phong => "phong",
+            SpecularModel::Ggx => "ggx",
         };
+        let ggx = s.model == SpecularModel::Ggx;
+        let (oren, gooch) = (
+            s.diffuse_model == DiffuseModel::OrenNayar,
+            s.diffuse_model == DiffuseModel::Gooch,
+        );
+        let diffuse_model = match s.diffuse_model {
+            DiffuseModel::Lambert => "lambert",
+            DiffuseModel::OrenNayar => "oren_nayar",
+            DiffuseModel::Gooch => "gooch",
+        };
+        let tone = |i: usize| gooch.then_some(s.gooch[i]);
         MaterialArg {
             emissive: RgbArg::Value(s.emissive),
             ambient: RgbArg::Value(s.ambient),
@@ -300,8 +357,36 @@ impl From<&Material> for MaterialArg {
             shininess: ScalarArg::Value(s.shininess),
             specular_model: model.to_string(),
             reflectivity: s.reflectivity,
+            diffuse_model: Some(diffuse_model.to_string()),
+            roughness: ggx.then_some(s.roughness),
+            sigma: oren.then_some(s.sigma),
+            b: tone(0),
+            y: tone(1),
+            alpha: tone(2),
+            beta: tone(3),
         }
     }
+}
+
+/// The spectral table of `materials` rows from its flattened pairs and colours.
+fn spectral(pairs: &[f32], colors: &[f32], materials: usize) -> Result<Arc<Spectral>> {
+    let lights = colors.len() / 3;
+    if colors.len() % 3 != 0 || pairs.len() != materials * lights * 6 {
+        return Err(Error::value(
+            "spectral",
+            format!(
+                "needs {materials} x {lights} x 6 pair values and {lights} x 3 colours, got {} and {}",
+                pairs.len(),
+                colors.len()
+            ),
+        ));
+    }
+    let v = |c: &[f32]| Vec3A::new(c[0], c[1], c[2]);
+    Ok(Arc::new(Spectral {
+        lights,
+        pairs: pairs.chunks_exact(6).map(|p| [v(p), v(&p[3..])]).collect(),
+        colors: colors.chunks_exact(3).map(v).collect(),
+    }))
 }
 
 /// `e` of reading an object the package passes: an attribute or key the object lacks means it
@@ -389,6 +474,10 @@ impl TryFrom<RenderArgs> for Request {
             background: a.background,
             packets,
             light_cutoff: a.light_cutoff,
+            spectral: a
+                .spectral
+                .map(|(pairs, colors)| spectral(&pairs, &colors, materials.len()))
+                .transpose()?,
         };
         Ok(Request {
             spec: RenderSpec {

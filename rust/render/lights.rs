@@ -66,6 +66,8 @@ pub(crate) struct Region {
     /// Smallest specular exponent, and whether some hit's lobe is Phong's.
     shininess: f32,
     phong: bool,
+    /// Some hit is lit on both sides (Gooch's tones): no light is behind the region.
+    two_sided: bool,
 }
 
 impl Region {
@@ -84,7 +86,19 @@ impl Region {
             specular: Vec3A::ZERO,
             shininess: f32::INFINITY,
             phong: false,
+            two_sided: false,
         }
+    }
+
+    /// Adds a hit's material as `Material::bounds` gives it (lobes beyond Blinn-Phong).
+    #[inline]
+    pub(crate) fn add_bounded(
+        &mut self,
+        point: Vec3A,
+        (lobes, lobe, front): ((Vec3A, Vec3A), (f32, bool), bool),
+    ) {
+        self.add(point, lobes, lobe);
+        self.two_sided |= !front;
     }
 
     /// Adds a hit's point and material: `kd`, `ks`, `ns` and whether its lobe is Phong's
@@ -121,7 +135,7 @@ impl Region {
             }
             None => (self.eye, self.eye_chord) = (Vec3A::Z, f32::INFINITY),
         }
-        let Some((axis, c)) = cone(normals) else {
+        let Some((axis, c)) = cone(normals).filter(|_| !self.two_sided) else {
             (self.axis, self.behind) = (Vec3A::Z, None);
             return;
         };

@@ -208,6 +208,58 @@ pub struct Options {
     /// Skip a light at a tile whose largest possible term there is below this (0: only the
     /// lights that cannot reach the tile are skipped, which changes nothing).
     pub light_cutoff: f64,
+    /// A spectral render's colours (`None`: RGB).
+    pub spectral: Option<std::sync::Arc<Spectral>>,
+}
+
+/// A spectral render's colours, integrated over its wavelengths beforehand (the model is linear
+/// in every spectrum and its geometric factors do not depend on the wavelength, so each term is
+/// a geometric weight times one linear-sRGB colour per material and light).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Spectral {
+    /// Scene lights (the stride of `pairs`).
+    pub lights: usize,
+    /// Per material row and scene light, `row * lights + index`: the colours of `kd I` and
+    /// `ks I` (ambient lights: `ka Ia` and 0).
+    pub pairs: Vec<[Vec3A; 2]>,
+    /// Per scene light, its own colour `I` (Fresnel's and Gooch's terms read it).
+    pub colors: Vec<Vec3A>,
+}
+
+impl Spectral {
+    /// The pair of material `row` under scene light `light`.
+    #[inline(always)]
+    pub fn pair(&self, row: u32, light: usize) -> [Vec3A; 2] {
+        self.pairs[row as usize * self.lights + light]
+    }
+
+    /// Checks the table's shape against `materials` rows and `lights`, and that it is finite.
+    pub fn validate(&self, materials: usize, lights: usize) -> Result<()> {
+        if self.lights != lights
+            || self.pairs.len() != materials * lights
+            || self.colors.len() != lights
+        {
+            return Err(Error::value(
+                "spectral",
+                format!(
+                    "needs pairs for {materials} materials x {lights} lights and {lights} colours, got {} pairs over {} lights and {} colours",
+                    self.pairs.len(),
+                    self.lights,
+                    self.colors.len()
+                ),
+            ));
+        }
+        let finite = self
+            .pairs
+            .iter()
+            .flatten()
+            .chain(&self.colors)
+            .all(|v| v.is_finite());
+        if !finite {
+            return Err(Error::value("spectral", "colours must be finite"));
+        }
+        Ok(())
+    }
 }
 
 impl Default for Options {
@@ -225,6 +277,7 @@ impl Default for Options {
             background: [0.0; 3],
             packets: true,
             light_cutoff: 0.0,
+            spectral: None,
         }
     }
 }
@@ -292,6 +345,8 @@ pub struct Plan {
     pub spots: Vec<SceneLight>,
     /// Material of each instance.
     pub materials: Vec<Material>,
+    /// A spectral render's colours (`None`: RGB).
+    pub spectral: Option<std::sync::Arc<Spectral>>,
     /// What varies over each instance's surface (textures, vertex colours); `None` where
     /// nothing does. Empty when no instance varies.
     pub varying: Vec<Option<Varying>>,
@@ -333,7 +388,9 @@ impl Plan {
             background,
             packets,
             light_cutoff,
+            spectral,
         } = options;
+        let mut materials = materials;
         if spp == 0 || spp > MAX_SPP {
             return Err(Error::value(
                 "spp",
@@ -399,13 +456,24 @@ impl Plan {
             }
             direct.push(*l);
         }
+        if let Some(sp) = &spectral {
+            // Each material reads its instance's row; `ka Ia` is the sum of its ambient pairs.
+            sp.validate(materials.len(), positions.len())?;
+            for (row, m) in materials.iter_mut().enumerate() {
+                m.row = row as u32;
+                m.ambient = ambients.iter().map(|a| sp.pair(m.row, a.index)[0]).sum();
+            }
+            ambient = Vec3A::ONE;
+        }
         let effects = Effects {
             specular: !direct.is_empty() && materials.iter().any(Material::has_specular),
             shadows: direct.iter().any(|l| l.cast_shadows),
             reflections: max_depth > 0 && materials.iter().any(Material::reflects),
             terms: !outputs.terms.is_empty(),
             smooth,
-            varying: false,
+            // Per-hit coefficients: lobes beyond Blinn-Phong's and spectral pairs are read in
+            // the kernels that resolve textures.
+            varying: spectral.is_some() || materials.iter().any(Material::extended),
         };
         // One slot per light index (indices come from the caller; size for the largest).
         let term_count = TERM_LIGHT0 + lights.iter().map(|l| l.index + 1).max().unwrap_or(0);
@@ -430,6 +498,7 @@ impl Plan {
             points,
             spots,
             materials,
+            spectral,
             varying: Vec::new(),
             cone: (0.0, 0.0),
             background: Vec3A::new(
@@ -450,7 +519,7 @@ impl Plan {
     /// map can light what a constant `ks = 0` would not.
     pub fn with_varying(mut self, varying: Vec<Option<Varying>>) -> Self {
         let any = varying.iter().any(Option::is_some);
-        self.effects.varying = any;
+        self.effects.varying |= any;
         let spec_map = varying.iter().flatten().any(|v| v.maps.specular.is_some());
         self.effects.specular |= spec_map && !self.lights.is_empty();
         self.varying = if any { varying } else { Vec::new() };
@@ -509,6 +578,32 @@ impl Plan {
             "no material has a texture and no mesh has vertex colours".into()
         } else {
             described.join("; ")
+        }
+    }
+
+    /// What `explain` says of the lobes: how many materials use each model beyond Blinn-Phong.
+    fn explain_models(&self) -> String {
+        use crate::scene::material::{DiffuseModel, SpecularModel};
+        let n = |f: &dyn Fn(&Material) -> bool| self.materials.iter().filter(|m| f(m)).count();
+        let parts: Vec<String> = [
+            (
+                "oren_nayar",
+                n(&|m| m.diffuse_model == DiffuseModel::OrenNayar),
+            ),
+            ("gooch", n(&|m| m.diffuse_model == DiffuseModel::Gooch)),
+            ("ggx", n(&|m| m.model == SpecularModel::Ggx)),
+        ]
+        .iter()
+        .filter(|(_, k)| *k > 0)
+        .map(|(name, k)| format!("{name} on {k} of {} materials", self.materials.len()))
+        .collect();
+        if parts.is_empty() {
+            "every material is lambert with blinn or phong".into()
+        } else {
+            format!(
+                "{} (in the kernel that resolves coefficients per hit)",
+                parts.join(", ")
+            )
         }
     }
 
@@ -593,7 +688,24 @@ impl Plan {
                     "no mesh has vertex normals (flat shading)".to_string()
                 },
             ),
-            ("textures", e.varying, self.explain_varying()),
+            ("textures", !self.varying.is_empty(), self.explain_varying()),
+            (
+                "brdf models",
+                self.materials.iter().any(Material::extended),
+                self.explain_models(),
+            ),
+            (
+                "spectral",
+                self.spectral.is_some(),
+                match &self.spectral {
+                    Some(sp) => format!(
+                        "spectra integrated per material and light beforehand ({} x {} colours); the kernels that resolve coefficients per hit read them",
+                        self.materials.len(),
+                        sp.lights
+                    ),
+                    None => "no material or light holds a Spectrum (RGB)".to_string(),
+                },
+            ),
             (
                 "shadows",
                 e.shadows,

@@ -278,7 +278,7 @@ pub(crate) fn run_pass<K: Kernel>(
         buf.prepared[j] = match (&buf.hits[j], job.sample != CENTRE) {
             (Some(hit), true) => {
                 let p = ctx.prepare(&buf.rays[j], hit, plan.cone.0);
-                region.add(p.surf.at.point, p.lobes(), p.lobe());
+                p.bound(&mut region);
                 Some(p)
             }
             _ => None,

@@ -22,7 +22,7 @@ use crate::render::plan::{Options, Plan, SceneLight};
 pub use crate::scene::camera::CameraSpec;
 use crate::scene::camera::{Camera, ImagePlane};
 use crate::scene::light::Light;
-use crate::scene::material::{Maps, Material, SpecularModel};
+use crate::scene::material::{DiffuseModel, Gooch, Maps, Material, SpecularModel};
 use crate::shade::varying::Varying;
 
 /// What kind of light, with the world-space values only that kind has.
@@ -86,6 +86,14 @@ pub struct MaterialSpec {
     pub model: SpecularModel,
     /// `kr`.
     pub reflectivity: [f64; 3],
+    /// The diffuse lobe.
+    pub diffuse_model: DiffuseModel,
+    /// GGX's `alpha`.
+    pub roughness: f64,
+    /// Oren-Nayar's `sigma` (radians).
+    pub sigma: f64,
+    /// Gooch's `b, y, alpha, beta`.
+    pub gooch: [f64; 4],
     /// Textures in place of constants (a textured slot's constant is not read).
     pub maps: Maps,
 }
@@ -115,6 +123,10 @@ impl Default for MaterialSpec {
             shininess: 32.0,
             model: SpecularModel::Blinn,
             reflectivity: [0.0; 3],
+            diffuse_model: DiffuseModel::Lambert,
+            roughness: 0.5,
+            sigma: 0.0,
+            gooch: [0.4, 0.4, 0.2, 0.6],
             maps: Maps::default(),
         }
     }
@@ -132,6 +144,16 @@ impl MaterialSpec {
             shininess: self.shininess as f32,
             model: self.model,
             reflectivity: f(self.reflectivity),
+            diffuse_model: self.diffuse_model,
+            roughness: self.roughness as f32,
+            sigma: self.sigma as f32,
+            gooch: Gooch {
+                b: self.gooch[0] as f32,
+                y: self.gooch[1] as f32,
+                alpha: self.gooch[2] as f32,
+                beta: self.gooch[3] as f32,
+            },
+            row: crate::scene::material::NO_ROW,
         };
         m.validate()?;
         Ok(m)
@@ -164,6 +186,10 @@ impl From<&Material> for MaterialSpec {
             shininess: f64::from(m.shininess),
             model: m.model,
             reflectivity: f(m.reflectivity),
+            diffuse_model: m.diffuse_model,
+            roughness: f64::from(m.roughness),
+            sigma: f64::from(m.sigma),
+            gooch: [m.gooch.b, m.gooch.y, m.gooch.alpha, m.gooch.beta].map(f64::from),
             maps: Maps::default(),
         }
     }
@@ -274,6 +300,22 @@ impl RenderSpec {
             ));
         }
         self.validate(instances)?;
+        if self.options.spectral.is_some() {
+            return Err(Error::value(
+                "precision",
+                "\"f64\" renders RGB scenes only for now; a scene with a Spectrum renders in f32",
+            ));
+        }
+        if let Some(i) = self
+            .materials
+            .iter()
+            .position(|m| m.diffuse_model != DiffuseModel::Lambert || m.model == SpecularModel::Ggx)
+        {
+            return Err(Error::value(
+                "precision",
+                format!("\"f64\" shades Blinn-Phong and Phong lobes only for now; instance {i}'s material uses Oren-Nayar, Gooch or GGX"),
+            ));
+        }
         let terms = &self.options.outputs.terms;
         if !terms.is_empty() {
             let names: Vec<&String> = terms.iter().map(|(n, _)| n).collect();
@@ -290,6 +332,16 @@ impl RenderSpec {
 /// (lights placed, materials in f32, `depth_scale` set) that `render::render` takes.
 pub fn place(spec: &RenderSpec, geometry: &Geometry) -> Result<(Camera, Plan)> {
     spec.validate(geometry.instance_count())?;
+    if spec.options.spectral.is_some() {
+        if let Some(i) = (0..geometry.instance_count())
+            .find(|&i| !spec.materials[i].maps.is_empty() || geometry.mesh(i).colors.is_some())
+        {
+            return Err(Error::value(
+                "materials",
+                format!("textures and vertex colours render in RGB only for now; instance {i} has some in a spectral scene"),
+            ));
+        }
+    }
     // The camera's axes are the world's (render space only moves and scales), so only the
     // eye and orthographic lengths are placed.
     let camera = Camera::of(&image_plane(&spec.camera, geometry)?)?;

@@ -14,13 +14,13 @@
 use glam::Vec3A;
 
 use crate::num::lanes::Lanes;
-use crate::num::real::{Vector, Wide, V3};
+use crate::num::real::{Real, Vector, Wide, V3};
 use crate::num::simd::{LaneFn, Simd};
 use crate::render::lights::Region;
-use crate::render::plan::Plan;
-use crate::scene::material::{Material, SpecularModel};
+use crate::render::plan::{Plan, Spectral};
+use crate::scene::material::{Material, SpecularModel, NO_ROW};
 use crate::shade::kernel::Kernel;
-use crate::shade::model::{self, Coefficients, Occluder, Reach, ShadingPoint};
+use crate::shade::model::{self, Coefficients, Lobes, Occluder, Reach, ShadingPoint};
 
 /// Lanes of a batch.
 pub(crate) const WIDTH: usize = 8;
@@ -55,6 +55,18 @@ pub(crate) struct Batch {
     phong: u32,
     /// Lanes whose material has `ks > 0` in some channel.
     glossy: u32,
+    /// The lanes with lobes beyond Blinn-Phong's or a spectral row (`None` while none has:
+    /// Blinn-Phong's RGB batches stay this size).
+    ext: Option<Box<Extended>>,
+}
+
+/// The materials of a batch's lanes that the kernels resolving coefficients per hit read:
+/// lobes beyond Blinn-Phong's (`Material::lobes`) and spectral rows (`Material::row`).
+#[derive(Clone, Debug)]
+struct Extended {
+    /// Lanes whose material is kept here (bit per lane).
+    lanes: u32,
+    materials: [Material; WIDTH],
 }
 
 impl Batch {
@@ -130,7 +142,81 @@ impl Batch {
                 0
             };
         self.glossy = (self.glossy & !bit) | if m.has_specular() { bit } else { 0 };
+        if m.row != NO_ROW || m.extended() {
+            let ext = self.ext.get_or_insert_with(|| {
+                Box::new(Extended {
+                    lanes: 0,
+                    materials: [*m; WIDTH],
+                })
+            });
+            ext.lanes |= bit;
+            ext.materials[l] = *m;
+        } else if let Some(ext) = &mut self.ext {
+            ext.lanes &= !bit;
+        }
         self.len += 1;
+    }
+
+    /// The lobes of the lanes that have lobes beyond Blinn-Phong's, in lanes.
+    fn lobes<V: Wide>(&self) -> Option<Lobes<V3<V>>> {
+        let ext = self.ext.as_ref()?;
+        let mut any = false;
+        let mut x = Lobes {
+            oren: 0,
+            gooch: 0,
+            ggx: 0,
+            oren_ab: (<V as Real>::c(1.0), <V as Real>::c(0.0)),
+            alpha: <V as Real>::c(1.0),
+            cool: V3::c(0.0),
+            warm: V3::c(0.0),
+            tone_kd: (<V as Real>::c(0.0), <V as Real>::c(0.0)),
+        };
+        let (mut a, mut b, mut alpha) = ([1.0; WIDTH], [0.0; WIDTH], [1.0; WIDTH]);
+        let (mut cool, mut warm) = ([[0.0; WIDTH]; 3], [[0.0; WIDTH]; 3]);
+        let (mut ta, mut tb) = ([0.0; WIDTH], [0.0; WIDTH]);
+        for l in 0..self.len {
+            if ext.lanes & (1 << l) == 0 {
+                continue;
+            }
+            let Some(m) = ext.materials[l].lobes() else {
+                continue;
+            };
+            any = true;
+            x.oren |= m.oren << l;
+            x.gooch |= m.gooch << l;
+            x.ggx |= m.ggx << l;
+            (a[l], b[l]) = m.oren_ab;
+            alpha[l] = m.alpha;
+            put(&mut cool, l, m.cool);
+            put(&mut warm, l, m.warm);
+            (ta[l], tb[l]) = m.tone_kd;
+        }
+        if !any {
+            return None;
+        }
+        x.oren_ab = (V::load(&a), V::load(&b));
+        x.alpha = V::load(&alpha);
+        x.cool = load(&cool);
+        x.warm = load(&warm);
+        x.tone_kd = (V::load(&ta), V::load(&tb));
+        Some(x)
+    }
+
+    /// The lanes' spectral pairs under scene light `light` and its colour, in lanes (`None`
+    /// outside a spectral render).
+    fn pairs<V: Wide>(&self, spectral: &Spectral, light: usize) -> ([V3<V>; 2], V3<V>) {
+        let (mut d, mut s) = ([[0.0; WIDTH]; 3], [[0.0; WIDTH]; 3]);
+        if let Some(ext) = &self.ext {
+            for l in 0..self.len {
+                if ext.lanes & (1 << l) != 0 {
+                    let [pd, ps] = spectral.pair(ext.materials[l].row, light);
+                    put(&mut d, l, pd);
+                    put(&mut s, l, ps);
+                }
+            }
+        }
+        let c = spectral.colors[light];
+        ([load(&d), load(&s)], V3::new(c.x, c.y, c.z))
     }
 }
 
@@ -264,6 +350,10 @@ impl Batch {
     pub(crate) fn bound(&self, region: &mut Region) {
         debug_assert_eq!(self.raw, 0, "resolve the batch first");
         for l in 0..self.len {
+            if let Some(ext) = self.ext.as_ref().filter(|e| e.lanes & (1 << l) != 0) {
+                region.add_bounded(at(&self.point, l), ext.materials[l].bounds());
+                continue;
+            }
             region.add(
                 at(&self.point, l),
                 (at(&self.diffuse, l), at(&self.specular, l)),
@@ -313,12 +403,21 @@ fn shade_lanes<V: Wide, K: Kernel>(
 ) -> [F8; 3] {
     let live = V::mask((1u32 << b.len) - 1);
     let s = resolve::<V, K>(k, b);
-    let c = Coefficients {
+    let mut c = Coefficients {
         diffuse: load::<V>(&b.diffuse),
         specular: load(&b.specular),
         shininess: V::load(&b.shininess),
         phong: b.phong,
         glossy: b.glossy,
+        lobes: None,
+        paired: None,
+    };
+    // Kernels that resolve coefficients per hit also read lobes and spectral pairs.
+    let spectral = if k.varying() {
+        c.lobes = b.lobes::<V>();
+        plan.spectral.as_deref()
+    } else {
+        None
     };
     let mut color = load::<V>(&b.base);
     let mut shadows = Shadows { occluded, light: 0 };
@@ -329,6 +428,10 @@ fn shade_lanes<V: Wide, K: Kernel>(
         };
         let cast = k.shadows() && l.cast_shadows;
         shadows.light = slot;
+        if let Some(sp) = spectral {
+            let ([d, sp_s], w) = b.pairs::<V>(sp, l.index);
+            (c.diffuse, c.specular, c.paired) = (d, sp_s, Some(w));
+        }
         if let Some(t) = model::light_term(k.specular(), cast, &s, &c, &reach, &mut shadows) {
             color = color.add(V3::select(t.lit, t.sum(), V3::c(0.0)));
         }

@@ -97,6 +97,9 @@ pub struct Reach<V: Vector> {
     pub to_light: V,
     /// `fspot fatten I`, saturated.
     pub intensity: V,
+    /// `fspot fatten` alone (what a colour that already holds the light's, a spectral pair
+    /// of `Coefficients::paired`, is scaled by).
+    pub falloff: V::R,
     /// Distance to the light.
     pub distance: V::R,
     /// Lanes the light reaches (inside a spot's cone, not at the light's position).
@@ -154,6 +157,7 @@ pub fn reach<R: Real<Scalar = f32>, V: Vector<R = R>>(
         } => Some(Reach {
             to_light: splat3::<V>(to_light),
             intensity: splat3::<V>(intensity),
+            falloff: R::c(1.0),
             distance: R::splat(R::INFINITY),
             valid: live,
         }),
@@ -166,6 +170,7 @@ pub fn reach<R: Real<Scalar = f32>, V: Vector<R = R>>(
             Some(Reach {
                 to_light,
                 intensity: splat3::<V>(intensity).scale(f).min(max),
+                falloff: f,
                 distance: r,
                 valid,
             })
@@ -181,9 +186,11 @@ pub fn reach<R: Real<Scalar = f32>, V: Vector<R = R>>(
             let (to_light, r, f, valid) = toward(splat3::<V>(position), point, attenuation, live);
             let (fspot, valid) =
                 spot_falloff(to_light, splat3::<V>(axis), cos_cutoff, exponent, valid);
+            let falloff = f.mul(fspot);
             Some(Reach {
                 to_light,
-                intensity: splat3::<V>(intensity).scale(f.mul(fspot)).min(max),
+                intensity: splat3::<V>(intensity).scale(falloff).min(max),
+                falloff,
                 distance: r,
                 valid,
             })
@@ -265,6 +272,34 @@ pub struct Coefficients<V: Vector> {
     pub phong: u32,
     /// Lanes with `ks > 0` in some channel.
     pub glossy: u32,
+    /// Lobes beyond Blinn-Phong, where some lane has one (`None` in kernels without them).
+    pub lobes: Option<Lobes<V>>,
+    /// Spectral rendering: `diffuse` and `specular` are this light's pairs (`kd I` and `ks I`
+    /// integrated over the wavelengths, per unit of `fspot fatten`), and this is the light's
+    /// own colour (`I`, for Fresnel and Gooch's tones). `None` in RGB.
+    pub paired: Option<V>,
+}
+
+/// The lobes beyond Blinn-Phong, per lane: Oren-Nayar's and Gooch's in place of Lambert's,
+/// GGX's in place of Blinn's or Phong's, with their parameters (garbage in other lanes).
+#[derive(Clone, Copy, Debug)]
+pub struct Lobes<V: Vector> {
+    /// Lanes with Oren-Nayar's diffuse lobe (bit per lane).
+    pub oren: u32,
+    /// Lanes with Gooch's cool-to-warm shading.
+    pub gooch: u32,
+    /// Lanes with the GGX microfacet specular lobe.
+    pub ggx: u32,
+    /// Oren-Nayar's `A = 1 - 0.5 s^2 / (s^2 + 0.33)` and `B = 0.45 s^2 / (s^2 + 0.09)`.
+    pub oren_ab: (V::R, V::R),
+    /// GGX's `alpha` (the roughness).
+    pub alpha: V::R,
+    /// Gooch's tones `(0, 0, b)` and `(y, y, 0)`.
+    pub cool: V,
+    /// See `cool`.
+    pub warm: V,
+    /// Gooch's `alpha` and `beta`: `k_cool = (0, 0, b) + alpha kd`, `k_warm = (y, y, 0) + beta kd`.
+    pub tone_kd: (V::R, V::R),
 }
 
 /// One light's term where it lights the point: `fspot fatten I kd (N.L)` and, if computed,
@@ -299,10 +334,13 @@ pub trait Occluder<V: Vector> {
 
 /// One light's term at `p` (after the cone and `N.L` tests, then the shadow rays when
 /// `shadows`: no occlusion ray for a light that contributes nothing here); `None` where it
-/// lights no lane. `specular` says whether the kernel evaluates the lobe at all.
+/// lights no lane. `lobe` says whether the kernel evaluates the specular lobe at all.
+///
+/// Gooch's lanes are lit on both sides (its cool tone is where `N.L <= 0`); everywhere else a
+/// light lights only where `N.L > 0` and its shadow ray, if any, is clear.
 #[inline(always)]
 pub fn light_term<R: Real, V: Vector<R = R>, O: Occluder<V>>(
-    specular: bool,
+    lobe: bool,
     shadows: bool,
     p: &ShadingPoint<V>,
     c: &Coefficients<V>,
@@ -310,32 +348,139 @@ pub fn light_term<R: Real, V: Vector<R = R>, O: Occluder<V>>(
     occluder: &mut O,
 ) -> Option<Term<V>> {
     let n_dot_l = p.normal.dot(reach.to_light);
-    let mut lit = R::and(reach.valid, n_dot_l.gt(R::c(0.0)));
-    let mut bits = R::bits(lit);
-    if bits == 0 {
+    let front = R::and(reach.valid, n_dot_l.gt(R::c(0.0)));
+    let mut bits = R::bits(front);
+    let gooch = c.lobes.map_or(0, |x| x.gooch & R::bits(reach.valid));
+    if bits == 0 && gooch == 0 {
         return None;
     }
-    if shadows {
+    let front_bits = bits;
+    if shadows && bits != 0 {
         bits = occluder.unoccluded(p, reach, bits);
-        if bits == 0 {
+        if bits == 0 && gooch == 0 {
             return None;
         }
-        lit = R::mask(bits);
     }
+    let lit = R::mask(bits);
+    // `k I x`: a coefficient times the light times `x` (spectral: the pair times `fspot fatten x`).
+    let under = |k: V, x: R| match c.paired {
+        Some(_) => k.scale(reach.falloff.mul(x)),
+        None => reach.intensity.mul(k.scale(x)),
+    };
     // Diffuse kd (N.L) and specular ks spec^ns, each times fspot fatten I.
-    let diffuse = reach.intensity.mul(c.diffuse.scale(n_dot_l));
-    let specular = if specular && bits & c.glossy != 0 {
+    let mut diffuse = under(c.diffuse, n_dot_l);
+    // Blinn's or Phong's lobe, unless every glossy lit lane is GGX's.
+    let classic = bits & c.glossy & !c.lobes.map_or(0, |x| x.ggx);
+    let mut specular = if lobe && classic != 0 {
         let cosine = specular_cosine(c.phong, bits, p.normal, reach.to_light, p.to_eye, n_dot_l);
         let spec = lobe_power(cosine, c.shininess);
-        Some(reach.intensity.mul(c.specular.scale(spec)))
+        Some(under(c.specular, spec))
     } else {
         None
     };
+    let Some(x) = c.lobes else {
+        return Some(Term {
+            diffuse,
+            specular,
+            lit,
+        });
+    };
+    if x.oren & bits != 0 {
+        let on = oren_nayar(p, reach.to_light, n_dot_l, x.oren_ab);
+        diffuse = V::select(R::mask(x.oren), diffuse.scale(on), diffuse);
+    }
+    // The light's colour at the point (spectral: its own colour times fspot fatten).
+    let light = c.paired.map_or(reach.intensity, |w| w.scale(reach.falloff));
+    if lobe && x.ggx & bits & c.glossy != 0 {
+        let ks = under(c.specular, R::c(1.0));
+        let g = ggx(p, reach.to_light, n_dot_l, x.alpha, (ks, light));
+        let other = specular.unwrap_or(V::c(0.0));
+        specular = Some(V::select(R::mask(x.ggx), g, other));
+    }
+    if gooch == 0 {
+        return Some(Term {
+            diffuse,
+            specular,
+            lit,
+        });
+    }
+    // Gooch: I [t k_warm + (1 - t) k_cool] with t = (1 + N.L) / 2, and t = 0 (the cool side)
+    // where a shadow ray is blocked.
+    let blocked = R::mask(front_bits & !bits);
+    let t = R::c(0.5).mul(R::c(1.0).add(R::select(blocked, R::c(-1.0), n_dot_l)));
+    let s = R::c(1.0).sub(t);
+    let tone = light.mul(x.warm.scale(t).add(x.cool.scale(s)));
+    let tone = tone.add(under(c.diffuse, x.tone_kd.1.mul(t).add(x.tone_kd.0.mul(s))));
+    diffuse = V::select(R::mask(gooch), tone, diffuse);
+    // Gooch's back and blocked lanes have no specular.
+    let specular = specular.map(|sp| V::select(lit, sp, V::c(0.0)));
     Some(Term {
         diffuse,
         specular,
-        lit,
+        lit: R::mask(bits | gooch),
     })
+}
+
+/// Oren-Nayar's factor on Lambert's term (Oren and Nayar 1994, the qualitative model):
+/// `A + B max(0, cos(phi_i - phi_r)) sin(a) tan(b)`, written without angles as
+/// `A + B max(0, L.V - (N.L)(N.V)) / max(N.L, N.V)`.
+#[inline(always)]
+pub fn oren_nayar<R: Real, V: Vector<R = R>>(
+    p: &ShadingPoint<V>,
+    l: V,
+    n_dot_l: R,
+    (a, b): (R, R),
+) -> R {
+    let n_dot_v = p.normal.dot(p.to_eye).max(R::c(0.0));
+    let s = l.dot(p.to_eye).sub(n_dot_l.mul(n_dot_v)).max(R::c(0.0));
+    let t = n_dot_l.max(n_dot_v).max(R::splat(R::MIN_POSITIVE));
+    a.add(b.mul(s.div(t)))
+}
+
+/// GGX's term per unit of light, `F D G / (4 (N.L)(N.V))` times `N.L` and the light:
+/// `D = a^2 / (pi ((N.H)^2 (a^2 - 1) + 1)^2)` (Trowbridge-Reitz), the separable Smith
+/// `G = G1(L) G1(V)` with `G1(x) = 2 (N.x) / ((N.x) + sqrt(a^2 + (1 - a^2)(N.x)^2))`, and
+/// Schlick's `F = ks + (1 - ks)(1 - L.H)^5`, so `F I = ks I (1 - c^5) + I c^5`. `(ks, light)` is
+/// `ks I` and `I` (spectral: the pair and the light's colour). The `N.V` of `G1(V)` cancels,
+/// so grazing views stay finite; `a^2` is kept above the smallest normal float and `D`
+/// saturates, so a roughness near 0 gives a large finite peak.
+#[inline(always)]
+pub fn ggx<R: Real, V: Vector<R = R>>(
+    p: &ShadingPoint<V>,
+    l: V,
+    n_dot_l: R,
+    alpha: R,
+    (ks, light): (V, V),
+) -> V {
+    let zero = R::c(0.0);
+    let one = R::c(1.0);
+    let h = l.add(p.to_eye);
+    let len2 = h.dot(h);
+    let some = len2.gt(R::splat(R::TINY_LEN2));
+    let inv = R::select(some, one.div(len2.sqrt()), zero);
+    let n_dot_h = p.normal.dot(h).mul(inv).max(zero).min(one);
+    let l_dot_h = l.dot(h).mul(inv).max(zero).min(one);
+    let a2 = alpha.mul(alpha).max(R::splat(R::MIN_POSITIVE));
+    // (N.H)^2 (a^2 - 1) + 1 as sin^2 + cos^2 a^2, with sin^2 = |N x H|^2: no cancellation near
+    // the peak, where a small roughness magnifies it.
+    let cross = p.normal.cross(h);
+    let sin2 = cross.dot(cross).mul(inv.mul(inv)).min(one);
+    let d = sin2.add(n_dot_h.mul(n_dot_h).mul(a2));
+    let big = R::splat(R::MAX);
+    let distribution = a2.div(R::c(std::f32::consts::PI).mul(d.mul(d))).min(big);
+    // G / (4 (N.L)(N.V)) = vis(N.L) vis(N.V), vis(x) = 1 / (x + sqrt(a^2 + (1 - a^2) x^2)).
+    let vis = |x: R| one.div(x.add(a2.add(one.sub(a2).mul(x.mul(x))).sqrt()));
+    let n_dot_v = p.normal.dot(p.to_eye).max(zero);
+    let w = distribution
+        .mul(n_dot_l.mul(vis(n_dot_l)))
+        .mul(vis(n_dot_v))
+        .min(big);
+    let c = one.sub(l_dot_h);
+    let c2 = c.mul(c);
+    let c5 = c2.mul(c2).mul(c);
+    let fresnel = ks.scale(one.sub(c5)).add(light.scale(c5));
+    let g = saturate(fresnel.scale(w));
+    V::select(some, g, V::c(0.0))
 }
 
 /// How a shadow ray toward a light leaves the point: the side of the geometric normal the light
@@ -418,6 +563,8 @@ mod tests {
             shininess: 2.0,
             phong: u32::from(phong),
             glossy: 1,
+            lobes: None,
+            paired: None,
         }
     }
 
@@ -425,6 +572,7 @@ mod tests {
         Reach {
             to_light: V3(l).normalize(),
             intensity: V3([1.0; 3]),
+            falloff: 1.0,
             distance: f32::INFINITY,
             valid: true,
         }

@@ -102,6 +102,16 @@ impl Prepared {
     }
 
     /// Its material's `ns` and whether its lobe is Phong's.
+    /// Adds the hit to `region` (lobes beyond Blinn-Phong's through `Material::bounds`).
+    pub(crate) fn bound(&self, region: &mut Region) {
+        let point = self.surf.at.point;
+        if self.material.extended() {
+            region.add_bounded(point, self.material.bounds());
+        } else {
+            region.add(point, self.lobes(), self.lobe());
+        }
+    }
+
     pub(crate) fn lobe(&self) -> (f32, bool) {
         let m = &self.material;
         (m.shininess, m.model == SpecularModel::Phong)
@@ -271,7 +281,11 @@ impl<K: Kernel> Ctx<'_, K> {
     ) -> Vec3A {
         let (s, m, width) = (&hit.surf, &hit.material, hit.width);
         let plan = self.plan;
-        let c = m.coefficients();
+        let mut c = m.coefficients();
+        if !self.k.varying() {
+            c.lobes = None;
+        }
+        let spectral = plan.spectral.as_deref().filter(|_| self.k.varying());
         let mut color = model::base(m.emissive, m.ambient, plan.ambient);
         // Reflection rays shade with an empty `terms`: only the camera ray's hit splits terms.
         let track = self.k.terms() && !terms.is_empty();
@@ -280,7 +294,10 @@ impl<K: Kernel> Ctx<'_, K> {
             terms[TERM_AMBIENT] += m.ambient * plan.ambient;
             for a in &plan.ambients {
                 if let Light::Ambient { intensity } = a.light {
-                    terms[TERM_LIGHT0 + a.index] += m.ambient * intensity;
+                    terms[TERM_LIGHT0 + a.index] += match spectral {
+                        Some(sp) => sp.pair(m.row, a.index)[0],
+                        None => m.ambient * intensity,
+                    };
                 }
             }
         }
@@ -292,6 +309,10 @@ impl<K: Kernel> Ctx<'_, K> {
             };
             let cast = self.k.shadows() && l.cast_shadows;
             let spec = self.k.specular();
+            if let Some(sp) = spectral {
+                let [d, ks] = sp.pair(m.row, l.index);
+                (c.diffuse, c.specular, c.paired) = (d, ks, Some(sp.colors[l.index]));
+            }
             let Some(t) = model::light_term(spec, cast, &s.at, &c, &reach, &mut shadows) else {
                 continue;
             };
@@ -342,7 +363,7 @@ impl<K: Kernel> Ctx<'_, K> {
         // The mirror hit's own lights: a region of one point.
         let mut region = Region::empty(self.plan.light_cutoff > 0.0);
         let at = &hit.surf.at;
-        region.add(at.point, hit.lobes(), hit.lobe());
+        hit.bound(&mut region);
         region.cones(std::iter::once(at.normal), std::iter::once(at.to_eye));
         let d = depth as usize;
         if counts.bounces.len() <= d {
