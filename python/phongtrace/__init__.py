@@ -21,6 +21,7 @@ from .render import LAYOUTS, OUTPUTS, PRECISIONS, SAMPLERS, TERMS, Frame, explai
 from .scene import BVH_PRESETS, Scene
 from .scenefile import SceneFile, load_scene, save_scene
 from .shapes import uv_sphere
+from .spectrum import Spectrum, illuminant
 from .texture import Texture
 from .viewer import view
 
@@ -50,6 +51,7 @@ __all__ = [
     "Scene",
     "SceneFile",
     "Setting",
+    "Spectrum",
     "SpotLight",
     "Texture",
     "View",
@@ -60,6 +62,7 @@ __all__ = [
     "default_scene",
     "explain",
     "frame_camera",
+    "illuminant",
     "load",
     "load_obj",
     "load_scene",

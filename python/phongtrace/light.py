@@ -1,4 +1,8 @@
-"""Lights. Directions are the way light travels; intensities are scalars (white) or RGB.
+"""Lights. Directions are the way light travels; intensities are scalars (white), RGB or a Spectrum.
+
+``scale`` (>= 0, default 1) multiplies the intensity. An RGB intensity is stored already multiplied
+(``scale`` then reads 1.0); a :class:`Spectrum` intensity is stored as given and normalised to luminance
+1 when rendered (its XYZ is ``integral(S cmf) / integral(S ybar)``), times ``scale``.
 
 ``cast_shadows=True`` (off by default, as in the local illumination model) traces an occlusion
 ray from each lit point toward the light: to infinity for directional lights, to the light's
@@ -9,13 +13,15 @@ The native core reads a light's attributes directly; the class attribute ``_kind
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import ClassVar
+from typing import ClassVar, Union
 
 import numpy as np
 
 from ._validate import number, rgb, vec3
+from .spectrum import Spectrum
 
 RGB = tuple[float, float, float]
+Intensity = Union[RGB, Spectrum]
 _ZERO = (0.0, 0.0, 0.0)
 
 
@@ -24,6 +30,22 @@ def _attenuation(value: object) -> RGB:
     if min(a) < 0:
         raise ValueError(f"attenuation must be >= 0 (a, b, c of 1/(a + b r + c r^2)), got {a}")
     return a
+
+
+def _scale(value: object) -> float:
+    k = number("scale", value)
+    if k < 0:
+        raise ValueError(f"scale must be >= 0, got {k}")
+    return k
+
+
+def _intensity(value: object, scale: object) -> tuple[Intensity, float]:
+    """The intensity and scale to store: a Spectrum and its scale as given, an RGB already scaled (and 1.0)."""
+    if isinstance(value, Spectrum):
+        return value, _scale(scale)
+    i = rgb("intensity", value)
+    k = _scale(scale)
+    return (i if k == 1.0 else rgb("intensity", tuple(k * c for c in i))), 1.0
 
 
 def _flag(name: str, value: object) -> bool:
@@ -45,10 +67,13 @@ class AmbientLight:
 
     _kind: ClassVar[str] = "ambient"
 
-    intensity: RGB
+    intensity: Intensity
+    scale: float
 
-    def __init__(self, intensity: object = 0.1) -> None:
-        object.__setattr__(self, "intensity", rgb("intensity", intensity))
+    def __init__(self, intensity: object = 0.1, scale: object = 1.0) -> None:
+        i, k = _intensity(intensity, scale)
+        object.__setattr__(self, "intensity", i)
+        object.__setattr__(self, "scale", k)
 
 
 @dataclass(frozen=True, init=False)
@@ -58,15 +83,18 @@ class DirectionalLight:
     _kind: ClassVar[str] = "directional"
 
     direction: RGB
-    intensity: RGB
+    intensity: Intensity
 
     cast_shadows: bool
+    scale: float
 
     def __init__(self, direction: object = (0.0, -1.0, 0.0), intensity: object = 1.0,
-                 cast_shadows: bool = False) -> None:
+                 cast_shadows: bool = False, scale: object = 1.0) -> None:
         object.__setattr__(self, "direction", _direction(direction))
-        object.__setattr__(self, "intensity", rgb("intensity", intensity))
+        i, k = _intensity(intensity, scale)
+        object.__setattr__(self, "intensity", i)
         object.__setattr__(self, "cast_shadows", _flag("cast_shadows", cast_shadows))
+        object.__setattr__(self, "scale", k)
 
 
 @dataclass(frozen=True, init=False)
@@ -79,17 +107,20 @@ class PointLight:
     _kind: ClassVar[str] = "point"
 
     position: RGB
-    intensity: RGB
+    intensity: Intensity
     attenuation: RGB
 
     cast_shadows: bool
+    scale: float
 
     def __init__(self, position: object, intensity: object = 1.0, attenuation: object = (1.0, 0.0, 0.0),
-                 cast_shadows: bool = False) -> None:
+                 cast_shadows: bool = False, scale: object = 1.0) -> None:
         object.__setattr__(self, "position", vec3("position", position))
-        object.__setattr__(self, "intensity", rgb("intensity", intensity))
+        i, k = _intensity(intensity, scale)
+        object.__setattr__(self, "intensity", i)
         object.__setattr__(self, "attenuation", _attenuation(attenuation))
         object.__setattr__(self, "cast_shadows", _flag("cast_shadows", cast_shadows))
+        object.__setattr__(self, "scale", k)
 
 
 @dataclass(frozen=True, init=False)
@@ -101,11 +132,12 @@ class SpotLight:
 
     position: RGB
     direction: RGB
-    intensity: RGB
+    intensity: Intensity
     cutoff: float
     exponent: float
     attenuation: RGB
     cast_shadows: bool
+    scale: float
 
     def __init__(
         self,
@@ -116,6 +148,7 @@ class SpotLight:
         exponent: object = 8.0,
         attenuation: object = (1.0, 0.0, 0.0),
         cast_shadows: bool = False,
+        scale: object = 1.0,
     ) -> None:
         cut = number("cutoff", cutoff)
         if not 0 <= cut <= 180:
@@ -126,11 +159,13 @@ class SpotLight:
         set_ = object.__setattr__
         set_(self, "position", vec3("position", position))
         set_(self, "direction", _direction(direction))
-        set_(self, "intensity", rgb("intensity", intensity))
+        i, k = _intensity(intensity, scale)
+        set_(self, "intensity", i)
         set_(self, "cutoff", cut)
         set_(self, "exponent", exp)
         set_(self, "attenuation", _attenuation(attenuation))
         set_(self, "cast_shadows", _flag("cast_shadows", cast_shadows))
+        set_(self, "scale", k)
 
 
 Light = (AmbientLight, DirectionalLight, PointLight, SpotLight)

@@ -9,11 +9,12 @@ import numpy as np
 
 from . import _core
 from ._validate import float_array, number, rgb
+from .spectrum import Spectrum
 from .texture import Texture
 
 RGB = tuple[float, float, float]
-#: A coefficient: a constant (grey or RGB) or a texture in its place.
-Coefficient = Union[RGB, Texture]
+#: A coefficient: a constant (grey or RGB), a spectrum, or a texture in its place.
+Coefficient = Union[RGB, Spectrum, Texture]
 
 #: The coefficients a texture may replace.
 TEXTURABLE = ("emissive", "ambient", "diffuse", "specular", "shininess")
@@ -50,8 +51,8 @@ PRESETS: dict[str, dict[str, object]] = {
 
 
 def _coefficient(name: str, value: object) -> Coefficient:
-    """A constant RGB coefficient, or a :class:`Texture` in its place."""
-    if isinstance(value, Texture):
+    """A constant RGB coefficient, or a :class:`Spectrum` or :class:`Texture` in its place."""
+    if isinstance(value, (Spectrum, Texture)):
         return value
     return rgb(name, value)
 
@@ -90,6 +91,9 @@ class Material:
       ``G = G1(L) G1(V)`` and Schlick's ``F`` with ``F0 = specular``; ``shininess`` is not read.
 
     A model's parameters are an error with another model selected.
+
+    Any colour coefficient (``emissive``, ``ambient``, ``diffuse``, ``specular``, ``reflectivity``) may
+    be a :class:`Spectrum`: the scene then renders spectrally (see :func:`phongtrace.spectrum.tables`).
     """
 
     emissive: Coefficient = (0.0, 0.0, 0.0)
@@ -98,7 +102,7 @@ class Material:
     specular: Coefficient = (0.2, 0.2, 0.2)
     shininess: float | Texture = 32.0
     specular_model: str = "blinn"
-    reflectivity: RGB = (0.0, 0.0, 0.0)
+    reflectivity: RGB | Spectrum = (0.0, 0.0, 0.0)
     diffuse_model: str = "lambert"
     roughness: float | None = None
     sigma: float | None = None
@@ -165,10 +169,15 @@ class Material:
             if v < 0:
                 raise ValueError(f"{name} must be >= 0, got {v}")
             set_(self, name, v)
-        kr = rgb("reflectivity", reflectivity)
-        if max(kr) > 1:
-            raise ValueError(f"reflectivity must be in [0, 1], got {kr}")
-        set_(self, "reflectivity", kr)
+        if isinstance(reflectivity, Spectrum):
+            if reflectivity.values.max() > 1:
+                raise ValueError(f"reflectivity must be in [0, 1], got a spectrum up to {reflectivity.values.max()}")
+            set_(self, "reflectivity", reflectivity)
+        else:
+            kr = rgb("reflectivity", reflectivity)
+            if max(kr) > 1:
+                raise ValueError(f"reflectivity must be in [0, 1], got {kr}")
+            set_(self, "reflectivity", kr)
 
     @property
     def textured(self) -> list[str]:
@@ -236,6 +245,11 @@ def brdf(material: Material, w_in: object, w_out: object, normal: object = (0.0,
     if material.textured:
         raise ValueError(f"brdf takes a material of constants; this one's {material.textured} are textures "
                          f"(pass Material(diffuse=texture.sample(uv)[0], ...) for the value at one point)")
+    spectra = [name for name in ("emissive", "ambient", "diffuse", "specular", "reflectivity")
+               if isinstance(getattr(material, name), Spectrum)]
+    if spectra:
+        raise ValueError(f"brdf takes RGB coefficients; this material's {spectra} are spectra "
+                         f"(pass phongtrace.spectrum.rgb_view(material) for their sRGB)")
     arrays = _directions("w_in", w_in), _directions("w_out", w_out), _directions("normal", normal)
     try:
         wi, wo, n = np.broadcast_arrays(*arrays)

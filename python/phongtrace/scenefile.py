@@ -36,6 +36,7 @@ from .mesh import Mesh, load_obj
 from .render import Frame, render
 from .scene import Scene
 from .shapes import uv_sphere
+from .spectrum import Spectrum
 from .texture import COLOR_SPACES, Texture
 
 #: The value of the ``format`` key of every scene file.
@@ -501,7 +502,7 @@ def save_scene(
         "materials": materials,
         "meshes": meshes,
         "instances": instances,
-        "lights": [_light_entry(light) for light in scene.lights],
+        "lights": [_light_entry(light, f"{path}: lights[{i}]") for i, light in enumerate(scene.lights)],
     }
     path.write_text(_dump(doc) + "\n", encoding="utf-8")
 
@@ -550,9 +551,17 @@ def _camera_entry(camera: Camera) -> dict:
     return {k: list(v) if isinstance(v, tuple) else v for k, v in values.items()}
 
 
+def _no_spectrum(value: object, where: str) -> None:
+    if isinstance(value, Spectrum):
+        raise ValueError(f"{where} is a Spectrum, and spectra are not yet in the scene file format (save the "
+                         f"scene with RGB colours, e.g. phongtrace.spectrum.rgb_view of its materials and lights)")
+
+
 def _material_entry(material: Material, where: str, folder: Path) -> dict:
     # A model parameter is None unless its model is selected: such keys are left out.
     values = {k: getattr(material, k) for k in _MATERIAL_KEYS if getattr(material, k) is not None}
+    for k, v in values.items():
+        _no_spectrum(v, f"{where}: {k}")
     return {k: _texture_entry(v, f"{where}: {k}", folder) if isinstance(v, Texture) else list(v) if isinstance(v, tuple)
             else v for k, v in values.items()}
 
@@ -570,9 +579,12 @@ def _texture_entry(texture: Texture, where: str, folder: Path) -> dict:
     return entry
 
 
-def _light_entry(light: object) -> dict:
+def _light_entry(light: object, where: str) -> dict:
     kind = next(name for name, cls in _LIGHTS.items() if isinstance(light, cls))
     values = {f.name: getattr(light, f.name) for f in fields(light)}  # type: ignore[arg-type]
+    _no_spectrum(values["intensity"], f"{where}.intensity")
+    if values["scale"] == 1.0:  # an RGB light's scale is folded into its intensity
+        del values["scale"]
     return {"type": kind, **{k: list(v) if isinstance(v, tuple) else v for k, v in values.items()}}
 
 
