@@ -36,8 +36,9 @@ from .texture import Texture
 #: The wavelength range of the colour matching functions, and of a render's samples, in nm.
 LAMBDA_MIN_NM, LAMBDA_MAX_NM = 360.0, 830.0
 
-#: The wavelength samples a spectral render takes when not told (1 nm bins; the tables cost
-#: materials x lights x samples once per render, never per pixel).
+#: The wavelength samples a spectral render takes when not told: 1 nm bins, where the ColorChecker's
+#: colours are within 5.2e-5 of colour-science's 1 nm sums (tests/test_spectrum.py). The tables cost
+#: materials x lights x samples once per render, never per pixel.
 DEFAULT_WAVELENGTHS = 470
 
 #: The kinds of colour a spectrum has (:meth:`Spectrum.xyz`) and the kinds it is upsampled as.
@@ -347,25 +348,17 @@ def _check_untextured(i: int, material: object) -> None:
                              f"holding a Spectrum renders spectrally (pass RGB lights and materials to use textures)")
 
 
-def _reflectances(values: list, wl: np.ndarray) -> np.ndarray:
-    """Reflectance spectra (M, N) at ``wl`` of coefficients that are Spectra or RGB (Smits-upsampled)."""
+def _spectra(values: list, wl: np.ndarray, kind: str) -> np.ndarray:
+    """Spectra (M, N) at ``wl`` of coefficients that are Spectra (as given) or RGB, upsampled as ``kind``
+    (a reflectance, or an illuminant in the luminance units of E)."""
     out = np.empty((len(values), len(wl)))
     rgb_rows = [i for i, v in enumerate(values) if not isinstance(v, Spectrum)]
     if rgb_rows:
         weights = np.stack([_smits_weights(np.asarray(values[i], dtype=np.float64)) for i in rgb_rows])
-        out[rgb_rows] = weights @ _bases_at(wl)
+        out[rgb_rows] = _illuminant_upsampling(weights, wl) if kind == "illuminant" else weights @ _bases_at(wl)
     for i, v in enumerate(values):
         if isinstance(v, Spectrum):
             out[i] = v(wl)
-    return out
-
-
-def _emissions(values: list, wl: np.ndarray) -> np.ndarray:
-    """Emission spectra (M, N) at ``wl``: Spectra as given, RGB upsampled as illuminants (luminance units of E)."""
-    out = np.empty((len(values), len(wl)))
-    for i, v in enumerate(values):
-        out[i] = v(wl) if isinstance(v, Spectrum) else _illuminant_upsampling(
-            _smits_weights(np.asarray(v, dtype=np.float64))[None, :], wl)[0]
     return out
 
 
@@ -437,10 +430,10 @@ def tables(materials: list, lights: list, n: object) -> dict[str, np.ndarray]:
         _check_untextured(i, m)
     m_xyz = np.asarray(SRGB_FROM_XYZ).T  # row vectors: xyz @ M^T = (M @ xyz)^T
 
-    kd = _reflectances([m.diffuse for m in firsts], wl)
-    ks = _reflectances([m.specular for m in firsts], wl)
-    ka = _reflectances([m.ambient for m in firsts], wl)
-    ke = _emissions([m.emissive for m in firsts], wl)
+    kd = _spectra([m.diffuse for m in firsts], wl, "reflectance")
+    ks = _spectra([m.specular for m in firsts], wl, "reflectance")
+    ka = _spectra([m.ambient for m in firsts], wl, "reflectance")
+    ke = _spectra([m.emissive for m in firsts], wl, "illuminant")
     # XYZ per (material, light): sum_k kd[m, k] direct[l, k] wcmf[k, :].
     diffuse = np.einsum("mk,lk,kc->mlc", kd, direct_arr, wcmf, optimize=True) @ m_xyz
     specular = np.einsum("mk,lk,kc->mlc", ks, direct_arr, wcmf, optimize=True) @ m_xyz
