@@ -366,8 +366,9 @@ def test_tables_layout():
     lights = [pt.PointLight((0, 0, 1)), pt.AmbientLight(0.2), pt.DirectionalLight(intensity=illuminant("A")),
               pt.AmbientLight(illuminant("E"), scale=0.1)]
     t = tables(materials, lights, 32)
-    assert set(t) == {"base", "diffuse", "specular", "reflectivity"}
-    shapes = {"base": (3, 3), "diffuse": (3, 2, 3), "specular": (3, 2, 3), "reflectivity": (3, 3)}
+    shapes = {"base": (3, 3), "diffuse": (3, 2, 3), "specular": (3, 2, 3), "reflectivity": (3, 3),
+              "emissive": (3, 3), "ambient": (3, 2, 3), "light_colors": (4, 3)}
+    assert set(t) == set(shapes)
     for name, arr in t.items():
         assert arr.dtype == np.float32 and arr.flags.c_contiguous and arr.shape == shapes[name]
     np.testing.assert_array_equal(t["diffuse"][0], t["diffuse"][2])
@@ -382,6 +383,11 @@ def test_tables_layout():
     base_e = tables([pt.Material(emissive=0, ambient=1.0)], [pt.AmbientLight(illuminant("E"))], 32)["base"][0]
     base_w = tables([pt.Material(emissive=0, ambient=1.0)], [pt.AmbientLight(1.0)], 32)["base"][0]
     np.testing.assert_allclose(t["base"][1], 0.1 * (0.2 * base_w + 0.1 * base_e), rtol=1e-5)
+    np.testing.assert_allclose(t["base"], t["emissive"] + t["ambient"].sum(axis=1), rtol=1e-6)
+    # Each light's own colour: white RGB is D65 at luminance 1, a Spectrum has luminance scale.
+    np.testing.assert_allclose(t["light_colors"][0], [1, 1, 1], atol=5e-3)
+    assert sp.XYZ_FROM_SRGB[1] @ t["light_colors"][3].astype(np.float64) == pytest.approx(0.1, rel=1e-6)
+    np.testing.assert_array_equal(t["light_colors"][2], tables([], [lights[2]], 32)["light_colors"][0])
     empty = tables([shared], [pt.AmbientLight(0.1)], 8)
     assert empty["diffuse"].shape == (1, 0, 3) and empty["specular"].shape == (1, 0, 3)
 

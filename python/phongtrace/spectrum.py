@@ -406,21 +406,20 @@ def tables(materials: list, lights: list, n: object) -> dict[str, np.ndarray]:
     - ``"reflectivity"`` (M, 3): ``kr`` in RGB (a Spectrum's colour as a reflectance under D65, clipped to
       [0, 1]): mirrors blend in RGB.
 
+    and the parts, for kernels that want them: ``"emissive"`` (M, 3) ``RGB(ke)``; ``"ambient"`` (M, A, 3)
+    each ambient light's ``ka Ia`` (A counts the ambient lights, in list order; ``base`` is ``emissive``
+    plus their sum); ``"light_colors"`` (number of lights, 3) every light's own colour
+    ``M @ sum_k w_k S^_l cmf`` in list order (what a Fresnel or Gooch term multiplies).
+
     RGB reflectances (``ka``, ``kd``, ``ks``) are upsampled as reflectances, an RGB ``ke`` as an
     illuminant (:meth:`Spectrum.from_rgb`). Textured colour coefficients raise ValueError.
     """
     wl, weights = wavelength_samples(n)
     wcmf = weights[:, None] * _cmf_at(wl)  # (N, 3): the quadrature weight folded into the CMFs
     wybar = wcmf[:, 1]
-    ambient = np.zeros(len(wl))
-    direct = []
-    for i, light in enumerate(lights):
-        s = _unit_light(i, light, wl, wybar)
-        if light._kind == "ambient":
-            ambient += s
-        else:
-            direct.append(s)
-    direct_arr = np.array(direct).reshape(len(direct), len(wl))
+    unit = np.array([_unit_light(i, light, wl, wybar) for i, light in enumerate(lights)]).reshape(len(lights), len(wl))
+    is_ambient = np.array([light._kind == "ambient" for light in lights], dtype=bool)
+    ambient, direct = unit[is_ambient], unit[~is_ambient]
 
     # Unique materials once (many instances share one), then spread back to instances.
     unique: dict[int, int] = {}
@@ -434,16 +433,25 @@ def tables(materials: list, lights: list, n: object) -> dict[str, np.ndarray]:
     ks = _spectra([m.specular for m in firsts], wl, "reflectance")
     ka = _spectra([m.ambient for m in firsts], wl, "reflectance")
     ke = _spectra([m.emissive for m in firsts], wl, "illuminant")
-    # XYZ per (material, light): sum_k kd[m, k] direct[l, k] wcmf[k, :].
-    diffuse = np.einsum("mk,lk,kc->mlc", kd, direct_arr, wcmf, optimize=True) @ m_xyz
-    specular = np.einsum("mk,lk,kc->mlc", ks, direct_arr, wcmf, optimize=True) @ m_xyz
-    base = (ke @ wcmf / wybar.sum() + (ka * ambient) @ wcmf) @ m_xyz
-    reflectivity = np.array([_reflectivity_rgb(m.reflectivity) for m in firsts]).reshape(len(firsts), 3)
 
+    # XYZ per (material, light): sum_k k[m, k] S^[l, k] wcmf[k, :], then sRGB.
+    def pairs(k: np.ndarray, s: np.ndarray) -> np.ndarray:
+        return (np.einsum("mk,lk,kc->mlc", k, s, wcmf, optimize=True) @ m_xyz).reshape(len(k), len(s), 3)
+
+    emissive = (ke @ wcmf / wybar.sum()) @ m_xyz
+    per_ambient = pairs(ka, ambient)
+    out = {
+        "base": emissive + per_ambient.sum(axis=1),
+        "diffuse": pairs(kd, direct),
+        "specular": pairs(ks, direct),
+        "reflectivity": np.array([_reflectivity_rgb(m.reflectivity) for m in firsts]).reshape(len(firsts), 3),
+        "emissive": emissive.reshape(len(firsts), 3),
+        "ambient": per_ambient,
+    }
     idx = np.array(order, dtype=np.intp)
-    return {name: np.ascontiguousarray(arr[idx], dtype=np.float32) for name, arr in (
-        ("base", base.reshape(len(firsts), 3)), ("diffuse", diffuse.reshape(len(firsts), len(direct), 3)),
-        ("specular", specular.reshape(len(firsts), len(direct), 3)), ("reflectivity", reflectivity))}
+    result = {name: np.ascontiguousarray(arr[idx], dtype=np.float32) for name, arr in out.items()}
+    result["light_colors"] = np.ascontiguousarray(((unit @ wcmf) @ m_xyz).reshape(len(lights), 3), dtype=np.float32)
+    return result
 
 
 def _clipped(c: np.ndarray, upper: float = math.inf) -> tuple[float, float, float]:
