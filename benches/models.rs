@@ -53,6 +53,7 @@ fn table(spec: &RenderSpec, instances: usize) -> Arc<Spectral> {
         lights,
         pairs,
         colors: spec.lights.iter().map(|l| v(l.intensity)).collect(),
+        emissive: vec![v(m.emissive); instances],
     })
 }
 

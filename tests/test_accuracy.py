@@ -339,3 +339,23 @@ def test_cli_texture_rows_render_the_checkerboard(tmp_path):
         parsed = {p["label"]: p for p in csv.DictReader(f)}
     assert [parsed[k]["kind"] for k in parsed] == ["sampling", "texture", "texture"]
     assert float(parsed["trilinear spp 1"]["rmse"]) < 0.5 * float(parsed["nearest spp 1"]["rmse"])
+
+
+def test_wavelength_rows_converge_to_the_1nm_reference(tmp_path):
+    """The wavelength rows render the scene with D65 and illuminant A lights at each count against
+    470 samples (1 nm bins). Measured on the default scene at 320 x 240: max error 1.02 at 4
+    samples, 0.0055 at 16, 0.0012 at 32, 1.7e-4 at 128."""
+    scene, camera = pt.default_scene(64, 48)
+    settings = [s for s in pt.ACCURACY_SETTINGS if s.kind == "spectral"]
+    assert [s.wavelengths for s in settings] == [4, 8, 16, 32, 64, 128]
+    report = pt.accuracy_report(scene, camera, settings, out_dir=tmp_path, repeat=1, plot=False)
+    rows = {r["wavelengths"]: r for r in report.rows}
+    assert report.spectral_reference["wavelengths"] == 470 and report.reference == {}
+    assert rows[4]["max_abs"] > 0.1 > rows[16]["max_abs"] > rows[64]["max_abs"]
+    assert rows[128]["max_abs"] < 1e-3 and all(r["time_s"] > 0 for r in rows.values())
+    assert "## Wavelengths" in report.markdown and "| wavelengths 32 | 32 |" in report.markdown
+    assert report.spectral_reference["rgb_time_s"] > 0
+    # The rows' scene: lights as spectra, textures as their mean (spectral renders take none yet).
+    spectral = pt.accuracy.spectral_scene(scene)
+    assert all(isinstance(light.intensity, pt.Spectrum) for light in spectral.lights)
+    assert not any(m.textured for _, m, _ in spectral.instances)

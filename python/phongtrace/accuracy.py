@@ -66,6 +66,7 @@ class Setting:
     layout: str = "bvh2"
     filter: str | None = None
     light_cutoff: float | None = None
+    wavelengths: int | None = None
 
     def knobs(self) -> dict[str, object]:
         """The render keyword arguments this row sets beyond ``spp`` (only those off their default)."""
@@ -80,14 +81,18 @@ class Setting:
             knobs["layout"] = self.layout
         if self.light_cutoff:
             knobs["light_cutoff"] = self.light_cutoff
+        if self.wavelengths is not None:
+            knobs["wavelengths"] = self.wavelengths
         return knobs
 
     @property
     def kind(self) -> str:
-        """Which part of the report the row belongs to: ``"texture"``, ``"cutoff"``, ``"bvh"``,
-        ``"precision"`` or ``"sampling"``."""
+        """Which part of the report the row belongs to: ``"texture"``, ``"cutoff"``, ``"spectral"``,
+        ``"bvh"``, ``"precision"`` or ``"sampling"``."""
         if self.filter is not None:
             return "texture"
+        if self.wavelengths is not None:
+            return "spectral"
         if self.light_cutoff is not None:
             return "cutoff"
         if self.bvh is not None or self.layout != "bvh2":
@@ -115,7 +120,48 @@ ACCURACY_SETTINGS: tuple[Setting, ...] = (
     Setting("lights exact", 1, light_cutoff=0.0),
     *(Setting(f"light cutoff {label}", 1, light_cutoff=c) for label, c in (("1e-4", 1e-4), ("1e-3", 1e-3),
                                                                          ("1/255", 1 / 255))),
+    *(Setting(f"wavelengths {n}", 1, wavelengths=n) for n in (4, 8, 16, 32, 64, 128)),
 )
+#: The wavelength count of the spectral rows' reference: 1 nm bins over 360-830 nm.
+WAVELENGTHS_REFERENCE = 470
+
+
+def spectral_scene(scene: Scene) -> Scene:
+    """``scene`` with spectral lights, what the wavelength rows render: each directional and ambient
+    light's intensity becomes D65 and each point and spot light's illuminant A, scaled to the
+    luminance of its RGB intensity. Materials stay RGB (the render upsamples them); spectral renders
+    take no textures or vertex colours yet, so a texture becomes its mean value and vertex colours
+    their mean times ``kd``."""
+    from .material import Material
+    from .mesh import Mesh
+    from .spectrum import XYZ_FROM_SRGB, Spectrum, illuminant
+    from .texture import Texture
+
+    grid = (np.stack(np.meshgrid(np.linspace(0, 1, 64), np.linspace(0, 1, 64)), -1).reshape(-1, 2) + 1 / 128) % 1
+
+    def mean(value: object) -> object:
+        return tuple(float(c) for c in value.sample(grid).mean(axis=0)) if isinstance(value, Texture) else value
+
+    out = Scene(bvh=scene.bvh)
+    out.background = scene.background
+    for mesh, material, transform in scene.instances:
+        changes = {name: mean(getattr(material, name)) for name in ("emissive", "ambient", "diffuse", "specular")}
+        if isinstance(material.shininess, Texture):
+            changes["shininess"] = float(mean(material.shininess)[0])  # type: ignore[index]
+        if mesh.colors is not None:
+            kd = np.asarray(changes["diffuse"], dtype=np.float64) * mesh.colors.mean(axis=0)
+            changes["diffuse"] = tuple(float(c) for c in kd)
+            mesh = Mesh(mesh.vertices, mesh.faces, mesh.normals, mesh.uvs)
+        out.add_mesh(mesh, dataclasses.replace(material, **changes) if isinstance(material, Material) else material,
+                     transform)
+    for light in scene.lights:
+        if isinstance(light.intensity, Spectrum):
+            out.add_light(light)
+            continue
+        luminance = float(XYZ_FROM_SRGB[1] @ np.asarray(light.intensity, dtype=np.float64))
+        name = "A" if light._kind in ("point", "spot") else "D65"
+        out.add_light(dataclasses.replace(light, intensity=illuminant(name), scale=max(luminance, 0.0)))
+    return out
 #: Point lights of the cutoff rows' scene (:func:`~phongtrace.manylights.many_lights_scene`).
 CUTOFF_LIGHTS = 1000
 
@@ -131,7 +177,8 @@ class AccuracyReport:
     and each texture row side by side); ``plot_skipped`` says why there is no plot, if there is
     none. ``texture_reference`` describes the texture rows' reference (None without texture rows)
     and ``texture_scene`` says which scene they rendered. ``lights_reference`` describes the cutoff
-    rows' scene and reference (None without cutoff rows).
+    rows' scene and reference (None without cutoff rows), ``spectral_reference`` the wavelength
+    rows' (None without them).
     """
 
     rows: list[dict]
@@ -146,6 +193,7 @@ class AccuracyReport:
     texture_reference: dict | None = None
     texture_scene: str = ""
     lights_reference: dict | None = None
+    spectral_reference: dict | None = None
 
 
 def machine() -> str:
@@ -259,9 +307,12 @@ class _Renderer:
         scene, camera = self.scene(s.far, s.bvh or self.preset, s.filter)
         # Adaptive rows also map where their samples went.
         outputs = ["color", "sample_count"] if s.tolerance is not None and "sample_count" in OUTPUTS else ["color"]
+        start = time.perf_counter()
         frame = render(scene, camera, spp=s.spp, outputs=outputs, seed=self.seed if seed is None else seed,
                        threads=self.threads, **s.knobs())
-        return frame, frame.stats["render_s"]
+        # A spectral row's time includes its colour tables, built in Python before the core renders.
+        seconds = time.perf_counter() - start if s.wavelengths is not None else frame.stats["render_s"]
+        return frame, seconds
 
 
 def accuracy_report(
@@ -301,6 +352,11 @@ def accuracy_report(
     stored over the pixel's box. Texture rows also get an error image each and ``textures.png``,
     the reference and the rows side by side.
 
+    Wavelength rows (``wavelengths`` set) render :func:`spectral_scene` of ``scene`` (its lights as
+    D65 and illuminant A) with that many wavelength samples, against the same render with
+    :data:`WAVELENGTHS_REFERENCE` (1 nm bins); their time is the whole ``render`` call, colour tables
+    included.
+
     Cutoff rows (``light_cutoff`` set) render ``lights_scene`` through ``camera``, by default
     :func:`~phongtrace.manylights.many_lights_scene` of ``scene`` with :data:`CUTOFF_LIGHTS` point
     lights; their reference is the exact render at the same samples (``light_cutoff=0``), so their
@@ -323,7 +379,7 @@ def accuracy_report(
     # A seed apart from the rows' so the references' samples are not the rows' own samples.
     references: dict[str, np.ndarray] = {}  # by row kind group: "scene", "texture", "cutoff"
     reference: dict = {}
-    if any(s.kind not in ("texture", "cutoff") for s in rows_in):
+    if any(s.kind not in ("texture", "cutoff", "spectral") for s in rows_in):
         ref_setting = Setting(f"reference: f64 spp {reference_spp}", reference_spp, precision="f64")
         ref_frame, ref_s = r.render(ref_setting, seed=seed + 1)
         references["scene"] = ref_frame.color.astype(np.float64)
@@ -365,11 +421,32 @@ def accuracy_report(
                             "lights_per_tile": exact_frame.stats["lights_per_tile"]}
         say(f"reference   {exact_setting.label:28} {exact_s:8.3f} s  ({len(lights_scene.lights)} lights)")
 
+    sr, spectral_reference = r, None
+    if any(s.kind == "spectral" for s in rows_in):
+        sr = _Renderer(spectral_scene(scene), camera, seed, threads, repeat, far_offset)
+        spectral_setting = Setting(f"reference: wavelengths {WAVELENGTHS_REFERENCE}", 1,
+                                   wavelengths=WAVELENGTHS_REFERENCE)
+        spectral_frame, spectral_s = sr.render(spectral_setting)
+        references["spectral"] = spectral_frame.color.astype(np.float64)
+        # The same scene in RGB (each light its colour), timed the same way: what spectral costs.
+        from .spectrum import rgb_view
+
+        rgb_scene = pickle.loads(pickle.dumps(sr.scenes[(False, sr.preset, None)][0]))
+        rgb_scene.lights[:] = [rgb_view(light) for light in rgb_scene.lights]
+        rgb_times = []
+        for _ in range(repeat):
+            start = time.perf_counter()
+            render(rgb_scene, camera, seed=seed, threads=threads)
+            rgb_times.append(time.perf_counter() - start)
+        spectral_reference = {"label": spectral_setting.label, "time_s": spectral_s,
+                              "wavelengths": WAVELENGTHS_REFERENCE, "rgb_time_s": statistics.median(rgb_times)}
+        say(f"reference   {spectral_setting.label:28} {spectral_s:8.3f} s  (spectral lights)")
+
     def renderer(s: Setting) -> _Renderer:
-        return tr if s.filter is not None else lr if s.kind == "cutoff" else r
+        return {"texture": tr, "cutoff": lr, "spectral": sr}.get(s.kind, r)
 
     def reference_of(s: Setting) -> np.ndarray:
-        return references["texture" if s.filter is not None else "cutoff" if s.kind == "cutoff" else "scene"]
+        return references[s.kind if s.kind in ("texture", "cutoff", "spectral") else "scene"]
 
     # The first round renders every row (its image, and its first time); the later rounds time
     # the rows again in the same order, so a change in the machine's load falls on all rows alike.
@@ -413,10 +490,11 @@ def accuracy_report(
             "time_s": seconds, "build_s": build_s, "total_1_s": build_s + seconds,
             "total_100_s": build_s + 100 * seconds, **errors(images[s.label], reference_of(s), threshold),
             "identical": identical.get(s.label), "light_cutoff": s.light_cutoff,
-            "lights_per_tile": lit[s.label][0], "cutoff_bound": lit[s.label][1],
+            "lights_per_tile": lit[s.label][0], "cutoff_bound": lit[s.label][1], "wavelengths": s.wavelengths,
         })
 
-    scene_rows = [row for row in rows if row["kind"] not in ("texture", "cutoff")]
+    scene_rows = [row for row in rows if row["kind"] not in ("texture", "cutoff", "spectral")]
+    spectral_rows = [row for row in rows if row["kind"] == "spectral"]
     texture_rows = [row for row in rows if row["kind"] == "texture"]
     cutoff_rows = [row for row in rows if row["kind"] == "cutoff"]
     pairs = _precision_pairs(scene_rows, images)
@@ -435,11 +513,15 @@ def accuracy_report(
         for label, path in files.error_images(out, cutoff_rows, images, references["cutoff"],
                                               len(cutoff_rows)).items():
             paths[f"error:{label}"] = path
+    if spectral_rows:
+        for label, path in files.error_images(out, spectral_rows, images, references["spectral"], worst).items():
+            paths[f"error:{label}"] = path
     for label, path in files.sample_images(out, counts, rows_in).items():
         paths[f"samples:{label}"] = path
     plot_skipped = None
     if not scene_rows:
-        plot_skipped = "only texture rows"
+        plot_skipped = "only texture rows" if all(r["kind"] == "texture" for r in rows) else \
+            "only texture, cutoff or wavelength rows"
     elif plot:
         try:
             paths["plot"] = files.plot(out / "accuracy.png", scene_rows, reference["label"])
@@ -453,7 +535,7 @@ def accuracy_report(
     info = machine()
     h, w = camera.height, camera.width
     report = AccuracyReport(rows, reference, [], paths, "", plot_skipped, info, pairs, far_offset,
-                            texture_reference, texture_what, lights_reference)
+                            texture_reference, texture_what, lights_reference, spectral_reference)
     report.markdown = files.markdown(report, scene, w, h, threshold, repeat, command, time.perf_counter() - t0, out)
     paths["markdown"].write_text(report.markdown)
     return report

@@ -2,20 +2,22 @@
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable, Iterable
 from contextlib import AbstractContextManager
 
 import numpy as np
 
-from . import _core
+from . import _core, spectrum
 from ._validate import integer, number
 from .camera import Camera
 from .frame import Frame
 from .scene import Scene
+from .spectrum import DEFAULT_WAVELENGTHS, XYZ_FROM_SRGB
 
 #: Outputs made from a core output after the render, each with the one it needs: the shading
 #: normal rotated into the camera frame (in the camera's convention; zeros stay zeros on a miss).
-_DERIVED = {"normal_camera": "normal"}
+_DERIVED = {"normal_camera": "normal", "xyz": "color"}
 #: Output names ``render`` accepts, besides ``"light:<index>"`` (one light's contribution).
 OUTPUTS = (*_core.OUTPUTS, *_DERIVED)
 #: The most worker threads a render accepts.
@@ -46,6 +48,7 @@ def render(
     threads: int | None = None,
     progress: Callable[[int, int], object] | None = None,
     light_cutoff: float = 0.0,
+    wavelengths: int | None = None,
 ) -> Frame:
     """Ray traces ``scene`` through ``camera`` and returns a :class:`Frame`.
 
@@ -83,6 +86,19 @@ def render(
     ``frame.stats["lights_per_tile"]`` the mean number of lights a tile shaded. The f64
     reference shades every light (``light_cutoff`` must be 0 there).
 
+    Spectral colour: a scene whose materials or lights hold a :class:`Spectrum` renders
+    spectrally, its RGB coefficients upsampled (Smits 1999, see :meth:`Spectrum.from_rgb`); any
+    other scene renders in RGB unless ``wavelengths`` is given. ``wavelengths=N`` (default
+    :data:`DEFAULT_WAVELENGTHS`) is the number of stratified wavelength samples over 360-830 nm
+    (the midpoints of N equal bins). The model is linear in every spectrum and its geometric
+    factors do not depend on the wavelength, so each material's colour under each light is
+    integrated once per render (CIE 1931 2-degree matching functions -> XYZ -> linear sRGB, D65
+    white, no chromatic adaptation) and the kernels sum them per pixel: the wavelength count
+    costs time only before the loop, and every per-term output still sums to ``color``. The
+    ``"xyz"`` output gives CIE XYZ (any render's colour, converted). Mirrors blend in RGB
+    (``reflectivity`` as a Spectrum is its RGB under D65); textures, vertex colours, ``precision=
+    "f64"`` and ``light_cutoff`` are RGB-only for now and raise an error in a spectral render.
+
     ``max_depth`` bounds the mirror bounces followed for materials with ``reflectivity > 0``
     (0 turns reflections off). Per-term outputs (:data:`TERMS` and ``"light:<index>"``) are
     computed only when requested; ``frame.stats["effects"]`` lists what was simulated and
@@ -90,7 +106,7 @@ def render(
     """
     with _rendering(scene):
         args = _native_args(scene, camera, spp, outputs, seed, max_depth, threads, sampler, tolerance, precision,
-                            layout, light_cutoff)
+                            layout, light_cutoff, wavelengths)
         arrays = scene._native.render(args, progress=_progress(progress))
     arrays["background"] = args["background"]
     return Frame(_derive(arrays, args["asked"], camera))
@@ -99,6 +115,11 @@ def render(
 def _derive(arrays: dict, asked: list[str], camera: Camera) -> dict:
     """Adds the derived outputs asked for to a native render's arrays, and drops what the core
     computed only for them."""
+    if "xyz" in asked:
+        color = arrays["color"]
+        arrays["xyz"] = (color.astype(np.float64) @ XYZ_FROM_SRGB.T).astype(color.dtype)
+        if "color" not in asked:
+            del arrays["color"]
     if "normal_camera" in asked:
         rotation = camera.world_from_camera[:3, :3]
         normal = arrays["normal"]
@@ -106,6 +127,34 @@ def _derive(arrays: dict, asked: list[str], camera: Camera) -> dict:
         if "normal" not in asked:
             del arrays["normal"]
     return arrays
+
+
+def _spectral(materials: list, lights: list, count: int) -> tuple[tuple[list, list, list], list, list]:
+    """The core's spectral table and RGB stand-ins of ``materials`` and ``lights``.
+
+    The table holds, per material and scene light, the colours of ``kd I`` and ``ks I``
+    integrated over ``count`` wavelengths (for an ambient light, ``ka Ia`` and 0), each light's
+    own colour and each material's emissive colour (:func:`spectrum.tables`). The stand-ins are
+    what the core validates and bounds with: ``kd`` and ``ks`` as the largest magnitude of their
+    pairs (what exact light culling tests for zero), ``kr`` in RGB, and lights of intensity 1
+    (the pairs already hold each light's colour)."""
+    t = spectrum.tables(materials, lights, count)
+    direct = [i for i, light in enumerate(lights) if light._kind != "ambient"]
+    ambient = [i for i, light in enumerate(lights) if light._kind == "ambient"]
+    pairs = np.zeros((len(materials), len(lights), 6), np.float32)
+    pairs[:, direct, :3] = t["diffuse"]
+    pairs[:, direct, 3:] = t["specular"]
+    pairs[:, ambient, :3] = t["ambient"]
+    stand_ins = []
+    for i, m in enumerate(materials):
+        kd, ks = (np.abs(pairs[i, direct, k:k + 3]).max(axis=0, initial=0.0) for k in (0, 3))
+        stand_ins.append(dataclasses.replace(
+            spectrum.rgb_view(m), emissive=(0.0, 0.0, 0.0), ambient=(0.0, 0.0, 0.0),
+            diffuse=tuple(map(float, kd)), specular=tuple(map(float, ks)),
+            reflectivity=tuple(map(float, t["reflectivity"][i]))))
+    lights_ = [dataclasses.replace(spectrum.rgb_view(light), intensity=(1.0, 1.0, 1.0)) for light in lights]
+    table = (pairs.ravel().tolist(), t["light_colors"].ravel().tolist(), t["emissive"].ravel().tolist())
+    return table, stand_ins, lights_
 
 
 def _rendering(scene: object) -> AbstractContextManager[None]:
@@ -123,7 +172,8 @@ def _progress(progress: object) -> object:
 
 def _native_args(scene: object, camera: object, spp: object, outputs: object, seed: object, max_depth: object,
                  threads: object, sampler: object = "stratified", tolerance: object = None,
-                 precision: object = "f32", layout: object = "bvh2", light_cutoff: object = 0.0) -> dict:
+                 precision: object = "f32", layout: object = "bvh2", light_cutoff: object = 0.0,
+                 wavelengths: object = None) -> dict:
     """Validates render arguments and returns the native call's argument dict (the camera, lights
     and materials as they are: the native core reads their attributes)."""
     if not isinstance(scene, Scene):
@@ -173,10 +223,24 @@ def _native_args(scene: object, camera: object, spp: object, outputs: object, se
         raise ValueError('light_cutoff applies to precision="f32"; the f64 reference shades every light at every hit')
     native = [n for n in names if n not in _DERIVED]
     native += [need for n, need in _DERIVED.items() if n in names and need not in native]
+    lights_, materials = list(scene.lights), list(scene._materials)
+    table = None
+    if wavelengths is not None or spectrum.is_spectral(materials, lights_):
+        count = DEFAULT_WAVELENGTHS if wavelengths is None else integer("wavelengths", wavelengths, minimum=1)
+        if precision == "f64":
+            raise ValueError('precision="f64" renders RGB scenes only for now; a spectral render is "f32"')
+        if cutoff > 0:
+            raise ValueError("light_cutoff applies to RGB renders for now; a spectral render shades every light "
+                             "that can reach a tile (exact culling)")
+        table, materials, lights_ = _spectral(materials, lights_, count)
+    else:
+        count = None
     return {
+        "wavelengths": count,
         "camera": camera,
-        "lights": list(scene.lights),
-        "materials": list(scene._materials),
+        "lights": lights_,
+        "materials": materials,
+        "spectral": table,
         "background": scene.background,
         "outputs": native,
         "asked": names,
@@ -195,7 +259,7 @@ def _native_args(scene: object, camera: object, spp: object, outputs: object, se
 
 def explain(scene: Scene, camera: Camera, spp: int = 1, outputs: Iterable[str] = ("color",), *, seed: int = 0,
             sampler: str = "stratified", tolerance: float | None = None, max_depth: int = 1,
-            threads: int | None = None, light_cutoff: float = 0.0,
+            threads: int | None = None, light_cutoff: float = 0.0, wavelengths: int | None = None,
             frame: Frame | None = None) -> list[tuple[str, bool, str]]:
     """What a :func:`render` with these arguments would simulate: ``(effect, on, why)`` per effect,
     e.g. ``("spot lights", False, "the scene has 0 spot lights (cone test)")``. Renders nothing
@@ -203,8 +267,12 @@ def explain(scene: Scene, camera: Camera, spp: int = 1, outputs: Iterable[str] =
     also say what it measured: the lights shaded per tile and the cutoff's error bound."""
     with _rendering(scene):
         args = _native_args(scene, camera, spp, outputs, seed, max_depth, threads, sampler, tolerance,
-                            light_cutoff=light_cutoff)
+                            light_cutoff=light_cutoff, wavelengths=wavelengths)
         rows = scene._native.explain(args)
+    if args["wavelengths"] is not None:
+        count = args["wavelengths"]
+        rows = [(name, on, why + f"; {count} wavelength samples over 360-830 nm" if name == "spectral" else why)
+                for name, on, why in rows]
     if frame is None:
         return rows
     if not isinstance(frame, Frame):

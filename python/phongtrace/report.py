@@ -20,7 +20,7 @@ if TYPE_CHECKING:
 COLUMNS = (
     "label", "kind", "spp", "sampler", "tolerance", "precision", "bvh", "layout", "far", "filter", "samples", "time_s",
     "build_s", "total_1_s", "total_100_s", "rmse", "max_abs", "psnr_db", "over_threshold", "identical",
-    "light_cutoff", "lights_per_tile", "cutoff_bound",
+    "light_cutoff", "lights_per_tile", "cutoff_bound", "wavelengths",
 )
 
 
@@ -190,7 +190,7 @@ def _fmt(value: object, digits: int = 3) -> str:
 def markdown(report: AccuracyReport, scene: Scene, width: int, height: int, threshold: float, repeat: int,
               command: str | None, elapsed: float, out: Path) -> str:
     ref = report.reference
-    scene_rows = [r for r in report.rows if r["kind"] not in ("texture", "cutoff")]
+    scene_rows = [r for r in report.rows if r["kind"] not in ("texture", "cutoff", "spectral")]
     lines = ["# Accuracy and time", ""]
     if scene_rows:
         lines += [
@@ -248,6 +248,7 @@ def markdown(report: AccuracyReport, scene: Scene, width: int, height: int, thre
                   + ", ".join(f"[{label}]({p.name})" for label, p in maps)]
     lines += _texture_section(report)
     lines += _cutoff_section(report)
+    lines += _spectral_section(report)
     return "\n".join(lines) + "\n"
 
 
@@ -314,6 +315,28 @@ def _cutoff_section(report: AccuracyReport) -> list[str]:
         lines.append(f"| {r['label']} | {_fmt(r['light_cutoff'])} | {r['lights_per_tile']:.1f} | "
                      f"{_fmt(r['time_s'])} | {_fmt(r['max_abs'])} | {_fmt(r['cutoff_bound'])} | {_fmt(holds)} | "
                      f"{_fmt(r['rmse'])} |")
+    lines += _error_lines(report, rows, "Error images")
+    return lines
+
+
+def _spectral_section(report: AccuracyReport) -> list[str]:
+    """The wavelength rows' table: the count, time and error against 1 nm bins."""
+    rows = [r for r in report.rows if r["kind"] == "spectral"]
+    ref = report.spectral_reference
+    if not rows or ref is None:
+        return []
+    lines = ["", "## Wavelengths", "",
+             "Scene: the scene with its directional and ambient lights as D65 and its point and spot lights as "
+             "illuminant A (`phongtrace.accuracy.spectral_scene`, each at its RGB intensity's luminance; RGB "
+             f"materials upsampled). Reference: {ref['wavelengths']} wavelength samples (1 nm bins, "
+             f"{ref['time_s']:.3f} s; the same scene in RGB, each light its colour: {ref['rgb_time_s']:.3f} s). "
+             "Times are the whole `render` call: the colour tables are built before the loop, so the count costs "
+             "little.", "",
+             "| setting | wavelengths | time s | max abs error | RMSE | PSNR dB | over threshold |",
+             "|---|---|---|---|---|---|---|"]
+    for r in rows:
+        lines.append(f"| {r['label']} | {r['wavelengths']} | {_fmt(r['time_s'])} | {_fmt(r['max_abs'])} | "
+                     f"{_fmt(r['rmse'])} | {_fmt(r['psnr_db'])} | {_fmt(r['over_threshold'])} |")
     lines += _error_lines(report, rows, "Error images")
     return lines
 

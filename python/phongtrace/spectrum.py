@@ -486,3 +486,37 @@ def rgb_view(obj: Any) -> Any:
             else:
                 changes[name] = _clipped(value.rgb("reflectance"))
     return replace(obj, **changes) if changes else obj
+
+
+def metamer(reflectance: Spectrum, under: Spectrum | None = None, *, wiggles: float = 3.0) -> Spectrum:
+    """A different reflectance with the same colour as ``reflectance`` under the illuminant ``under``
+    (default D65): ``reflectance`` plus the largest multiple of a metameric black that keeps it in [0, 1].
+
+    A metameric black ``b`` is a spectrum whose colour under ``under`` is zero: here a sine of ``wiggles``
+    periods over 360-830 nm with its projection onto the three functions ``under * cmf`` removed, so
+    ``sum_k w_k b(l_k) under(l_k) cmf(l_k) = 0`` exactly at the 470 samples of 1 nm bins (the wavelength count
+    of ``DEFAULT_WAVELENGTHS``) and nearly so at other counts. Under another illuminant the two differ: the
+    metamerism an RGB renderer, which knows one colour per material, cannot show. Returns a Spectrum
+    sampled at those 470 wavelengths.
+    """
+    if not isinstance(reflectance, Spectrum):
+        raise TypeError(f"reflectance must be a Spectrum, got {type(reflectance).__name__}")
+    light = illuminant("D65") if under is None else under
+    if not isinstance(light, Spectrum):
+        raise TypeError(f"under must be a Spectrum or None, got {type(light).__name__}")
+    periods = number("wiggles", wiggles)
+    if not (math.isfinite(periods) and periods > 0):
+        raise ValueError(f"wiggles must be a finite number > 0, got {wiggles!r}")
+    wl, weights = wavelength_samples(DEFAULT_WAVELENGTHS)
+    r = reflectance(wl)
+    a = (weights * light(wl))[:, None] * _cmf_at(wl)  # (N, 3): b -> its XYZ is b @ a
+    bump = np.sin(2 * np.pi * periods * (wl - LAMBDA_MIN_NM) / (LAMBDA_MAX_NM - LAMBDA_MIN_NM))
+    black = bump - a @ np.linalg.solve(a.T @ a, a.T @ bump)
+    # The largest t with 0 <= r + t b <= 1 wherever b pulls either way.
+    up = np.where(black > 0, (1 - r) / np.where(black > 0, black, 1), np.inf).min()
+    down = np.where(black < 0, r / np.where(black < 0, -black, 1), np.inf).min()
+    t = max(0.0, min(up, down))
+    if not (t > 0 and np.isfinite(t)):
+        raise ValueError("reflectance leaves no room for a metamer: it is 0 or 1 where the metameric black "
+                         "needs room (try another wiggles)")
+    return Spectrum(wl, np.clip(r + t * black, 0.0, 1.0))

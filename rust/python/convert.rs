@@ -158,10 +158,10 @@ pub(crate) struct RenderArgs {
     precision: String,
     layout: String,
     light_cutoff: f64,
-    /// A spectral render's colours: the pairs `(M, L, 6)` and the lights' colours `(L, 3)`,
-    /// flattened (`None`: RGB).
+    /// A spectral render's colours: the pairs `(M, L, 6)`, the lights' colours `(L, 3)` and
+    /// the materials' emissive colours `(M, 3)`, flattened (`None`: RGB).
     #[pyo3(default)]
-    spectral: Option<(Vec<f32>, Vec<f32>)>,
+    spectral: Option<(Vec<f32>, Vec<f32>, Vec<f32>)>,
 }
 
 /// A render request in core terms.
@@ -369,15 +369,24 @@ impl From<&Material> for MaterialArg {
 }
 
 /// The spectral table of `materials` rows from its flattened pairs and colours.
-fn spectral(pairs: &[f32], colors: &[f32], materials: usize) -> Result<Arc<Spectral>> {
+fn spectral(
+    pairs: &[f32],
+    colors: &[f32],
+    emissive: &[f32],
+    materials: usize,
+) -> Result<Arc<Spectral>> {
     let lights = colors.len() / 3;
-    if colors.len() % 3 != 0 || pairs.len() != materials * lights * 6 {
+    if colors.len() % 3 != 0
+        || pairs.len() != materials * lights * 6
+        || emissive.len() != materials * 3
+    {
         return Err(Error::value(
             "spectral",
             format!(
-                "needs {materials} x {lights} x 6 pair values and {lights} x 3 colours, got {} and {}",
+                "needs {materials} x {lights} x 6 pair values, {lights} x 3 light colours and {materials} x 3 emissive colours, got {}, {} and {}",
                 pairs.len(),
-                colors.len()
+                colors.len(),
+                emissive.len()
             ),
         ));
     }
@@ -386,6 +395,7 @@ fn spectral(pairs: &[f32], colors: &[f32], materials: usize) -> Result<Arc<Spect
         lights,
         pairs: pairs.chunks_exact(6).map(|p| [v(p), v(&p[3..])]).collect(),
         colors: colors.chunks_exact(3).map(v).collect(),
+        emissive: emissive.chunks_exact(3).map(v).collect(),
     }))
 }
 
@@ -476,7 +486,9 @@ impl TryFrom<RenderArgs> for Request {
             light_cutoff: a.light_cutoff,
             spectral: a
                 .spectral
-                .map(|(pairs, colors)| spectral(&pairs, &colors, materials.len()))
+                .map(|(pairs, colors, emissive)| {
+                    spectral(&pairs, &colors, &emissive, materials.len())
+                })
                 .transpose()?,
         };
         Ok(Request {

@@ -224,6 +224,9 @@ pub struct Spectral {
     pub pairs: Vec<[Vec3A; 2]>,
     /// Per scene light, its own colour `I` (Fresnel's and Gooch's terms read it).
     pub colors: Vec<Vec3A>,
+    /// Per material row, the colour of its `ke` (it may lie outside the sRGB gamut, so it is
+    /// not a material's constant, which is `>= 0`).
+    pub emissive: Vec<Vec3A>,
 }
 
 impl Spectral {
@@ -238,14 +241,16 @@ impl Spectral {
         if self.lights != lights
             || self.pairs.len() != materials * lights
             || self.colors.len() != lights
+            || self.emissive.len() != materials
         {
             return Err(Error::value(
                 "spectral",
                 format!(
-                    "needs pairs for {materials} materials x {lights} lights and {lights} colours, got {} pairs over {} lights and {} colours",
+                    "needs pairs for {materials} materials x {lights} lights, {lights} light colours and {materials} emissive colours, got {} pairs over {} lights, {} and {}",
                     self.pairs.len(),
                     self.lights,
-                    self.colors.len()
+                    self.colors.len(),
+                    self.emissive.len()
                 ),
             ));
         }
@@ -461,6 +466,7 @@ impl Plan {
             sp.validate(materials.len(), positions.len())?;
             for (row, m) in materials.iter_mut().enumerate() {
                 m.row = row as u32;
+                m.emissive = sp.emissive[row];
                 m.ambient = ambients.iter().map(|a| sp.pair(m.row, a.index)[0]).sum();
             }
             ambient = Vec3A::ONE;

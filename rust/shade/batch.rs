@@ -157,7 +157,9 @@ impl Batch {
         self.len += 1;
     }
 
-    /// The lobes of the lanes that have lobes beyond Blinn-Phong's, in lanes.
+    /// The lobes of the lanes that have lobes beyond Blinn-Phong's, in lanes (inlined into
+    /// the kernel, whose target features its lane operations need).
+    #[inline(always)]
     fn lobes<V: Wide>(&self) -> Option<Lobes<V3<V>>> {
         let ext = self.ext.as_ref()?;
         let mut any = false;
@@ -204,6 +206,7 @@ impl Batch {
 
     /// The lanes' spectral pairs under scene light `light` and its colour, in lanes (`None`
     /// outside a spectral render).
+    #[inline(always)]
     fn pairs<V: Wide>(&self, spectral: &Spectral, light: usize) -> ([V3<V>; 2], V3<V>) {
         let (mut d, mut s) = ([[0.0; WIDTH]; 3], [[0.0; WIDTH]; 3]);
         if let Some(ext) = &self.ext {

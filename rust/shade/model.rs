@@ -350,7 +350,10 @@ pub fn light_term<R: Real, V: Vector<R = R>, O: Occluder<V>>(
     let n_dot_l = p.normal.dot(reach.to_light);
     let front = R::and(reach.valid, n_dot_l.gt(R::c(0.0)));
     let mut bits = R::bits(front);
-    let gooch = c.lobes.map_or(0, |x| x.gooch & R::bits(reach.valid));
+    let gooch = match &c.lobes {
+        Some(x) if x.gooch != 0 => x.gooch & R::bits(reach.valid),
+        _ => 0,
+    };
     if bits == 0 && gooch == 0 {
         return None;
     }
@@ -362,19 +365,21 @@ pub fn light_term<R: Real, V: Vector<R = R>, O: Occluder<V>>(
         }
     }
     let lit = R::mask(bits);
-    // `k I x`: a coefficient times the light times `x` (spectral: the pair times `fspot fatten x`).
-    let under = |k: V, x: R| match c.paired {
-        Some(_) => k.scale(reach.falloff.mul(x)),
-        None => reach.intensity.mul(k.scale(x)),
-    };
+    // Closures here would not inherit the kernel's target features (their intrinsics would be
+    // calls): the helpers are `inline(always)` functions.
+    let paired = c.paired.is_some();
     // Diffuse kd (N.L) and specular ks spec^ns, each times fspot fatten I.
-    let mut diffuse = under(c.diffuse, n_dot_l);
+    let mut diffuse = under(paired, reach, c.diffuse, n_dot_l);
     // Blinn's or Phong's lobe, unless every glossy lit lane is GGX's.
-    let classic = bits & c.glossy & !c.lobes.map_or(0, |x| x.ggx);
+    let ggx_lanes = match &c.lobes {
+        Some(x) => x.ggx,
+        None => 0,
+    };
+    let classic = bits & c.glossy & !ggx_lanes;
     let mut specular = if lobe && classic != 0 {
         let cosine = specular_cosine(c.phong, bits, p.normal, reach.to_light, p.to_eye, n_dot_l);
         let spec = lobe_power(cosine, c.shininess);
-        Some(under(c.specular, spec))
+        Some(under(paired, reach, c.specular, spec))
     } else {
         None
     };
@@ -390,9 +395,12 @@ pub fn light_term<R: Real, V: Vector<R = R>, O: Occluder<V>>(
         diffuse = V::select(R::mask(x.oren), diffuse.scale(on), diffuse);
     }
     // The light's colour at the point (spectral: its own colour times fspot fatten).
-    let light = c.paired.map_or(reach.intensity, |w| w.scale(reach.falloff));
+    let light = match c.paired {
+        Some(w) => w.scale(reach.falloff),
+        None => reach.intensity,
+    };
     if lobe && x.ggx & bits & c.glossy != 0 {
-        let ks = under(c.specular, R::c(1.0));
+        let ks = under(paired, reach, c.specular, R::c(1.0));
         let g = ggx(p, reach.to_light, n_dot_l, x.alpha, (ks, light));
         let other = specular.unwrap_or(V::c(0.0));
         specular = Some(V::select(R::mask(x.ggx), g, other));
@@ -410,15 +418,43 @@ pub fn light_term<R: Real, V: Vector<R = R>, O: Occluder<V>>(
     let t = R::c(0.5).mul(R::c(1.0).add(R::select(blocked, R::c(-1.0), n_dot_l)));
     let s = R::c(1.0).sub(t);
     let tone = light.mul(x.warm.scale(t).add(x.cool.scale(s)));
-    let tone = tone.add(under(c.diffuse, x.tone_kd.1.mul(t).add(x.tone_kd.0.mul(s))));
+    let tone = tone.add(under(
+        paired,
+        reach,
+        c.diffuse,
+        x.tone_kd.1.mul(t).add(x.tone_kd.0.mul(s)),
+    ));
     diffuse = V::select(R::mask(gooch), tone, diffuse);
     // Gooch's back and blocked lanes have no specular.
-    let specular = specular.map(|sp| V::select(lit, sp, V::c(0.0)));
+    // (A `map` closure would not inherit the kernel's target features.)
+    #[allow(clippy::manual_map)]
+    let specular = match specular {
+        Some(sp) => Some(V::select(lit, sp, V::c(0.0))),
+        None => None,
+    };
     Some(Term {
         diffuse,
         specular,
         lit: R::mask(bits | gooch),
     })
+}
+
+/// `k I x`: a coefficient times the light's `fspot fatten I` times `x`; `paired` (spectral), the
+/// pair `k` (which holds the light's colour) times `fspot fatten x`.
+#[inline(always)]
+fn under<R: Real, V: Vector<R = R>>(paired: bool, reach: &Reach<V>, k: V, x: R) -> V {
+    if paired {
+        k.scale(reach.falloff.mul(x))
+    } else {
+        reach.intensity.mul(k.scale(x))
+    }
+}
+
+/// GGX's visibility `vis(x) = 1 / (x + sqrt(a^2 + (1 - a^2) x^2))`, `G1(x) = 2 x vis(x)`.
+#[inline(always)]
+fn visibility<R: Real>(a2: R, x: R) -> R {
+    let one = R::c(1.0);
+    one.div(x.add(a2.add(one.sub(a2).mul(x.mul(x))).sqrt()))
 }
 
 /// Oren-Nayar's factor on Lambert's term (Oren and Nayar 1994, the qualitative model):
@@ -469,11 +505,10 @@ pub fn ggx<R: Real, V: Vector<R = R>>(
     let big = R::splat(R::MAX);
     let distribution = a2.div(R::c(std::f32::consts::PI).mul(d.mul(d))).min(big);
     // G / (4 (N.L)(N.V)) = vis(N.L) vis(N.V), vis(x) = 1 / (x + sqrt(a^2 + (1 - a^2) x^2)).
-    let vis = |x: R| one.div(x.add(a2.add(one.sub(a2).mul(x.mul(x))).sqrt()));
     let n_dot_v = p.normal.dot(p.to_eye).max(zero);
     let w = distribution
-        .mul(n_dot_l.mul(vis(n_dot_l)))
-        .mul(vis(n_dot_v))
+        .mul(n_dot_l.mul(visibility(a2, n_dot_l)))
+        .mul(visibility(a2, n_dot_v))
         .min(big);
     let c = one.sub(l_dot_h);
     let c2 = c.mul(c);
