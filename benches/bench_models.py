@@ -19,8 +19,9 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-import phongtrace as pt  # noqa: E402
 from bench_scene import load_bench  # noqa: E402
+
+import phongtrace as pt  # noqa: E402
 
 
 def rows(scene: pt.Scene) -> dict[str, tuple[pt.Scene, dict]]:
