@@ -67,7 +67,7 @@ def main(argv: list[str] | None = None) -> int:
         scene, camera, _ = load_bench("bunny")
     table = rows(scene)
     times: dict[str, list[float]] = {name: [] for name in table}
-    for name, (s, kwargs) in table.items():  # warm-up: BVHs built, tables cached nowhere
+    for s, kwargs in table.values():  # warm-up: the BVHs built
         pt.render(s, camera, threads=args.threads, **kwargs)
     for r in range(1 if args.smoke else args.rounds):
         order = list(table.items()) if r % 2 == 0 else list(reversed(table.items()))
