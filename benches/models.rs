@@ -54,6 +54,8 @@ fn table(spec: &RenderSpec, instances: usize) -> Arc<Spectral> {
         pairs,
         colors: spec.lights.iter().map(|l| v(l.intensity)).collect(),
         emissive: vec![v(m.emissive); instances],
+        bases: vec![[Vec3A::ONE; 7]; lights],
+        ..Spectral::default()
     })
 }
 

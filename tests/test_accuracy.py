@@ -355,7 +355,7 @@ def test_wavelength_rows_converge_to_the_1nm_reference(tmp_path):
     assert rows[128]["max_abs"] < 1e-3 and all(r["time_s"] > 0 for r in rows.values())
     assert "## Wavelengths" in report.markdown and "| wavelengths 32 | 32 |" in report.markdown
     assert report.spectral_reference["rgb_time_s"] > 0
-    # The rows' scene: lights as spectra, textures as their mean (spectral renders take none yet).
+    # The rows' scene: lights as spectra, the same meshes and (textured) materials.
     spectral = pt.accuracy.spectral_scene(scene)
     assert all(isinstance(light.intensity, pt.Spectrum) for light in spectral.lights)
-    assert not any(m.textured for _, m, _ in spectral.instances)
+    assert [m for _, m, _ in spectral.instances] == [m for _, m, _ in scene.instances]

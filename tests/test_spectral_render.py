@@ -173,15 +173,41 @@ def test_spectral_errors_name_their_argument(tmp_path):
         pt.render(scene, camera, light_cutoff=1e-3)
     with pytest.raises(ValueError, match="illuminant"):
         illuminant("D50x")
-    tex = pt.Texture(np.full((2, 2), 0.5, np.float32), color_space="linear")
-    textured = pt.Scene()
-    textured.add_mesh(quad(1.0), pt.Material(diffuse=tex))
-    textured.add_light(pt.DirectionalLight(direction=(0, 0, -1), intensity=illuminant("D65")))
-    with pytest.raises(ValueError, match="textur"):
-        pt.render(textured, camera)
-    coloured = pt.Scene()
-    mesh = quad(1.0)
-    coloured.add_mesh(pt.Mesh(mesh.vertices, mesh.faces, colors=np.full((4, 3), 0.5)), pt.Material())
-    coloured.add_light(pt.DirectionalLight(direction=(0, 0, -1), intensity=illuminant("D65")))
-    with pytest.raises(ValueError, match="vertex colours"):
-        pt.render(coloured, camera)
+
+
+@pytest.mark.parametrize("slot", ["diffuse", "specular", "ambient", "colors"])
+def test_textures_and_vertex_colours_are_upsampled_per_hit(slot):
+    """A constant texture (or vertex colour) in a spectral scene renders as the same constant given
+    as RGB: the per-hit upsampling (the Smits bases under each light, weighted by the texel)
+    equals the table of the constant; every term still sums to the colour."""
+    rgb = (0.2, 0.7, 0.4)
+    tex = pt.Texture(np.full((2, 2, 3), rgb, np.float32), color_space="linear")
+    plain = {"diffuse": 0.6, "specular": 0.3, "ambient": 0.2}
+    base = dict(plain, specular_model="phong", shininess=8.0)
+    if slot == "colors":
+        textured, constant = pt.Material(**base), pt.Material(**dict(base, diffuse=tuple(0.6 * c for c in rgb)))
+    else:
+        textured, constant = pt.Material(**dict(base, **{slot: tex})), pt.Material(**dict(base, **{slot: rgb}))
+    outputs = ["color", "emissive", "ambient", "diffuse", "specular", "reflected", *(f"light:{i}" for i in range(4))]
+    frames = []
+    for material in (textured, constant):
+        scene, camera = _lit_scene(material, illuminant("D65"), ambient=illuminant("E"))
+        if slot == "colors" and material is textured:
+            mesh, m, transform = scene.instances[0]
+            coloured = pt.Mesh(mesh.vertices, mesh.faces, mesh.normals, mesh.uvs,
+                               colors=np.tile(rgb, (len(mesh.vertices), 1)))
+            rebuilt = pt.Scene()
+            rebuilt.add_mesh(coloured, m, transform)
+            for mesh_, m_, t_ in scene.instances[1:]:
+                rebuilt.add_mesh(mesh_, m_, t_)
+            for light in scene.lights:
+                rebuilt.add_light(light)
+            scene = rebuilt
+        frames.append(pt.render(scene, camera, outputs=outputs, max_depth=1, wavelengths=94))
+        assert "spectral" in frames[-1].stats["effects"]
+    np.testing.assert_allclose(frames[0].color, frames[1].color, rtol=2e-5, atol=2e-6)
+    total = sum(frames[0][t] for t in ("emissive", "ambient", "diffuse", "specular", "reflected"))
+    np.testing.assert_allclose(total, frames[0].color, rtol=1e-5, atol=1e-6)
+    lanes = pt.render(scene, camera, max_depth=0, wavelengths=94).color
+    one_hit = pt.render(scene, camera, outputs=["color", "diffuse"], max_depth=0, wavelengths=94).color
+    np.testing.assert_allclose(lanes, one_hit, rtol=1e-5, atol=1e-6)

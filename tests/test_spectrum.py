@@ -367,7 +367,7 @@ def test_tables_layout():
               pt.AmbientLight(illuminant("E"), scale=0.1)]
     t = tables(materials, lights, 32)
     shapes = {"base": (3, 3), "diffuse": (3, 2, 3), "specular": (3, 2, 3), "reflectivity": (3, 3),
-              "emissive": (3, 3), "ambient": (3, 2, 3), "light_colors": (4, 3)}
+              "emissive": (3, 3), "ambient": (3, 2, 3), "light_colors": (4, 3), "bases": (4, 7, 3)}
     assert set(t) == set(shapes)
     for name, arr in t.items():
         assert arr.dtype == np.float32 and arr.flags.c_contiguous and arr.shape == shapes[name]
@@ -410,10 +410,16 @@ def test_tables_ambient():
     np.testing.assert_allclose(base, (0.5, 0.25, 0.75), atol=1e-3)  # the ambient intensities sum
 
 
-def test_tables_refuse_a_textured_colour():
+def test_tables_give_the_bases_a_textured_colour_is_made_of():
+    """A textured coefficient has no table entry (0): its colour under each light is its texel's
+    Smits weights times ``bases``, which for a constant texel equals the table of that constant."""
     tex = pt.Texture(np.full((2, 2, 3), 0.5, dtype=np.float32))
-    with pytest.raises(ValueError, match=r"materials\[1\].specular is a texture, and textures render in RGB only"):
-        tables([pt.Material(), pt.Material(specular=tex)], [pt.DirectionalLight(intensity=illuminant("A"))], 8)
+    lights = [pt.DirectionalLight(intensity=illuminant("A")), pt.AmbientLight(illuminant("D65"))]
+    t = tables([pt.Material(), pt.Material(specular=tex)], lights, 47)
+    assert np.all(t["specular"][1] == 0) and t["bases"].shape == (2, 7, 3)
+    rgb = np.array([0.2, 0.7, 0.4])
+    plain = tables([pt.Material(specular=tuple(rgb))], lights, 47)["specular"][0, 0]
+    np.testing.assert_allclose(sp._smits_weights(rgb) @ t["bases"][0], plain, rtol=1e-5, atol=1e-7)
 
 
 def test_scene_files_refuse_spectra_and_keep_rgb_lights_as_they_were(tmp_path):

@@ -129,31 +129,14 @@ WAVELENGTHS_REFERENCE = 470
 def spectral_scene(scene: Scene) -> Scene:
     """``scene`` with spectral lights, what the wavelength rows render: each directional and ambient
     light's intensity becomes D65 and each point and spot light's illuminant A, scaled to the
-    luminance of its RGB intensity. Materials stay RGB (the render upsamples them); spectral renders
-    take no textures or vertex colours yet, so a texture becomes its mean value and vertex colours
-    their mean times ``kd``."""
-    from .material import Material
-    from .mesh import Mesh
+    luminance of its RGB intensity. Meshes and materials are shared (the render upsamples RGB
+    colours, textures and vertex colours included)."""
     from .spectrum import XYZ_FROM_SRGB, Spectrum, illuminant
-    from .texture import Texture
-
-    grid = (np.stack(np.meshgrid(np.linspace(0, 1, 64), np.linspace(0, 1, 64)), -1).reshape(-1, 2) + 1 / 128) % 1
-
-    def mean(value: object) -> object:
-        return tuple(float(c) for c in value.sample(grid).mean(axis=0)) if isinstance(value, Texture) else value
 
     out = Scene(bvh=scene.bvh)
     out.background = scene.background
     for mesh, material, transform in scene.instances:
-        changes = {name: mean(getattr(material, name)) for name in ("emissive", "ambient", "diffuse", "specular")}
-        if isinstance(material.shininess, Texture):
-            changes["shininess"] = float(mean(material.shininess)[0])  # type: ignore[index]
-        if mesh.colors is not None:
-            kd = np.asarray(changes["diffuse"], dtype=np.float64) * mesh.colors.mean(axis=0)
-            changes["diffuse"] = tuple(float(c) for c in kd)
-            mesh = Mesh(mesh.vertices, mesh.faces, mesh.normals, mesh.uvs)
-        out.add_mesh(mesh, dataclasses.replace(material, **changes) if isinstance(material, Material) else material,
-                     transform)
+        out.add_mesh(mesh, material, transform)
     for light in scene.lights:
         if isinstance(light.intensity, Spectrum):
             out.add_light(light)

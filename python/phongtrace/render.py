@@ -14,6 +14,7 @@ from .camera import Camera
 from .frame import Frame
 from .scene import Scene
 from .spectrum import DEFAULT_WAVELENGTHS, XYZ_FROM_SRGB
+from .texture import Texture
 
 #: Outputs made from a core output after the render, each with the one it needs: the shading
 #: normal rotated into the camera frame (in the camera's convention; zeros stay zeros on a miss).
@@ -95,9 +96,11 @@ def render(
     integrated once per render (CIE 1931 2-degree matching functions -> XYZ -> linear sRGB, D65
     white, no chromatic adaptation) and the kernels sum them per pixel: the wavelength count
     costs time only before the loop, and every per-term output still sums to ``color``. The
-    ``"xyz"`` output gives CIE XYZ (any render's colour, converted). Mirrors blend in RGB
-    (``reflectivity`` as a Spectrum is its RGB under D65); textures, vertex colours, ``precision=
-    "f64"`` and ``light_cutoff`` are RGB-only for now and raise an error in a spectral render.
+    ``"xyz"`` output gives CIE XYZ (any render's colour, converted). Textures and vertex colours
+    are RGB: their colour at each hit is upsampled there (the Smits bases under each light,
+    integrated beforehand, weighted per hit). Mirrors blend in RGB (``reflectivity`` as a Spectrum
+    is its RGB under D65); ``precision="f64"`` and ``light_cutoff`` are RGB-only for now and raise
+    an error in a spectral render.
 
     ``max_depth`` bounds the mirror bounces followed for materials with ``reflectivity > 0``
     (0 turns reflections off). Per-term outputs (:data:`TERMS` and ``"light:<index>"``) are
@@ -134,10 +137,11 @@ def _spectral(materials: list, lights: list, count: int) -> tuple[tuple[list, li
 
     The table holds, per material and scene light, the colours of ``kd I`` and ``ks I``
     integrated over ``count`` wavelengths (for an ambient light, ``ka Ia`` and 0), each light's
-    own colour and each material's emissive colour (:func:`spectrum.tables`). The stand-ins are
-    what the core validates and bounds with: ``kd`` and ``ks`` as the largest magnitude of their
-    pairs (what exact light culling tests for zero), ``kr`` in RGB, and lights of intensity 1
-    (the pairs already hold each light's colour)."""
+    own colour, each material's emissive colour and the Smits bases under each light
+    (:func:`spectrum.tables`). The stand-ins are what the core validates, culls and resolves
+    textures with: textures as given, ``kd`` and ``ks`` as RGB colours (what vertex colours
+    multiply, and what exact light culling tests for zero), ``kr`` in RGB, and lights of
+    intensity 1 (the pairs already hold each light's colour)."""
     t = spectrum.tables(materials, lights, count)
     direct = [i for i, light in enumerate(lights) if light._kind != "ambient"]
     ambient = [i for i, light in enumerate(lights) if light._kind == "ambient"]
@@ -148,13 +152,27 @@ def _spectral(materials: list, lights: list, count: int) -> tuple[tuple[list, li
     stand_ins = []
     for i, m in enumerate(materials):
         kd, ks = (np.abs(pairs[i, direct, k:k + 3]).max(axis=0, initial=0.0) for k in (0, 3))
-        stand_ins.append(dataclasses.replace(
-            spectrum.rgb_view(m), emissive=(0.0, 0.0, 0.0), ambient=(0.0, 0.0, 0.0),
-            diffuse=tuple(map(float, kd)), specular=tuple(map(float, ks)),
-            reflectivity=tuple(map(float, t["reflectivity"][i]))))
+        rgb = spectrum.rgb_view(m)
+        # A textured colour stays a texture: the core reads it per hit and upsamples it there.
+        keep = {name: getattr(rgb, name) for name in ("emissive", "ambient", "diffuse", "specular")
+                if isinstance(getattr(rgb, name), Texture)}
+        # kd is its colour (vertex colours multiply it per hit, then upsample the product); where
+        # that colour clips to black but the pairs are not 0, their largest magnitude (exact light
+        # culling only asks whether kd and ks are 0).
+        stand_ins.append(dataclasses.replace(rgb, **{
+            "emissive": (0.0, 0.0, 0.0), "ambient": (0.0, 0.0, 0.0),
+            "diffuse": _nonzero(rgb.diffuse, kd), "specular": _nonzero(rgb.specular, ks),
+            "reflectivity": tuple(map(float, t["reflectivity"][i])), **keep}))
     lights_ = [dataclasses.replace(spectrum.rgb_view(light), intensity=(1.0, 1.0, 1.0)) for light in lights]
-    table = (pairs.ravel().tolist(), t["light_colors"].ravel().tolist(), t["emissive"].ravel().tolist())
+    table = (pairs.ravel().tolist(), t["light_colors"].ravel().tolist(), t["emissive"].ravel().tolist(),
+             t["bases"].ravel().tolist())
     return table, stand_ins, lights_
+
+
+def _nonzero(colour: object, pairs: np.ndarray) -> tuple[float, float, float]:
+    """``colour`` (an RGB triple), or ``pairs`` where it is black and they are not."""
+    c = np.asarray(colour, dtype=np.float64) if not isinstance(colour, Texture) else np.zeros(3)
+    return tuple(map(float, pairs if c.max() <= 0 < pairs.max() else c))  # type: ignore[return-value]
 
 
 def _rendering(scene: object) -> AbstractContextManager[None]:

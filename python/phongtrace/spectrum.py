@@ -341,11 +341,10 @@ def is_spectral(materials: list, lights: list) -> bool:
         isinstance(light.intensity, Spectrum) for light in lights)
 
 
-def _check_untextured(i: int, material: object) -> None:
-    for name in COLOUR_FIELDS:
-        if isinstance(getattr(material, name), Texture):
-            raise ValueError(f"materials[{i}].{name} is a texture, and textures render in RGB only for now: a scene "
-                             f"holding a Spectrum renders spectrally (pass RGB lights and materials to use textures)")
+def _untextured(value: object) -> object:
+    """A colour coefficient for the tables: a texture's pairs are made per hit by the core (from the
+    bases), so its table entry is 0."""
+    return (0.0, 0.0, 0.0) if isinstance(value, Texture) else value
 
 
 def _spectra(values: list, wl: np.ndarray, kind: str) -> np.ndarray:
@@ -412,7 +411,9 @@ def tables(materials: list, lights: list, n: object) -> dict[str, np.ndarray]:
     ``M @ sum_k w_k S^_l cmf`` in list order (what a Fresnel or Gooch term multiplies).
 
     RGB reflectances (``ka``, ``kd``, ``ks``) are upsampled as reflectances, an RGB ``ke`` as an
-    illuminant (:meth:`Spectrum.from_rgb`). Textured colour coefficients raise ValueError.
+    illuminant (:meth:`Spectrum.from_rgb`). A textured coefficient's entries are 0: the core makes its
+    colours per hit from ``"bases"`` (number of lights, 7, 3), each of the seven Smits bases (white,
+    cyan, magenta, yellow, red, green, blue) under each light, weighted by the texel's upsampling.
     """
     wl, weights = wavelength_samples(n)
     wcmf = weights[:, None] * _cmf_at(wl)  # (N, 3): the quadrature weight folded into the CMFs
@@ -425,14 +426,12 @@ def tables(materials: list, lights: list, n: object) -> dict[str, np.ndarray]:
     unique: dict[int, int] = {}
     order = [unique.setdefault(id(m), len(unique)) for m in materials]
     firsts = list({id(m): m for m in materials}.values())
-    for i, m in enumerate(materials):
-        _check_untextured(i, m)
     m_xyz = np.asarray(SRGB_FROM_XYZ).T  # row vectors: xyz @ M^T = (M @ xyz)^T
 
-    kd = _spectra([m.diffuse for m in firsts], wl, "reflectance")
-    ks = _spectra([m.specular for m in firsts], wl, "reflectance")
-    ka = _spectra([m.ambient for m in firsts], wl, "reflectance")
-    ke = _spectra([m.emissive for m in firsts], wl, "illuminant")
+    kd = _spectra([_untextured(m.diffuse) for m in firsts], wl, "reflectance")
+    ks = _spectra([_untextured(m.specular) for m in firsts], wl, "reflectance")
+    ka = _spectra([_untextured(m.ambient) for m in firsts], wl, "reflectance")
+    ke = _spectra([_untextured(m.emissive) for m in firsts], wl, "illuminant")
 
     # XYZ per (material, light): sum_k k[m, k] S^[l, k] wcmf[k, :], then sRGB.
     def pairs(k: np.ndarray, s: np.ndarray) -> np.ndarray:
@@ -451,6 +450,10 @@ def tables(materials: list, lights: list, n: object) -> dict[str, np.ndarray]:
     idx = np.array(order, dtype=np.intp)
     result = {name: np.ascontiguousarray(arr[idx], dtype=np.float32) for name, arr in out.items()}
     result["light_colors"] = np.ascontiguousarray(((unit @ wcmf) @ m_xyz).reshape(len(lights), 3), dtype=np.float32)
+    # Each Smits basis under each light: what a colour known only per hit (a texel, a vertex colour)
+    # becomes under it, as the weights of its upsampling times these.
+    bases = np.einsum("bk,lk,kc->lbc", _bases_at(wl), unit, wcmf, optimize=True) @ m_xyz
+    result["bases"] = np.ascontiguousarray(bases.reshape(len(lights), 7, 3), dtype=np.float32)
     return result
 
 

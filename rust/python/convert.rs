@@ -25,6 +25,8 @@ use crate::scene::place::{CameraSpec, LightKind, LightSpec, MaterialSpec, Render
 use crate::scene::texture::Texture;
 
 type Rgb = [f64; 3];
+/// A spectral table as Python passes it: pairs, light colours, emissive colours, bases, flat.
+type SpectralArg = (Vec<f32>, Vec<f32>, Vec<f32>, Vec<f32>);
 
 /// A `phongtrace.Texture`, read through its native handle (`_native`, a `_core.Texture`).
 pub(crate) struct TextureArg(Texture);
@@ -158,10 +160,11 @@ pub(crate) struct RenderArgs {
     precision: String,
     layout: String,
     light_cutoff: f64,
-    /// A spectral render's colours: the pairs `(M, L, 6)`, the lights' colours `(L, 3)` and
-    /// the materials' emissive colours `(M, 3)`, flattened (`None`: RGB).
+    /// A spectral render's colours: the pairs `(M, L, 6)`, the lights' colours `(L, 3)`, the
+    /// materials' emissive colours `(M, 3)` and the Smits bases under each light `(L, 7, 3)`,
+    /// flattened (`None`: RGB).
     #[pyo3(default)]
-    spectral: Option<(Vec<f32>, Vec<f32>, Vec<f32>)>,
+    spectral: Option<SpectralArg>,
 }
 
 /// A render request in core terms.
@@ -373,20 +376,23 @@ fn spectral(
     pairs: &[f32],
     colors: &[f32],
     emissive: &[f32],
+    bases: &[f32],
     materials: usize,
 ) -> Result<Arc<Spectral>> {
     let lights = colors.len() / 3;
     if colors.len() % 3 != 0
         || pairs.len() != materials * lights * 6
         || emissive.len() != materials * 3
+        || bases.len() != lights * 21
     {
         return Err(Error::value(
             "spectral",
             format!(
-                "needs {materials} x {lights} x 6 pair values, {lights} x 3 light colours and {materials} x 3 emissive colours, got {}, {} and {}",
+                "needs {materials} x {lights} x 6 pair values, {lights} x 3 light colours, {materials} x 3 emissive colours and {lights} x 7 x 3 basis colours, got {}, {}, {} and {}",
                 pairs.len(),
                 colors.len(),
-                emissive.len()
+                emissive.len(),
+                bases.len()
             ),
         ));
     }
@@ -396,6 +402,11 @@ fn spectral(
         pairs: pairs.chunks_exact(6).map(|p| [v(p), v(&p[3..])]).collect(),
         colors: colors.chunks_exact(3).map(v).collect(),
         emissive: emissive.chunks_exact(3).map(v).collect(),
+        bases: bases
+            .chunks_exact(21)
+            .map(|b| std::array::from_fn(|i| v(&b[3 * i..])))
+            .collect(),
+        ..Spectral::default()
     }))
 }
 
@@ -486,8 +497,8 @@ impl TryFrom<RenderArgs> for Request {
             light_cutoff: a.light_cutoff,
             spectral: a
                 .spectral
-                .map(|(pairs, colors, emissive)| {
-                    spectral(&pairs, &colors, &emissive, materials.len())
+                .map(|(pairs, colors, emissive, bases)| {
+                    spectral(&pairs, &colors, &emissive, &bases, materials.len())
                 })
                 .transpose()?,
         };

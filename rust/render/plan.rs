@@ -12,7 +12,7 @@ use crate::error::{Error, Result};
 use crate::render::sample::Sampler;
 use crate::scene::light::Light;
 pub use crate::scene::light::SceneLight;
-use crate::scene::material::Material;
+use crate::scene::material::{Material, VARIED_KD, VARIED_KS};
 use crate::shade::varying::Varying;
 
 /// The largest accepted samples per pixel.
@@ -227,9 +227,97 @@ pub struct Spectral {
     /// Per material row, the colour of its `ke` (it may lie outside the sRGB gamut, so it is
     /// not a material's constant, which is `>= 0`).
     pub emissive: Vec<Vec3A>,
+    /// Per scene light, the colour of each Smits basis (white, cyan, magenta, yellow, red,
+    /// green, blue) under it: a colour known only per hit (a texel, a vertex colour) is its
+    /// upsampling's weights times these (`upsampled`).
+    pub bases: Vec<[Vec3A; 7]>,
+    /// The sum of `bases` over the ambient lights (set by `Plan::new`).
+    pub ambient_bases: [Vec3A; 7],
+    /// Per scene light, its share of the ambient lights' luminance (set by `Plan::new`): how a
+    /// per-hit `ka Ia` is split among the `light:<index>` outputs of several ambient lights.
+    pub ambient_share: Vec<f32>,
+}
+
+/// The weights of Smits 1999's seven bases (white, cyan, magenta, yellow, red, green, blue) for
+/// the colour `c`: white for the smallest channel, then the complement of the smallest primary
+/// and the largest primary; linear within each channel ordering (`spectrum._smits_weights`).
+pub fn smits_weights(c: Vec3A) -> [f32; 7] {
+    const W: usize = 0;
+    const C: usize = 1;
+    const M: usize = 2;
+    const Y: usize = 3;
+    const R: usize = 4;
+    const G: usize = 5;
+    const B: usize = 6;
+    let (r, g, b) = (c.x, c.y, c.z);
+    let mut w = [0.0; 7];
+    if r <= g && r <= b {
+        w[W] = r;
+        if g <= b {
+            (w[C], w[B]) = (g - r, b - g);
+        } else {
+            (w[C], w[G]) = (b - r, g - b);
+        }
+    } else if g <= r && g <= b {
+        w[W] = g;
+        if r <= b {
+            (w[M], w[B]) = (r - g, b - r);
+        } else {
+            (w[M], w[R]) = (b - g, r - b);
+        }
+    } else {
+        w[W] = b;
+        if r <= g {
+            (w[Y], w[G]) = (r - b, g - r);
+        } else {
+            (w[Y], w[R]) = (g - b, r - g);
+        }
+    }
+    w
 }
 
 impl Spectral {
+    /// The colour under `bases` of the upsampled `rgb`: `sum_b w_b(rgb) bases[b]`.
+    #[inline]
+    pub fn upsampled(rgb: Vec3A, bases: &[Vec3A; 7]) -> Vec3A {
+        let w = smits_weights(rgb);
+        w.iter().zip(bases).map(|(w, b)| *b * *w).sum()
+    }
+
+    /// The pair of material `m` under scene light `light`: its row's, or, for a coefficient
+    /// known only per hit (`Material::varied`), its upsampling under the light.
+    #[inline]
+    pub fn pair_of(&self, m: &Material, light: usize) -> [Vec3A; 2] {
+        let [mut d, mut s] = self.pair(m.row, light);
+        if m.varied & VARIED_KD != 0 {
+            d = Self::upsampled(m.diffuse, &self.bases[light]);
+        }
+        if m.varied & VARIED_KS != 0 {
+            s = Self::upsampled(m.specular, &self.bases[light]);
+        }
+        [d, s]
+    }
+
+    /// The table with the ambient lights' sums (`ambients`: their scene indices).
+    fn with_ambients(&self, ambients: &[usize]) -> Spectral {
+        let luminance = |c: Vec3A| c.dot(Vec3A::new(0.2126, 0.7152, 0.0722)).max(0.0);
+        let total: f32 = ambients.iter().map(|&a| luminance(self.colors[a])).sum();
+        let mut out = self.clone();
+        out.ambient_bases = [Vec3A::ZERO; 7];
+        out.ambient_share = vec![0.0; self.lights];
+        for &a in ambients {
+            for (sum, b) in out.ambient_bases.iter_mut().zip(&self.bases[a]) {
+                *sum += *b;
+            }
+            out.ambient_share[a] = if total > 0.0 {
+                luminance(self.colors[a]) / total
+            } else {
+                1.0 / ambients.len() as f32
+            };
+        }
+        out
+    }
+
     /// The pair of material `row` under scene light `light`.
     #[inline(always)]
     pub fn pair(&self, row: u32, light: usize) -> [Vec3A; 2] {
@@ -242,6 +330,7 @@ impl Spectral {
             || self.pairs.len() != materials * lights
             || self.colors.len() != lights
             || self.emissive.len() != materials
+            || self.bases.len() != lights
         {
             return Err(Error::value(
                 "spectral",
@@ -461,9 +550,16 @@ impl Plan {
             }
             direct.push(*l);
         }
+        let spectral = match spectral {
+            Some(sp) => {
+                sp.validate(materials.len(), positions.len())?;
+                let indices: Vec<usize> = ambients.iter().map(|a: &SceneLight| a.index).collect();
+                Some(std::sync::Arc::new(sp.with_ambients(&indices)))
+            }
+            None => None,
+        };
         if let Some(sp) = &spectral {
             // Each material reads its instance's row; `ka Ia` is the sum of its ambient pairs.
-            sp.validate(materials.len(), positions.len())?;
             for (row, m) in materials.iter_mut().enumerate() {
                 m.row = row as u32;
                 m.emissive = sp.emissive[row];

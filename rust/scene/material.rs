@@ -23,6 +23,12 @@ pub enum SpecularModel {
 
 /// `Material::row` of a material outside a spectral render.
 pub const NO_ROW: u32 = u32::MAX;
+/// `Material::varied`: `kd` is known only per hit (a texture, vertex colours).
+pub const VARIED_KD: u8 = 1;
+/// `Material::varied`: `ks` is known only per hit.
+pub const VARIED_KS: u8 = 2;
+/// `Material::varied`: `ka` is known only per hit (and `ambient` already holds `ka Ia`).
+pub const VARIED_KA: u8 = 4;
 
 /// Which diffuse lobe a material uses.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -88,6 +94,9 @@ pub struct Material {
     /// The material's row of a spectral render's pairs (`render::plan::Spectral`): its
     /// instance; `NO_ROW` in RGB renders.
     pub row: u32,
+    /// In a spectral render, which colours came from a texture or vertex colours at this hit
+    /// (`VARIED_KD`, `VARIED_KS`): their pairs are upsampled per hit.
+    pub varied: u8,
 }
 
 impl Default for Material {
@@ -105,6 +114,7 @@ impl Default for Material {
             sigma: 0.0,
             gooch: Gooch::default(),
             row: NO_ROW,
+            varied: 0,
         }
     }
 }

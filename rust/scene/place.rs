@@ -154,6 +154,7 @@ impl MaterialSpec {
                 beta: self.gooch[3] as f32,
             },
             row: crate::scene::material::NO_ROW,
+            varied: 0,
         };
         m.validate()?;
         Ok(m)
@@ -332,16 +333,6 @@ impl RenderSpec {
 /// (lights placed, materials in f32, `depth_scale` set) that `render::render` takes.
 pub fn place(spec: &RenderSpec, geometry: &Geometry) -> Result<(Camera, Plan)> {
     spec.validate(geometry.instance_count())?;
-    if spec.options.spectral.is_some() {
-        if let Some(i) = (0..geometry.instance_count())
-            .find(|&i| !spec.materials[i].maps.is_empty() || geometry.mesh(i).colors.is_some())
-        {
-            return Err(Error::value(
-                "materials",
-                format!("textures and vertex colours render in RGB only for now; instance {i} has some in a spectral scene"),
-            ));
-        }
-    }
     // The camera's axes are the world's (render space only moves and scales), so only the
     // eye and orthographic lengths are placed.
     let camera = Camera::of(&image_plane(&spec.camera, geometry)?)?;

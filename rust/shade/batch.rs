@@ -212,7 +212,7 @@ impl Batch {
         if let Some(ext) = &self.ext {
             for l in 0..self.len {
                 if ext.lanes & (1 << l) != 0 {
-                    let [pd, ps] = spectral.pair(ext.materials[l].row, light);
+                    let [pd, ps] = spectral.pair_of(&ext.materials[l], light);
                     put(&mut d, l, pd);
                     put(&mut s, l, ps);
                 }

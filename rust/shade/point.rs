@@ -13,10 +13,11 @@ use crate::accel::triangle::{new_ray, offset_origin, Hit};
 use crate::num::simd::Simd;
 use crate::render::lights::{LightTree, Region, Selection};
 use crate::render::plan::{
-    Plan, TERM_AMBIENT, TERM_DIFFUSE, TERM_EMISSIVE, TERM_LIGHT0, TERM_REFLECTED, TERM_SPECULAR,
+    Plan, Spectral, TERM_AMBIENT, TERM_DIFFUSE, TERM_EMISSIVE, TERM_LIGHT0, TERM_REFLECTED,
+    TERM_SPECULAR,
 };
 use crate::scene::light::Light;
-use crate::scene::material::{Material, SpecularModel};
+use crate::scene::material::{Material, SpecularModel, VARIED_KA, VARIED_KD, VARIED_KS};
 use crate::shade::kernel::Kernel;
 use crate::shade::model::{self, Occluder, Reach, ShadingPoint};
 use crate::shade::varying::{self, At, Resolved};
@@ -181,7 +182,27 @@ impl<K: Kernel> Ctx<'_, K> {
     pub(crate) fn material(&self, h: &HitOn) -> Material {
         let m = &self.plan.materials[h.instance];
         match self.resolve(h) {
-            Some(r) => r.material(m),
+            Some(r) => {
+                let mut v = r.material(m);
+                if let (Some(sp), Some(var)) =
+                    (&self.plan.spectral, self.plan.varying_of(h.instance))
+                {
+                    // Spectral: the per-hit colours are upsampled (Smits) under each light;
+                    // `ka Ia` at once, over the ambient lights.
+                    let maps = &var.maps;
+                    if maps.diffuse.is_some() || var.colors {
+                        v.varied |= VARIED_KD;
+                    }
+                    if maps.specular.is_some() {
+                        v.varied |= VARIED_KS;
+                    }
+                    if maps.ambient.is_some() {
+                        v.ambient = Spectral::upsampled(v.ambient, &sp.ambient_bases);
+                        v.varied |= VARIED_KA;
+                    }
+                }
+                v
+            }
             None => *m,
         }
     }
@@ -295,6 +316,9 @@ impl<K: Kernel> Ctx<'_, K> {
             for a in &plan.ambients {
                 if let Light::Ambient { intensity } = a.light {
                     terms[TERM_LIGHT0 + a.index] += match spectral {
+                        Some(sp) if m.varied & VARIED_KA != 0 => {
+                            m.ambient * sp.ambient_share[a.index]
+                        }
                         Some(sp) => sp.pair(m.row, a.index)[0],
                         None => m.ambient * intensity,
                     };
@@ -310,7 +334,7 @@ impl<K: Kernel> Ctx<'_, K> {
             let cast = self.k.shadows() && l.cast_shadows;
             let spec = self.k.specular();
             if let Some(sp) = spectral {
-                let [d, ks] = sp.pair(m.row, l.index);
+                let [d, ks] = sp.pair_of(m, l.index);
                 (c.diffuse, c.specular, c.paired) = (d, ks, Some(sp.colors[l.index]));
             }
             let Some(t) = model::light_term(spec, cast, &s.at, &c, &reach, &mut shadows) else {
