@@ -202,10 +202,18 @@ def test_bad_model_arguments_name_the_argument(kwargs, message):
         pt.Material(**kwargs)
 
 
-def test_f64_refuses_lobes_it_does_not_shade():
-    scene, camera = _sphere_scene(pt.Material(diffuse_model="oren_nayar"))
-    with pytest.raises(ValueError, match="f64"):
-        pt.render(scene, camera, precision="f64")
+@pytest.mark.parametrize("kwargs", [
+    {"specular_model": "ggx", "roughness": 0.3},
+    {"diffuse_model": "oren_nayar", "sigma": 0.5},
+    {"diffuse_model": "gooch"},
+])
+def test_f64_reference_shades_every_lobe_like_f32(kwargs):
+    """The f64 reference mode runs the same lobes (model.rs over f64): f32 is within its rounding."""
+    scene, camera = _sphere_scene(pt.Material(diffuse=(0.6, 0.4, 0.3), specular=0.3, **kwargs))
+    f32 = pt.render(scene, camera).color
+    f64 = pt.render(scene, camera, precision="f64").color
+    assert f64.dtype == np.float64 and f64.max() > 0.1
+    np.testing.assert_allclose(f32, f64, rtol=1e-4, atol=1e-5)
 
 
 def test_scene_files_keep_the_models(tmp_path):

@@ -328,7 +328,7 @@ def _spectral_section(report: AccuracyReport) -> list[str]:
     lines = ["", "## Wavelengths", "",
              "Scene: the scene with its directional and ambient lights as D65 and its point and spot lights as "
              "illuminant A (`phongtrace.accuracy.spectral_scene`, each at its RGB intensity's luminance; RGB "
-             f"materials upsampled). Reference: {ref['wavelengths']} wavelength samples (1 nm bins, "
+             f"colours and textures upsampled). Reference: {ref['wavelengths']} wavelength samples (1 nm bins, "
              f"{ref['time_s']:.3f} s; the same scene in RGB, each light its colour: {ref['rgb_time_s']:.3f} s). "
              "Times are the whole `render` call: the colour tables are built before the loop, so the count costs "
              "little.", "",

@@ -19,7 +19,7 @@ use crate::render::plan::Outputs;
 use crate::render::sample::{self, Sampler};
 use crate::render::Progress;
 use crate::scene::camera::ImagePlane;
-use crate::shade::model::{self, Coefficients, Occluder, Reach, ShadingPoint};
+use crate::shade::model::{self, Coefficients, Lobes, Occluder, Reach, ShadingPoint};
 use crate::shade::point::Surface;
 use crate::shade::varying::{self, At, Resolved, Varying};
 
@@ -45,6 +45,8 @@ pub struct MaterialF64 {
     pub phong: bool,
     /// `kr`.
     pub reflectivity: DVec3,
+    /// Lobes beyond Blinn-Phong's (Oren-Nayar, Gooch, GGX), if any.
+    pub lobes: Option<Lobes<V3<f64>>>,
 }
 
 /// A light in f64 render space (validated by the fast path's `Light` constructors first).
@@ -323,7 +325,7 @@ impl Shader<'_> {
             shininess: m.shininess,
             phong: u32::from(m.phong),
             glossy: u32::from(m.specular.max_element() > 0.0),
-            lobes: None,
+            lobes: m.lobes,
             paired: None,
         };
         let mut color = model::base(m.emissive.into(), m.ambient.into(), self.ambient);

@@ -17,12 +17,14 @@ use glam::{DVec3, Vec3A};
 
 use crate::accel::geometry::Geometry;
 use crate::error::{Error, Result};
+use crate::num::real::V3;
 use crate::precise::{LightF64, MaterialF64, PrecisePlan};
 use crate::render::plan::{Options, Plan, SceneLight};
 pub use crate::scene::camera::CameraSpec;
 use crate::scene::camera::{Camera, ImagePlane};
 use crate::scene::light::Light;
 use crate::scene::material::{DiffuseModel, Gooch, Maps, Material, SpecularModel};
+use crate::shade::model::Lobes;
 use crate::shade::varying::Varying;
 
 /// What kind of light, with the world-space values only that kind has.
@@ -171,7 +173,30 @@ impl MaterialSpec {
             shininess: self.shininess,
             phong: self.model == SpecularModel::Phong,
             reflectivity: d(self.reflectivity),
+            lobes: self.lobes_f64(),
         }
+    }
+
+    /// The lobes beyond Blinn-Phong's in f64 (`Material::lobes` for the reference mode).
+    fn lobes_f64(&self) -> Option<Lobes<V3<f64>>> {
+        let oren = self.diffuse_model == DiffuseModel::OrenNayar;
+        let gooch = self.diffuse_model == DiffuseModel::Gooch;
+        let ggx = self.model == SpecularModel::Ggx;
+        if !(oren || gooch || ggx) {
+            return None;
+        }
+        let s2 = self.sigma * self.sigma;
+        let [b, y, alpha, beta] = self.gooch;
+        Some(Lobes {
+            oren: u32::from(oren),
+            gooch: u32::from(gooch),
+            ggx: u32::from(ggx),
+            oren_ab: (1.0 - 0.5 * s2 / (s2 + 0.33), 0.45 * s2 / (s2 + 0.09)),
+            alpha: self.roughness,
+            cool: V3([0.0, 0.0, b]),
+            warm: V3([y, y, 0.0]),
+            tone_kd: (alpha, beta),
+        })
     }
 }
 
@@ -305,16 +330,6 @@ impl RenderSpec {
             return Err(Error::value(
                 "precision",
                 "\"f64\" renders RGB scenes only for now; a scene with a Spectrum renders in f32",
-            ));
-        }
-        if let Some(i) = self
-            .materials
-            .iter()
-            .position(|m| m.diffuse_model != DiffuseModel::Lambert || m.model == SpecularModel::Ggx)
-        {
-            return Err(Error::value(
-                "precision",
-                format!("\"f64\" shades Blinn-Phong and Phong lobes only for now; instance {i}'s material uses Oren-Nayar, Gooch or GGX"),
             ));
         }
         let terms = &self.options.outputs.terms;
