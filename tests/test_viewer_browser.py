@@ -3,9 +3,8 @@ chromium-driver (nothing is downloaded). The page loads and shows a frame, a dra
 touch) and the wheel move the camera and a new frame arrives, toggling a light's shadows raises
 ``shadow_rays`` in the panel.
 
-Without chromium the tests skip, unless ``PHONGTRACE_BROWSER_TESTS=required`` (``.ci/run`` sets
-it after installing chromium), where a missing browser fails them. ``PHONGTRACE_SCREENSHOT=PATH``
-saves the README's screenshot of the page there.
+Without chromium and chromium-driver the tests fail, saying how to install them (``.ci/run``
+installs them). ``PHONGTRACE_SCREENSHOT=PATH`` saves the README's screenshot of the page there.
 """
 
 from __future__ import annotations
@@ -32,9 +31,7 @@ def _browser(downloads: str):
     if CHROMIUM is None or DRIVER is None:
         reason = f"chromium ({CHROMIUM}) or chromedriver ({DRIVER}) not installed (apt-get install chromium " \
                  f"chromium-driver)"
-        if os.environ.get("PHONGTRACE_BROWSER_TESTS") == "required":
-            pytest.fail(reason)
-        pytest.skip(reason)
+        pytest.fail(reason)
     from selenium import webdriver
     from selenium.webdriver.chrome.service import Service
 

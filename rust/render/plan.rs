@@ -299,23 +299,22 @@ impl Spectral {
     }
 
     /// The table with the ambient lights' sums (`ambients`: their scene indices).
-    fn with_ambients(&self, ambients: &[usize]) -> Spectral {
+    fn with_ambients(mut self, ambients: &[usize]) -> Spectral {
         let luminance = |c: Vec3A| c.dot(Vec3A::new(0.2126, 0.7152, 0.0722)).max(0.0);
         let total: f32 = ambients.iter().map(|&a| luminance(self.colors[a])).sum();
-        let mut out = self.clone();
-        out.ambient_bases = [Vec3A::ZERO; 7];
-        out.ambient_share = vec![0.0; self.lights];
+        self.ambient_bases = [Vec3A::ZERO; 7];
+        self.ambient_share = vec![0.0; self.lights];
         for &a in ambients {
-            for (sum, b) in out.ambient_bases.iter_mut().zip(&self.bases[a]) {
-                *sum += *b;
+            for b in 0..7 {
+                self.ambient_bases[b] += self.bases[a][b];
             }
-            out.ambient_share[a] = if total > 0.0 {
+            self.ambient_share[a] = if total > 0.0 {
                 luminance(self.colors[a]) / total
             } else {
                 1.0 / ambients.len() as f32
             };
         }
-        out
+        self
     }
 
     /// The pair of material `row` under scene light `light`.
@@ -554,7 +553,9 @@ impl Plan {
             Some(sp) => {
                 sp.validate(materials.len(), positions.len())?;
                 let indices: Vec<usize> = ambients.iter().map(|a: &SceneLight| a.index).collect();
-                Some(std::sync::Arc::new(sp.with_ambients(&indices)))
+                // The caller's table is not shared yet: no copy of its pairs.
+                let table = std::sync::Arc::unwrap_or_clone(sp);
+                Some(std::sync::Arc::new(table.with_ambients(&indices)))
             }
             None => None,
         };
