@@ -167,12 +167,24 @@ def test_spectral_errors_name_their_argument(tmp_path):
     for bad in (0, -3, 2.5, "many"):
         with pytest.raises((ValueError, TypeError), match="wavelengths"):
             pt.render(scene, camera, wavelengths=bad)
-    with pytest.raises(ValueError, match="f64"):
-        pt.render(scene, camera, precision="f64")
     with pytest.raises(ValueError, match="light_cutoff"):
         pt.render(scene, camera, light_cutoff=1e-3)
     with pytest.raises(ValueError, match="illuminant"):
         illuminant("D50x")
+
+
+@pytest.mark.parametrize("kwargs", [{}, {"specular_model": "ggx", "roughness": 0.3}, {"diffuse_model": "gooch"}])
+def test_f64_reference_renders_spectrally_like_f32(kwargs):
+    """The f64 reference mode reads the same colour tables: f32 is within its rounding, with
+    mirrors, shadows-free lights of every kind, textures upsampled per hit."""
+    tex = pt.Texture(np.full((2, 2, 3), (0.2, 0.7, 0.4), np.float32), color_space="linear")
+    m = pt.Material(diffuse=Spectrum([380, 500, 600, 700], [0.1, 0.7, 0.3, 0.8]), specular=0.3,
+                    ambient=tex, **kwargs)
+    scene, camera = _lit_scene(m, illuminant("D65"), ambient=illuminant("E"))
+    f32 = pt.render(scene, camera, max_depth=2, wavelengths=94).color
+    f64 = pt.render(scene, camera, max_depth=2, wavelengths=94, precision="f64").color
+    assert f64.dtype == np.float64 and f64.max() > 0.05
+    np.testing.assert_allclose(f32, f64, rtol=1e-4, atol=2e-5)
 
 
 @pytest.mark.parametrize("slot", ["diffuse", "specular", "ambient", "colors"])

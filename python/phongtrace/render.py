@@ -99,8 +99,9 @@ def render(
     ``"xyz"`` output gives CIE XYZ (any render's colour, converted). Textures and vertex colours
     are RGB: their colour at each hit is upsampled there (the Smits bases under each light,
     integrated beforehand, weighted per hit). Mirrors blend in RGB (``reflectivity`` as a Spectrum
-    is its RGB under D65); ``precision="f64"`` and ``light_cutoff`` are RGB-only for now and raise
-    an error in a spectral render.
+    is its RGB under D65); ``precision="f64"`` renders spectrally too (f64 geometry and shading
+    over the same f32 colour tables); ``light_cutoff`` is RGB-only for now and raises an error in a
+    spectral render.
 
     ``max_depth`` bounds the mirror bounces followed for materials with ``reflectivity > 0``
     (0 turns reflections off). Per-term outputs (:data:`TERMS` and ``"light:<index>"``) are
@@ -245,8 +246,6 @@ def _native_args(scene: object, camera: object, spp: object, outputs: object, se
     table = None
     if wavelengths is not None or spectrum.is_spectral(materials, lights_):
         count = DEFAULT_WAVELENGTHS if wavelengths is None else integer("wavelengths", wavelengths, minimum=1)
-        if precision == "f64":
-            raise ValueError('precision="f64" renders RGB scenes only for now; a spectral render is "f32"')
         if cutoff > 0:
             raise ValueError("light_cutoff applies to RGB renders for now; a spectral render shades every light "
                              "that can reach a tile (exact culling)")

@@ -9,16 +9,18 @@
 //! this mode.
 
 use std::sync::atomic::Ordering;
+use std::sync::Arc;
 
 use glam::DVec3;
 use rayon::prelude::*;
 
 use crate::error::{Error, Result};
 use crate::num::real::{Vector, V3};
-use crate::render::plan::Outputs;
+use crate::render::plan::{Outputs, Spectral};
 use crate::render::sample::{self, Sampler};
 use crate::render::Progress;
 use crate::scene::camera::ImagePlane;
+use crate::scene::material::{Material, VARIED_KD, VARIED_KS};
 use crate::shade::model::{self, Coefficients, Lobes, Occluder, Reach, ShadingPoint};
 use crate::shade::point::Surface;
 use crate::shade::varying::{self, At, Resolved, Varying};
@@ -47,6 +49,11 @@ pub struct MaterialF64 {
     pub reflectivity: DVec3,
     /// Lobes beyond Blinn-Phong's (Oren-Nayar, Gooch, GGX), if any.
     pub lobes: Option<Lobes<V3<f64>>>,
+    /// The material's row of a spectral render's pairs (its instance).
+    pub row: u32,
+    /// In a spectral render, which colours came from a texture or vertex colours at this hit
+    /// (`Material::varied`).
+    pub varied: u8,
 }
 
 /// A light in f64 render space (validated by the fast path's `Light` constructors first).
@@ -113,6 +120,9 @@ pub struct PrecisePlan {
     pub world: (DVec3, f64),
     /// Background colour.
     pub background: DVec3,
+    /// A spectral render's colours (the fast path's `Plan::spectral`; `None`: RGB). Its table
+    /// is f32, as the package computes it; geometry and shading stay f64.
+    pub spectral: Option<Arc<Spectral>>,
 }
 
 /// Outputs of a double-precision render (unrequested ones empty).
@@ -257,6 +267,18 @@ impl Occluder<V3<f64>> for Shadows<'_> {
 }
 
 impl MaterialF64 {
+    /// What `Spectral::pair_of` reads of the material: its row, what varies and the per-hit
+    /// `kd` and `ks` (rounded to the table's f32).
+    fn as_row(&self) -> Material {
+        Material {
+            diffuse: self.diffuse.as_vec3a(),
+            specular: self.specular.as_vec3a(),
+            row: self.row,
+            varied: self.varied,
+            ..Material::default()
+        }
+    }
+
     fn varied(&self, r: &Resolved) -> MaterialF64 {
         let a = DVec3::to_array;
         let ([ke, ka, kd, ks], ns) = r.apply(
@@ -302,10 +324,23 @@ impl Shader<'_> {
 
     fn material(&self, s: &Surface<V3<f64>>, ray: &Ray64, hit: &Hit64, width: f64) -> MaterialF64 {
         let m = &self.plan.materials[s.instance];
-        match self.resolve(s, ray, hit, width) {
-            Some(r) => m.varied(&r),
-            None => *m,
+        let Some(r) = self.resolve(s, ray, hit, width) else {
+            return *m;
+        };
+        let mut v = m.varied(&r);
+        if let (Some(sp), Some(var)) = (&self.plan.spectral, &self.plan.varying[s.instance]) {
+            // Spectral: the per-hit colours are upsampled under each light (`shade::point`).
+            if var.maps.diffuse.is_some() || var.colors {
+                v.varied |= VARIED_KD;
+            }
+            if var.maps.specular.is_some() {
+                v.varied |= VARIED_KS;
+            }
+            if var.maps.ambient.is_some() {
+                v.ambient = Spectral::upsampled(v.ambient.as_vec3a(), &sp.ambient_bases).as_dvec3();
+            }
         }
+        v
     }
 
     fn shade(
@@ -319,7 +354,7 @@ impl Shader<'_> {
         let plan = self.plan;
         let width = cone + plan.cone.1 * hit.t;
         let m = &self.material(&s, ray, hit, width);
-        let c = Coefficients {
+        let mut c = Coefficients {
             diffuse: m.diffuse.into(),
             specular: m.specular.into(),
             shininess: m.shininess,
@@ -333,10 +368,17 @@ impl Shader<'_> {
             geometry: self.geometry,
             counts,
         };
-        for light in &plan.lights {
+        let row = plan.spectral.as_ref().map(|_| m.as_row());
+        for (index, light) in plan.lights.iter().enumerate() {
             let Some((reach, cast)) = reach(light, s.at.point) else {
                 continue;
             };
+            if let (Some(sp), Some(row)) = (&plan.spectral, &row) {
+                let [d, ks] = sp.pair_of(row, index);
+                let w = sp.colors[index].as_dvec3();
+                (c.diffuse, c.specular, c.paired) =
+                    (d.as_dvec3().into(), ks.as_dvec3().into(), Some(w.into()));
+            }
             if let Some(t) = model::light_term(true, cast, &s.at, &c, &reach, &mut shadows) {
                 color = color.add(t.sum());
             }
@@ -388,10 +430,14 @@ pub fn render(
         sample_count: vec![plan.spp as i32; take(o.sample_count, w * h)],
         rays: [0; 3],
     };
-    let ambient = plan.lights.iter().fold(V3([0.0; 3]), |ia, l| match l {
-        LightF64::Ambient { intensity } => ia.add((*intensity).into()),
-        _ => ia,
-    });
+    // Spectral: each material's `ambient` already holds its `ka Ia` (its ambient pairs).
+    let ambient = match plan.spectral {
+        Some(_) => V3([1.0; 3]),
+        None => plan.lights.iter().fold(V3([0.0; 3]), |ia, l| match l {
+            LightF64::Ambient { intensity } => ia.add((*intensity).into()),
+            _ => ia,
+        }),
+    };
     let shader = Shader {
         geometry,
         plan,

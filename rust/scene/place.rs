@@ -174,6 +174,8 @@ impl MaterialSpec {
             phong: self.model == SpecularModel::Phong,
             reflectivity: d(self.reflectivity),
             lobes: self.lobes_f64(),
+            row: crate::scene::material::NO_ROW,
+            varied: 0,
         }
     }
 
@@ -326,12 +328,6 @@ impl RenderSpec {
             ));
         }
         self.validate(instances)?;
-        if self.options.spectral.is_some() {
-            return Err(Error::value(
-                "precision",
-                "\"f64\" renders RGB scenes only for now; a scene with a Spectrum renders in f32",
-            ));
-        }
         let terms = &self.options.outputs.terms;
         if !terms.is_empty() {
             let names: Vec<&String> = terms.iter().map(|(n, _)| n).collect();
@@ -416,9 +412,19 @@ pub fn place_f64(spec: &RenderSpec, geometry: &Geometry) -> Result<(PrecisePlan,
         materials: spec
             .materials
             .iter()
-            .map(MaterialSpec::material_f64)
+            .zip(&plan.materials)
+            .map(|(m, fast)| {
+                let mut f = m.material_f64();
+                if plan.spectral.is_some() {
+                    // The fast plan's spectral rows, `ke` and `ka Ia` (`Plan::new`).
+                    (f.row, f.emissive, f.ambient) =
+                        (fast.row, fast.emissive.as_dvec3(), fast.ambient.as_dvec3());
+                }
+                f
+            })
             .collect(),
         varying: plan.varying.clone(),
+        spectral: plan.spectral.clone(),
         world: (geometry.origin(), geometry.scale()),
         // The fast path's cone, so both resolve the same mip levels.
         cone: (f64::from(plan.cone.0), f64::from(plan.cone.1)),
