@@ -21,7 +21,7 @@ use crate::render::sample::{self, Sampler};
 use crate::render::Progress;
 use crate::scene::camera::ImagePlane;
 use crate::scene::material::{Material, VARIED_KD, VARIED_KS};
-use crate::shade::model::{self, Coefficients, Lobes, Occluder, Reach, ShadingPoint};
+use crate::shade::model::{self, lobe, Coefficients, Lobes, Occluder, Reach, ShadingPoint};
 use crate::shade::point::Surface;
 use crate::shade::varying::{self, At, Resolved, Varying};
 
@@ -379,7 +379,16 @@ impl Shader<'_> {
                 (c.diffuse, c.specular, c.paired) =
                     (d.as_dvec3().into(), ks.as_dvec3().into(), Some(w.into()));
             }
-            if let Some(t) = model::light_term(true, cast, &s.at, &c, &reach, &mut shadows) {
+            // The reference shades with every lobe compiled in: its cost is not the point.
+            let t = model::light_term::<{ lobe::ALL }, _, _, _>(
+                true,
+                cast,
+                &s.at,
+                &c,
+                &reach,
+                &mut shadows,
+            );
+            if let Some(t) = t {
                 color = color.add(t.sum());
             }
         }

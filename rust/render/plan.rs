@@ -704,7 +704,8 @@ impl Plan {
             "every material is lambert with blinn or phong".into()
         } else {
             format!(
-                "{} (in the kernel that resolves coefficients per hit)",
+                "{} (in the kernel that resolves coefficients per hit; each batch runs the \
+                 light loop compiled for the lobes its hits use)",
                 parts.join(", ")
             )
         }

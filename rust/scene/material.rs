@@ -8,7 +8,7 @@ use glam::Vec3A;
 
 use crate::error::{Error, Result};
 use crate::scene::texture::Texture;
-use crate::shade::model::{self, Coefficients, Lobes, Occluder, Reach, ShadingPoint};
+use crate::shade::model::{self, lobe, Coefficients, Lobes, Occluder, Reach, ShadingPoint};
 
 /// Which specular lobe a material uses.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -350,7 +350,9 @@ pub fn brdf(m: &Material, w_in: Vec3A, w_out: Vec3A, n: Vec3A) -> Vec3A {
         distance: f32::INFINITY,
         valid: true,
     };
-    match model::light_term(true, false, &at, &m.coefficients(), &unit, &mut Unshadowed) {
+    let c = m.coefficients();
+    match model::light_term::<{ lobe::ALL }, _, _, _>(true, false, &at, &c, &unit, &mut Unshadowed)
+    {
         // Grazing light (N.L near the smallest float) saturates instead of overflowing to inf.
         Some(t) => (t.sum() / n_dot_l).min(Vec3A::splat(f32::MAX)),
         None => Vec3A::ZERO,

@@ -404,7 +404,6 @@ fn shade_lanes<V: Wide, K: Kernel>(
     b: &Batch,
     occluded: &mut Occluded,
 ) -> [F8; 3] {
-    let live = V::mask((1u32 << b.len) - 1);
     let s = resolve::<V, K>(k, b);
     let mut c = Coefficients {
         diffuse: load::<V>(&b.diffuse),
@@ -415,15 +414,34 @@ fn shade_lanes<V: Wide, K: Kernel>(
         lobes: None,
         paired: None,
     };
-    // Kernels that resolve coefficients per hit also read lobes and spectral pairs.
-    let spectral = if k.varying() {
-        c.lobes = b.lobes::<V>();
-        plan.spectral.as_deref()
-    } else {
-        None
-    };
-    let mut color = load::<V>(&b.base);
+    let color = load::<V>(&b.base);
     let mut shadows = Shadows { occluded, light: 0 };
+    // Kernels that resolve coefficients per hit also read lobes and spectral pairs; the light
+    // loop is compiled for the lobes this batch holds (`model::with_lobes`).
+    if !k.varying() {
+        return sum_lights::<0, V, K>(k, (plan, lights, None), b, (&s, c), color, &mut shadows);
+    }
+    c.lobes = b.lobes::<V>();
+    let spectral = plan.spectral.as_deref();
+    model::with_lobes!(model::lobe_set(&c.lobes), M => {
+        sum_lights::<M, V, K>(k, (plan, lights, spectral), b, (&s, c), color, &mut shadows)
+    })
+}
+
+/// `color` plus the batch's terms of `lights`, compiled with the lobe set `M`.
+// Not inlined in debug builds: eight inlined copies of the loop, whose stack slots an
+// unoptimised build does not share, overflow a worker's stack. (Optimised builds inline it,
+// so the loop keeps the kernel's target features.)
+#[cfg_attr(not(debug_assertions), inline(always))]
+fn sum_lights<const M: u8, V: Wide, K: Kernel>(
+    k: K,
+    (plan, lights, spectral): (&Plan, &[u32], Option<&Spectral>),
+    b: &Batch,
+    (s, mut c): (&ShadingPoint<V3<V>>, Coefficients<V3<V>>),
+    mut color: V3<V>,
+    shadows: &mut Shadows,
+) -> [F8; 3] {
+    let live = V::mask((1u32 << b.len) - 1);
     for (slot, &i) in lights.iter().enumerate() {
         let l = &plan.lights[i as usize];
         let Some(reach) = model::reach(&l.light, s.point, live) else {
@@ -435,7 +453,8 @@ fn shade_lanes<V: Wide, K: Kernel>(
             let ([d, sp_s], w) = b.pairs::<V>(sp, l.index);
             (c.diffuse, c.specular, c.paired) = (d, sp_s, Some(w));
         }
-        if let Some(t) = model::light_term(k.specular(), cast, &s, &c, &reach, &mut shadows) {
+        if let Some(t) = model::light_term::<M, _, _, _>(k.specular(), cast, s, &c, &reach, shadows)
+        {
             color = color.add(V3::select(t.lit, t.sum(), V3::c(0.0)));
         }
     }
@@ -486,6 +505,7 @@ mod tests {
     use crate::render::lights::{LightTree, Selection};
     use crate::render::plan::{Options, SceneLight};
     use crate::scene::light::Light;
+    use crate::scene::material::DiffuseModel;
     use crate::shade::kernel::Fixed;
 
     /// A small deterministic generator (xorshift), for inputs only.
@@ -524,7 +544,9 @@ mod tests {
             .chain(&plan.spots)
         {
             if let Some(reach) = model::reach(&l.light, at.point, true) {
-                if let Some(t) = model::light_term(true, false, at, &c, &reach, &mut Lit) {
+                if let Some(t) = model::light_term::<{ model::lobe::ALL }, _, _, _>(
+                    true, false, at, &c, &reach, &mut Lit,
+                ) {
                     color = color.add(t.sum());
                 }
             }
@@ -532,9 +554,9 @@ mod tests {
         color.to_array()
     }
 
-    #[test]
-    fn lanes_equal_the_one_hit_path() {
-        let lights: Vec<SceneLight> = [
+    /// A mix of lights: ambient, directional, two points (one at the origin) and a spot.
+    fn scene_lights() -> Vec<SceneLight> {
+        [
             Light::ambient([0.1, 0.2, 0.1]).unwrap(),
             Light::directional([-0.3, -0.5, -1.0], [0.6, 0.5, 0.4]).unwrap(),
             Light::point([1.0, 1.5, 2.0], [1.2, 1.0, 0.8], [1.0, 0.2, 0.1]).unwrap(),
@@ -556,37 +578,15 @@ mod tests {
             cast_shadows: false,
             index,
         })
-        .collect();
-        let materials = vec![
-            Material {
-                diffuse: Vec3A::new(0.8, 0.3, 0.2),
-                specular: Vec3A::splat(0.5),
-                shininess: 64.0,
-                ..Material::default()
-            },
-            Material {
-                diffuse: Vec3A::splat(0.4),
-                specular: Vec3A::new(0.2, 0.9, 0.4),
-                shininess: 12.0,
-                model: SpecularModel::Phong,
-                ..Material::default()
-            },
-            Material {
-                specular: Vec3A::ZERO,
-                ..Material::default()
-            },
-            Material {
-                shininess: 0.0,
-                ..Material::default()
-            },
-            Material {
-                emissive: Vec3A::new(0.05, 0.0, 0.1),
-                specular: Vec3A::ONE,
-                shininess: 4000.0,
-                ..Material::default()
-            },
-        ];
-        let plan = Plan::new(Options::default(), &lights, materials.clone(), false).unwrap();
+        .collect()
+    }
+
+    /// The largest relative difference between kernel `k`'s lanes and the one-hit path (with
+    /// every lobe compiled in) over 400 random batches of `materials` under `scene_lights`;
+    /// the portable and AVX2 copies of the lanes agree bit for bit.
+    fn worst_against_one_hit<K: Kernel>(k: K, materials: &[Material]) -> f32 {
+        let lights = scene_lights();
+        let plan = Plan::new(Options::default(), &lights, materials.to_vec(), false).unwrap();
         let mut every = Selection::default();
         LightTree::build(&plan.lights, None).every(true, &mut every);
         let mut rng = Rng(0x9e37_79b9_7f4a_7c15);
@@ -623,7 +623,7 @@ mod tests {
                 |_, _: &ShadowLanes, _| -> u32 { unreachable!("no light casts shadows") };
             let mut copies = vec![shade(
                 Simd::Portable,
-                Fixed::<true, false, false, false, false, false>,
+                k,
                 (&plan, &every.lights),
                 &batch,
                 &mut never,
@@ -631,7 +631,7 @@ mod tests {
             if Simd::Avx2.available() {
                 copies.push(shade(
                     Simd::Avx2,
-                    Fixed::<true, false, false, false, false, false>,
+                    k,
                     (&plan, &every.lights),
                     &batch,
                     &mut never,
@@ -650,12 +650,90 @@ mod tests {
                 }
             }
         }
+        worst
+    }
+
+    #[test]
+    fn lanes_equal_the_one_hit_path() {
+        let materials = [
+            Material {
+                diffuse: Vec3A::new(0.8, 0.3, 0.2),
+                specular: Vec3A::splat(0.5),
+                shininess: 64.0,
+                ..Material::default()
+            },
+            Material {
+                diffuse: Vec3A::splat(0.4),
+                specular: Vec3A::new(0.2, 0.9, 0.4),
+                shininess: 12.0,
+                model: SpecularModel::Phong,
+                ..Material::default()
+            },
+            Material {
+                specular: Vec3A::ZERO,
+                ..Material::default()
+            },
+            Material {
+                shininess: 0.0,
+                ..Material::default()
+            },
+            Material {
+                emissive: Vec3A::new(0.05, 0.0, 0.1),
+                specular: Vec3A::ONE,
+                shininess: 4000.0,
+                ..Material::default()
+            },
+        ];
+        let worst =
+            worst_against_one_hit(Fixed::<true, false, false, false, false, false>, &materials);
         // The lanes' polynomial power against `powf`: a few f32 ulps.
         assert!(worst < 2e-6, "largest relative difference {worst}");
         assert!(
             worst > 0.0,
             "the two paths compute the powers differently, so some lane differs"
         );
+    }
+
+    #[test]
+    fn each_lobe_set_shades_like_every_lobe_compiled_in() {
+        // Batches of each combination of the three lobes (with Blinn-Phong lanes beside them)
+        // run the light loop compiled for that set alone (`model::with_lobes`); the one-hit
+        // reference has every lobe compiled in. A lobe missing from a set would shade its
+        // lanes as Blinn-Phong's, far from the reference.
+        let lobes = [
+            Material {
+                diffuse_model: DiffuseModel::OrenNayar,
+                sigma: 0.6,
+                ..Material::default()
+            },
+            Material {
+                diffuse_model: DiffuseModel::Gooch,
+                diffuse: Vec3A::new(0.7, 0.2, 0.1),
+                ..Material::default()
+            },
+            Material {
+                model: SpecularModel::Ggx,
+                roughness: 0.3,
+                specular: Vec3A::new(0.9, 0.6, 0.3),
+                ..Material::default()
+            },
+        ];
+        let vary = Fixed::<true, false, false, false, false, true>;
+        for set in 1..8usize {
+            let mut materials: Vec<Material> = (0..3)
+                .filter(|i| set & (1 << i) != 0)
+                .map(|i| lobes[i])
+                .collect();
+            materials.push(Material {
+                shininess: 40.0,
+                ..Material::default()
+            });
+            let worst = worst_against_one_hit(vary, &materials);
+            assert!(
+                worst < 1e-5,
+                "lobe set {set}: largest relative difference {worst}"
+            );
+        }
     }
 
     fn pow_portable(x: f32, y: f32) -> f32 {

@@ -332,14 +332,85 @@ pub trait Occluder<V: Vector> {
     fn unoccluded(&mut self, p: &ShadingPoint<V>, reach: &Reach<V>, lit: u32) -> u32;
 }
 
+/// Bits of a lobe set: which lobes beyond Blinn-Phong's a light loop is compiled with.
+pub mod lobe {
+    /// Oren-Nayar's diffuse lobe.
+    pub const OREN: u8 = 1;
+    /// Gooch's cool-to-warm tones.
+    pub const GOOCH: u8 = 2;
+    /// The GGX specular lobe.
+    pub const GGX: u8 = 4;
+    /// Every lobe (the reference paths, where a branch costs nothing that matters).
+    pub const ALL: u8 = OREN | GOOCH | GGX;
+}
+
+/// The lobe set some lane of `lobes` uses (0 for Blinn-Phong's alone).
+#[inline(always)]
+pub fn lobe_set<V: Vector>(lobes: &Option<Lobes<V>>) -> u8 {
+    match lobes {
+        None => 0,
+        Some(x) => {
+            (u8::from(x.oren != 0) * lobe::OREN)
+                | (u8::from(x.gooch != 0) * lobe::GOOCH)
+                | (u8::from(x.ggx != 0) * lobe::GGX)
+        }
+    }
+}
+
+/// Runs `$body` with `$m` a const `u8` equal to the lobe set `$set`: one monomorphised copy of
+/// the body per set, so a loop compiled for GGX holds no Oren-Nayar or Gooch code, and one for
+/// Blinn-Phong alone (set 0) holds none of them.
+macro_rules! with_lobes {
+    ($set:expr, $m:ident => $body:expr) => {
+        match $set {
+            0 => {
+                const $m: u8 = 0;
+                $body
+            }
+            1 => {
+                const $m: u8 = 1;
+                $body
+            }
+            2 => {
+                const $m: u8 = 2;
+                $body
+            }
+            3 => {
+                const $m: u8 = 3;
+                $body
+            }
+            4 => {
+                const $m: u8 = 4;
+                $body
+            }
+            5 => {
+                const $m: u8 = 5;
+                $body
+            }
+            6 => {
+                const $m: u8 = 6;
+                $body
+            }
+            _ => {
+                const $m: u8 = 7;
+                $body
+            }
+        }
+    };
+}
+pub(crate) use with_lobes;
+
 /// One light's term at `p` (after the cone and `N.L` tests, then the shadow rays when
 /// `shadows`: no occlusion ray for a light that contributes nothing here); `None` where it
 /// lights no lane. `lobe` says whether the kernel evaluates the specular lobe at all.
 ///
+/// `M` is the lobe set compiled in (`lobe`): a lobe outside it is not in the code, so `M`
+/// must hold every lobe of `c.lobes` (`lobe_set`); callers pick it with `with_lobes!`.
+///
 /// Gooch's lanes are lit on both sides (its cool tone is where `N.L <= 0`); everywhere else a
 /// light lights only where `N.L > 0` and its shadow ray, if any, is clear.
 #[inline(always)]
-pub fn light_term<R: Real, V: Vector<R = R>, O: Occluder<V>>(
+pub fn light_term<const M: u8, R: Real, V: Vector<R = R>, O: Occluder<V>>(
     lobe: bool,
     shadows: bool,
     p: &ShadingPoint<V>,
@@ -350,8 +421,14 @@ pub fn light_term<R: Real, V: Vector<R = R>, O: Occluder<V>>(
     let n_dot_l = p.normal.dot(reach.to_light);
     let front = R::and(reach.valid, n_dot_l.gt(R::c(0.0)));
     let mut bits = R::bits(front);
-    let gooch = match &c.lobes {
-        Some(x) if x.gooch != 0 => x.gooch & R::bits(reach.valid),
+    debug_assert_eq!(
+        lobe_set(&c.lobes) & !M,
+        0,
+        "a lobe outside the compiled set"
+    );
+    let lobes = if M == 0 { None } else { c.lobes };
+    let gooch = match &lobes {
+        Some(x) if M & lobe::GOOCH != 0 && x.gooch != 0 => x.gooch & R::bits(reach.valid),
         _ => 0,
     };
     if bits == 0 && gooch == 0 {
@@ -371,9 +448,9 @@ pub fn light_term<R: Real, V: Vector<R = R>, O: Occluder<V>>(
     // Diffuse kd (N.L) and specular ks spec^ns, each times fspot fatten I.
     let mut diffuse = under(paired, reach, c.diffuse, n_dot_l);
     // Blinn's or Phong's lobe, unless every glossy lit lane is GGX's.
-    let ggx_lanes = match &c.lobes {
-        Some(x) => x.ggx,
-        None => 0,
+    let ggx_lanes = match &lobes {
+        Some(x) if M & lobe::GGX != 0 => x.ggx,
+        _ => 0,
     };
     let classic = bits & c.glossy & !ggx_lanes;
     let mut specular = if lobe && classic != 0 {
@@ -383,14 +460,14 @@ pub fn light_term<R: Real, V: Vector<R = R>, O: Occluder<V>>(
     } else {
         None
     };
-    let Some(x) = c.lobes else {
+    let Some(x) = lobes else {
         return Some(Term {
             diffuse,
             specular,
             lit,
         });
     };
-    if x.oren & bits != 0 {
+    if M & lobe::OREN != 0 && x.oren & bits != 0 {
         let on = oren_nayar(p, reach.to_light, n_dot_l, x.oren_ab);
         diffuse = V::select(R::mask(x.oren), diffuse.scale(on), diffuse);
     }
@@ -399,13 +476,13 @@ pub fn light_term<R: Real, V: Vector<R = R>, O: Occluder<V>>(
         Some(w) => w.scale(reach.falloff),
         None => reach.intensity,
     };
-    if lobe && x.ggx & bits & c.glossy != 0 {
+    if M & lobe::GGX != 0 && lobe && x.ggx & bits & c.glossy != 0 {
         let ks = under(paired, reach, c.specular, R::c(1.0));
         let g = ggx(p, reach.to_light, n_dot_l, x.alpha, (ks, light));
         let other = specular.unwrap_or(V::c(0.0));
         specular = Some(V::select(R::mask(x.ggx), g, other));
     }
-    if gooch == 0 {
+    if M & lobe::GOOCH == 0 || gooch == 0 {
         return Some(Term {
             diffuse,
             specular,
@@ -617,7 +694,8 @@ mod tests {
     fn blinn_closed_form() {
         let p = point([0.0, 0.0, 1.0], [0.0, 0.0, 1.0]);
         let reach = unit_light([1.0, 0.0, 1.0]);
-        let t = light_term(true, false, &p, &coefficients(false), &reach, &mut Lit).unwrap();
+        let t = light_term::<0, _, _, _>(true, false, &p, &coefficients(false), &reach, &mut Lit)
+            .unwrap();
         let ndl = std::f32::consts::FRAC_1_SQRT_2;
         // H bisects 0 and 45 degrees: N.H = cos(22.5 deg).
         let ndh = (std::f32::consts::PI / 8.0).cos();
@@ -630,7 +708,7 @@ mod tests {
         let v = V3([-1.0f32, 0.0, 1.0]).normalize().0;
         let p = point([0.0, 0.0, 1.0], v);
         // R is the mirror of L, which is exactly V.
-        let t = light_term(
+        let t = light_term::<0, _, _, _>(
             true,
             false,
             &p,
@@ -640,7 +718,10 @@ mod tests {
         );
         assert!((t.unwrap().specular.unwrap().0[0] - 0.25).abs() < 1e-6);
         let behind = unit_light([0.0, 0.0, -1.0]);
-        assert!(light_term(true, false, &p, &coefficients(true), &behind, &mut Lit).is_none());
+        assert!(
+            light_term::<0, _, _, _>(true, false, &p, &coefficients(true), &behind, &mut Lit)
+                .is_none()
+        );
     }
 
     #[test]

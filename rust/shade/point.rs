@@ -19,7 +19,7 @@ use crate::render::plan::{
 use crate::scene::light::Light;
 use crate::scene::material::{Material, SpecularModel, VARIED_KA, VARIED_KD, VARIED_KS};
 use crate::shade::kernel::Kernel;
-use crate::shade::model::{self, Occluder, Reach, ShadingPoint};
+use crate::shade::model::{self, Coefficients, Occluder, Reach, ShadingPoint};
 use crate::shade::varying::{self, At, Resolved};
 
 /// A shading point and the face it lies on (`Vec3A` here; `V3<f64>` in `precise/`).
@@ -326,28 +326,17 @@ impl<K: Kernel> Ctx<'_, K> {
             }
         }
         let mut shadows = Shadows { ctx: self, counts };
-        for &i in lights {
-            let l = &plan.lights[i as usize];
-            let Some(reach) = model::reach(&l.light, s.at.point, true) else {
-                continue;
-            };
-            let cast = self.k.shadows() && l.cast_shadows;
-            let spec = self.k.specular();
-            if let Some(sp) = spectral {
-                let [d, ks] = sp.pair_of(m, l.index);
-                (c.diffuse, c.specular, c.paired) = (d, ks, Some(sp.colors[l.index]));
-            }
-            let Some(t) = model::light_term(spec, cast, &s.at, &c, &reach, &mut shadows) else {
-                continue;
-            };
-            let sum = t.sum();
-            color += sum;
-            if track {
-                terms[TERM_DIFFUSE] += t.diffuse;
-                terms[TERM_SPECULAR] += t.specular.unwrap_or(Vec3A::ZERO);
-                terms[TERM_LIGHT0 + l.index] += sum;
-            }
-        }
+        // The light loop compiled for this hit's lobes (`model::with_lobes`; none in kernels
+        // that do not resolve coefficients per hit).
+        let set = if self.k.varying() {
+            model::lobe_set(&c.lobes)
+        } else {
+            0
+        };
+        color = model::with_lobes!(set, M => {
+            let tracked = if track { Some(&mut *terms) } else { None };
+            self.sum_lights::<M>((s, m, c), spectral, lights, (color, tracked), &mut shadows)
+        });
         let counts = shadows.counts;
         let mut color = model::saturate(color);
         // Mirror reflection: I = (1 - kr) I_local + kr I_reflected; past max_depth the
@@ -366,6 +355,47 @@ impl<K: Kernel> Ctx<'_, K> {
                 terms[TERM_REFLECTED] += kr * reflected;
             }
             color = model::mirror_blend(color, reflected, kr);
+        }
+        color
+    }
+
+    /// `color` plus the hit's terms of `lights`, compiled with the lobe set `M`; `terms`, if
+    /// given, gets each term's share.
+    // Not inlined in debug builds: eight inlined copies of the loop, whose stack slots an
+    // unoptimised build does not share, overflow a worker's stack. (Optimised builds inline it,
+    // so the loop keeps the kernel's target features.)
+    #[cfg_attr(not(debug_assertions), inline(always))]
+    fn sum_lights<const M: u8>(
+        &self,
+        (s, m, mut c): (&Surface, &Material, Coefficients<Vec3A>),
+        spectral: Option<&Spectral>,
+        lights: &[u32],
+        (mut color, mut terms): (Vec3A, Option<&mut [Vec3A]>),
+        shadows: &mut Shadows<'_, '_, K>,
+    ) -> Vec3A {
+        let plan = self.plan;
+        for &i in lights {
+            let l = &plan.lights[i as usize];
+            let Some(reach) = model::reach(&l.light, s.at.point, true) else {
+                continue;
+            };
+            let cast = self.k.shadows() && l.cast_shadows;
+            let spec = self.k.specular();
+            if let Some(sp) = spectral {
+                let [d, ks] = sp.pair_of(m, l.index);
+                (c.diffuse, c.specular, c.paired) = (d, ks, Some(sp.colors[l.index]));
+            }
+            let Some(t) = model::light_term::<M, _, _, _>(spec, cast, &s.at, &c, &reach, shadows)
+            else {
+                continue;
+            };
+            let sum = t.sum();
+            color += sum;
+            if let Some(terms) = terms.as_deref_mut() {
+                terms[TERM_DIFFUSE] += t.diffuse;
+                terms[TERM_SPECULAR] += t.specular.unwrap_or(Vec3A::ZERO);
+                terms[TERM_LIGHT0 + l.index] += sum;
+            }
         }
         color
     }
