@@ -9,7 +9,10 @@ a shared machine that make two criterion runs minutes apart differ by 10-20%.
 
 Prints a Markdown table: per case the median and the minimum over rounds, and after/before.
 Cases: the benchmark bunny at 1080p (``bench_scene.py``), plain (lanes), per-term outputs and a
-mirror (one hit at a time), three shadow-casting lights, 4 spp.
+mirror (one hit at a time), three shadow-casting lights, 4 spp, and ``spots200``: its ambient light
+and 200 narrow spot lights (6-degree half-angle cones on a dome, aimed at random points of its box:
+the scene of the criterion ``lights`` group, same generator), the many-lights case of issue 17
+that a build before light selection shades at every hit.
 """
 
 from __future__ import annotations
@@ -20,15 +23,44 @@ import subprocess
 import sys
 from pathlib import Path
 
-CASES = ("plain", "terms", "shadows", "mirror", "spp4")
+CASES = ("plain", "terms", "shadows", "mirror", "spp4", "spots200")
 
 WORKER = r"""
-import dataclasses, sys, time
+import dataclasses, math, sys, time
+import numpy as np
 sys.path.insert(0, sys.argv[1])
 import phongtrace as pt
 from bench_scene import load_bench
 threads, repeat = int(sys.argv[2]), int(sys.argv[3])
+
+
+# The ambient light of `scene` and `n` spots, placed as benches/lights.rs places them (its xorshift64*).
+def spots(scene, n=200, cutoff=6.0):
+    mask, state = (1 << 64) - 1, [0x5907_0000 + n]
+
+    def next_():
+        x = state[0]
+        x ^= x >> 12
+        x ^= (x << 25) & mask
+        x ^= x >> 27
+        state[0] = x
+        return (((x * 0x2545_F491_4F6C_DD1D) & mask) >> 11) / float(1 << 53)
+
+    lo, hi = (np.asarray(b, dtype=float) for b in scene.bounds())
+    centre, radius = (lo + hi) / 2, float(np.linalg.norm(hi - lo))
+    scene.lights = [l for l in scene.lights if isinstance(l, pt.AmbientLight)]
+    for _ in range(n):
+        azimuth, height = next_() * math.tau, 0.2 + 0.8 * next_()
+        flat = math.sqrt(1 - height * height)
+        at = centre + radius * np.array([flat * math.cos(azimuth), height, flat * math.sin(azimuth)])
+        aim = lo + (hi - lo) * np.array([next_(), next_(), next_()])
+        scene.add_light(pt.SpotLight(at, aim - at, 2.0, cutoff=cutoff, exponent=2.0,
+                                     attenuation=(1.0, 0.0, 0.1)))
+    return scene
+
+
 s, c, _ = load_bench("bunny")
+narrow = spots(load_bench("bunny")[0])
 shadowed, _, _ = load_bench("bunny")
 shadowed.lights = [dataclasses.replace(l, cast_shadows=True) if hasattr(l, "cast_shadows") else l
                    for l in shadowed.lights]
@@ -40,6 +72,7 @@ cases = {
     "shadows": lambda: pt.render(shadowed, c, threads=threads),
     "mirror": lambda: pt.render(mirror, c, threads=threads, max_depth=1),
     "spp4": lambda: pt.render(s, c, threads=threads, spp=4),
+    "spots200": lambda: pt.render(narrow, c, threads=threads),
 }
 for f in cases.values():
     f()

@@ -54,7 +54,7 @@ pub(crate) struct TileBuffers {
     sample_terms: Vec<Vec3A>,
     /// A pass's shading batches and the job of each lane (`shade_batched`), and their shadow
     /// rays.
-    batches: Vec<(Batch, [usize; shade::WIDTH])>,
+    batches: Vec<(Batch, Slots)>,
     shadows: TileShadows,
     /// The lights a pass shades (`render/lights.rs`).
     lights: Selection,
@@ -388,6 +388,23 @@ fn write_auxiliary<K: Kernel>(
     }
 }
 
+/// A batch and the job of each of its lanes.
+type Slots = [usize; shade::WIDTH];
+
+/// The batch that takes the pass's next hit: the last of the `count` in use, or, when it is
+/// full, the next one of `all` (cleared; added if `all` has no more).
+#[inline(always)]
+fn next_lane<'a>(all: &'a mut Vec<(Batch, Slots)>, count: &mut usize) -> &'a mut (Batch, Slots) {
+    if *count == 0 || all[*count - 1].0.len == shade::WIDTH {
+        if *count == all.len() {
+            all.push(Default::default());
+        }
+        all[*count].0.clear();
+        *count += 1;
+    }
+    &mut all[*count - 1]
+}
+
 /// `run_pass`'s shading for kernels without per-term outputs or reflections: the hits'
 /// shading points eight at a time through `shade::shade` (the same light sum as `Ctx::shade`
 /// over lanes), then each job's colour into its pixel's sum, in job order. With shadows and
@@ -405,11 +422,10 @@ fn shade_batched<K: Kernel>(
     counts: &mut Secondary,
 ) {
     let (k, geometry, plan) = (ctx.k, ctx.geometry, ctx.plan);
-    let mut batches = std::mem::take(&mut buf.batches);
-    batches.clear();
-    let mut batch = Batch::default();
-    // The job of each lane.
-    let mut slot = [0usize; shade::WIDTH];
+    // The pass's batches, filled in place: the tile buffers keep them (and any lobe or
+    // spectral storage a batch grew) from pass to pass, so no batch is built and moved per pass.
+    let mut all = std::mem::take(&mut buf.batches);
+    let mut count = 0;
     // Hits on a flat BVH are resolved into shading points in lanes, unless the auxiliary
     // outputs need each one's surface here.
     let flat = geometry.flat_bvh().filter(|_| !aux);
@@ -440,6 +456,8 @@ fn shade_batched<K: Kernel>(
                 })
             });
             let m = varied.as_ref().unwrap_or(&plan.materials[instance]);
+            let (batch, slot) = next_lane(&mut all, &mut count);
+            slot[batch.len] = j;
             batch.push_hit(tri, (hit.u, hit.v), ray.direction, normals, m, plan.ambient);
         } else {
             let surf = surface(k, geometry, ray, hit);
@@ -467,6 +485,8 @@ fn shade_batched<K: Kernel>(
             });
             let m = varied.as_ref().unwrap_or(&plan.materials[surf.instance]);
             let at = &surf.at;
+            let (batch, slot) = next_lane(&mut all, &mut count);
+            slot[batch.len] = j;
             batch.push(
                 at.point,
                 [at.normal, at.geometric],
@@ -475,21 +495,15 @@ fn shade_batched<K: Kernel>(
                 plan.ambient,
             );
         }
-        slot[batch.len - 1] = j;
-        if batch.len == shade::WIDTH {
-            batches.push((std::mem::take(&mut batch), slot));
-        }
     }
-    if batch.len > 0 {
-        batches.push((batch, slot));
-    }
+    let batches = &mut all[..count];
     let lights = &mut buf.lights;
     if !batches.is_empty() {
         // The lights that can reach the pass's hits (`lights.rs`), from the hits resolved in
         // place: exactly the shading points the lanes shade.
         let mut region = Region::empty(plan.light_cutoff > 0.0);
         if plan.cull_lights {
-            for (batch, _) in &mut batches {
+            for (batch, _) in batches.iter_mut() {
                 batch.resolve(ctx.simd, k);
                 batch.bound(&mut region);
             }
@@ -538,7 +552,7 @@ fn shade_batched<K: Kernel>(
             colors[j] = saturate(Vec3A::new(out[0][l], out[1][l], out[2][l]));
         }
     }
-    buf.batches = batches;
+    buf.batches = all;
     for (j, job) in jobs.iter().enumerate() {
         if job.sample != CENTRE {
             let sum = &mut buf.sums[job.pixel as usize];

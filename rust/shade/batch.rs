@@ -70,6 +70,17 @@ struct Extended {
 }
 
 impl Batch {
+    /// No lane in use, for reuse: lane data past `len` is ignored, so only the lane count and
+    /// the per-lane bits are reset (a lobe or spectral store, if grown, is kept).
+    #[inline(always)]
+    pub(crate) fn clear(&mut self) {
+        self.len = 0;
+        (self.raw, self.smooth, self.phong, self.glossy) = (0, 0, 0, 0);
+        if let Some(ext) = &mut self.ext {
+            ext.lanes = 0;
+        }
+    }
+
     /// Adds a resolved shading point in the next lane: unit shading and geometric normals
     /// facing the viewer, unit `V`.
     #[inline(always)]
