@@ -362,39 +362,15 @@ pub fn lobe_set<V: Vector>(lobes: &Option<Lobes<V>>) -> u8 {
 /// Blinn-Phong alone (set 0) holds none of them.
 macro_rules! with_lobes {
     ($set:expr, $m:ident => $body:expr) => {
+        $crate::shade::model::with_lobes!(@sets $set, $m, $body, 0 1 2 3 4 5 6 7)
+    };
+    (@sets $set:expr, $m:ident, $body:expr, $($n:literal)*) => {
         match $set {
-            0 => {
-                const $m: u8 = 0;
+            $($n => {
+                const $m: u8 = $n;
                 $body
-            }
-            1 => {
-                const $m: u8 = 1;
-                $body
-            }
-            2 => {
-                const $m: u8 = 2;
-                $body
-            }
-            3 => {
-                const $m: u8 = 3;
-                $body
-            }
-            4 => {
-                const $m: u8 = 4;
-                $body
-            }
-            5 => {
-                const $m: u8 = 5;
-                $body
-            }
-            6 => {
-                const $m: u8 = 6;
-                $body
-            }
-            _ => {
-                const $m: u8 = 7;
-                $body
-            }
+            })*
+            _ => unreachable!("a lobe set has three bits"),
         }
     };
 }
