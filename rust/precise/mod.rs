@@ -20,7 +20,7 @@ use crate::render::plan::{Outputs, Spectral};
 use crate::render::sample::{self, Sampler};
 use crate::render::Progress;
 use crate::scene::camera::ImagePlane;
-use crate::scene::material::{Material, VARIED_KD, VARIED_KS};
+use crate::scene::material::{Material, VARIED_KA};
 use crate::shade::model::{self, lobe, Coefficients, Lobes, Occluder, Reach, ShadingPoint};
 use crate::shade::point::Surface;
 use crate::shade::varying::{self, At, Resolved, Varying};
@@ -51,7 +51,7 @@ pub struct MaterialF64 {
     pub lobes: Option<Lobes<V3<f64>>>,
     /// The material's row of a spectral render's pairs (its instance).
     pub row: u32,
-    /// In a spectral render, which colours came from a texture or vertex colours at this hit
+    /// In a spectral render, which colours come from a texture or vertex colours
     /// (`Material::varied`).
     pub varied: u8,
 }
@@ -328,17 +328,14 @@ impl Shader<'_> {
             return *m;
         };
         let mut v = m.varied(&r);
-        if let (Some(sp), Some(var)) = (&self.plan.spectral, &self.plan.varying[s.instance]) {
-            // Spectral: the per-hit colours are upsampled under each light (`shade::point`).
-            if var.maps.diffuse.is_some() || var.colors {
-                v.varied |= VARIED_KD;
-            }
-            if var.maps.specular.is_some() {
-                v.varied |= VARIED_KS;
-            }
-            if var.maps.ambient.is_some() {
-                v.ambient = Spectral::upsampled(v.ambient.as_vec3a(), &sp.ambient_bases).as_dvec3();
-            }
+        // Spectral: as `shade::point` (`kd` and `ks` per hit through `Spectral::pair_of`).
+        if let Some(sp) = self
+            .plan
+            .spectral
+            .as_deref()
+            .filter(|_| m.varied & VARIED_KA != 0)
+        {
+            v.ambient = Spectral::upsampled(v.ambient.as_vec3a(), &sp.ambient_bases).as_dvec3();
         }
         v
     }

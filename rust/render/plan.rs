@@ -625,6 +625,12 @@ impl Plan {
         self.effects.varying |= any;
         let spec_map = varying.iter().flatten().any(|v| v.maps.specular.is_some());
         self.effects.specular |= spec_map && !self.lights.is_empty();
+        if self.spectral.is_some() {
+            // Spectral: what varies per hit is upsampled there (`Spectral::pair_of`).
+            for (m, v) in self.materials.iter_mut().zip(&varying) {
+                m.varied = v.as_ref().map_or(0, Varying::varied);
+            }
+        }
         self.varying = if any { varying } else { Vec::new() };
         self
     }

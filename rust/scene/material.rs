@@ -94,8 +94,9 @@ pub struct Material {
     /// The material's row of a spectral render's pairs (`render::plan::Spectral`): its
     /// instance; `NO_ROW` in RGB renders.
     pub row: u32,
-    /// In a spectral render, which colours came from a texture or vertex colours at this hit
-    /// (`VARIED_KD`, `VARIED_KS`): their pairs are upsampled per hit.
+    /// In a spectral render, which colours come from a texture or vertex colours (`VARIED_KD`,
+    /// `VARIED_KS`, `VARIED_KA`; set per instance by `Plan::with_varying`): their pairs are
+    /// upsampled per hit.
     pub varied: u8,
 }
 

@@ -416,9 +416,14 @@ pub fn place_f64(spec: &RenderSpec, geometry: &Geometry) -> Result<(PrecisePlan,
             .map(|(m, fast)| {
                 let mut f = m.material_f64();
                 if plan.spectral.is_some() {
-                    // The fast plan's spectral rows, `ke` and `ka Ia` (`Plan::new`).
-                    (f.row, f.emissive, f.ambient) =
-                        (fast.row, fast.emissive.as_dvec3(), fast.ambient.as_dvec3());
+                    // The fast plan's spectral rows, what varies per hit, `ke` and `ka Ia`
+                    // (`Plan::new`, `Plan::with_varying`).
+                    (f.row, f.varied, f.emissive, f.ambient) = (
+                        fast.row,
+                        fast.varied,
+                        fast.emissive.as_dvec3(),
+                        fast.ambient.as_dvec3(),
+                    );
                 }
                 f
             })

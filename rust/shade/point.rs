@@ -17,7 +17,7 @@ use crate::render::plan::{
     TERM_SPECULAR,
 };
 use crate::scene::light::Light;
-use crate::scene::material::{Material, SpecularModel, VARIED_KA, VARIED_KD, VARIED_KS};
+use crate::scene::material::{Material, SpecularModel, VARIED_KA};
 use crate::shade::kernel::Kernel;
 use crate::shade::model::{self, Coefficients, Occluder, Reach, ShadingPoint};
 use crate::shade::varying::{self, At, Resolved};
@@ -184,22 +184,15 @@ impl<K: Kernel> Ctx<'_, K> {
         match self.resolve(h) {
             Some(r) => {
                 let mut v = r.material(m);
-                if let (Some(sp), Some(var)) =
-                    (&self.plan.spectral, self.plan.varying_of(h.instance))
+                // Spectral: `kd` and `ks` known per hit are upsampled (Smits) under each light
+                // (`Spectral::pair_of`), `ka Ia` here at once, over the ambient lights.
+                if let Some(sp) = self
+                    .plan
+                    .spectral
+                    .as_deref()
+                    .filter(|_| m.varied & VARIED_KA != 0)
                 {
-                    // Spectral: the per-hit colours are upsampled (Smits) under each light;
-                    // `ka Ia` at once, over the ambient lights.
-                    let maps = &var.maps;
-                    if maps.diffuse.is_some() || var.colors {
-                        v.varied |= VARIED_KD;
-                    }
-                    if maps.specular.is_some() {
-                        v.varied |= VARIED_KS;
-                    }
-                    if maps.ambient.is_some() {
-                        v.ambient = Spectral::upsampled(v.ambient, &sp.ambient_bases);
-                        v.varied |= VARIED_KA;
-                    }
+                    v.ambient = Spectral::upsampled(v.ambient, &sp.ambient_bases);
                 }
                 v
             }

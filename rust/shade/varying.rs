@@ -18,7 +18,7 @@
 
 use glam::{DVec3, Vec3A};
 
-use crate::scene::material::{Maps, Material};
+use crate::scene::material::{Maps, Material, VARIED_KA, VARIED_KD, VARIED_KS};
 use crate::scene::mesh::Mesh;
 
 /// What a surface needs at a shading point beyond the hit: set per instance by `Plan`.
@@ -33,6 +33,15 @@ pub struct Varying {
 }
 
 impl Varying {
+    /// Which coefficients are known only per hit (`Material::varied`): `kd` with a diffuse map
+    /// or vertex colours, `ks` and `ka` with their maps.
+    pub fn varied(&self) -> u8 {
+        let bit = |on: bool, b: u8| if on { b } else { 0 };
+        bit(self.maps.diffuse.is_some() || self.colors, VARIED_KD)
+            | bit(self.maps.specular.is_some(), VARIED_KS)
+            | bit(self.maps.ambient.is_some(), VARIED_KA)
+    }
+
     /// The varying part of an instance with `maps` on `mesh`; `None` when nothing varies (no
     /// map, no vertex colours), so that instance shades with its constants.
     pub fn of(maps: &Maps, mesh: &Mesh) -> Option<Varying> {
