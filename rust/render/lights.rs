@@ -16,6 +16,14 @@
 //! box, so a node also bounds the points its lights can light (`lit_lo`, `lit_hi`) and a tile
 //! visits only the spots aimed near it. A light met in several pieces is tested once per lookup.
 //!
+//! Neighbouring tiles look up nearly the same lights, so where the tree's lights are mostly
+//! narrow spots (`LightTree::near`), a band's lookups share lists (`Nearby`): the lights that
+//! can reach a sphere a few tiles across, listed from those of a larger sphere, listed from
+//! the tree. A tile inside the small sphere runs the exact tests on its list only, all the
+//! list's cones at once (`Cones::reaching`), instead of walking the tree; a tile outside it
+//! starts a new list. The lists hold every light the walk would keep (a superset: the cones'
+//! tests against a sphere, not the pieces' boxes), and a light kept that lights no hit adds 0.
+//!
 //! Every such test is conservative: angles get a margin (`MARGIN`) and the sphere a padding
 //! well above f32 rounding, so a light that lights one lane is always kept.
 //!
@@ -33,6 +41,8 @@
 //! general kernel, directional then point then spot lights for the fixed ones), so the sum's
 //! rounding is the one without culling.
 
+use std::sync::atomic::{AtomicU64, Ordering};
+
 use glam::Vec3A;
 
 use crate::scene::light::{Light, SceneLight};
@@ -42,6 +52,8 @@ use crate::scene::light::{Light, SceneLight};
 const MARGIN: f32 = 2e-3;
 /// Lights per leaf of the tree.
 const LEAF: usize = 4;
+/// Trees built so far (`LightTree::id`).
+static TREES: AtomicU64 = AtomicU64::new(1);
 
 /// The hits of one tile pass (or one mirror hit) as the lights see them.
 #[derive(Clone, Copy, Debug)]
@@ -104,9 +116,21 @@ impl Region {
     /// Adds a hit's point and material: `kd`, `ks`, `ns` and whether its lobe is Phong's
     /// (normals and view directions come in `cones`).
     #[inline(always)]
-    pub(crate) fn add(&mut self, point: Vec3A, (kd, ks): (Vec3A, Vec3A), (ns, phong): (f32, bool)) {
-        self.lo = self.lo.min(point);
-        self.hi = self.hi.max(point);
+    pub(crate) fn add(&mut self, point: Vec3A, kd_ks: (Vec3A, Vec3A), ns_phong: (f32, bool)) {
+        self.add_box((point, point), kd_ks, ns_phong);
+    }
+
+    /// Adds hits summed up: the box of their points, their largest `kd` and `ks` per channel,
+    /// their smallest `ns` (0 where one is NaN or negative) and whether one's lobe is Phong's.
+    #[inline(always)]
+    pub(crate) fn add_box(
+        &mut self,
+        (lo, hi): (Vec3A, Vec3A),
+        (kd, ks): (Vec3A, Vec3A),
+        (ns, phong): (f32, bool),
+    ) {
+        self.lo = self.lo.min(lo);
+        self.hi = self.hi.max(hi);
         self.diffuse = self.diffuse.max(kd);
         self.specular = self.specular.max(ks);
         // NaN stays out of the minimum, and then the lobe is not bounded below 1.
@@ -121,12 +145,10 @@ impl Region {
     /// Sets the normal cone from the unit shading normals and (with `views`) the view cone from
     /// the unit directions to the eye of the hits (called after `add`): each axis is the
     /// normalised sum, each half-angle the largest angle to it.
-    pub(crate) fn cones(
-        &mut self,
-        normals: impl Iterator<Item = Vec3A> + Clone,
-        to_eye: impl Iterator<Item = Vec3A> + Clone,
-    ) {
-        let view = if self.views { cone(to_eye) } else { None };
+    // Inlined: the batches' `Directions` run in their caller's SIMD copy.
+    #[inline(always)]
+    pub(crate) fn cones(&mut self, normals: impl Directions, to_eye: impl Directions) {
+        let view = if self.views { cone(&to_eye) } else { None };
         match view {
             Some((axis, c)) => {
                 self.eye = axis;
@@ -135,7 +157,7 @@ impl Region {
             }
             None => (self.eye, self.eye_chord) = (Vec3A::Z, f32::INFINITY),
         }
-        let Some((axis, c)) = cone(normals).filter(|_| !self.two_sided) else {
+        let Some((axis, c)) = cone(&normals).filter(|_| !self.two_sided) else {
             (self.axis, self.behind) = (Vec3A::Z, None);
             return;
         };
@@ -175,16 +197,39 @@ impl Region {
     }
 }
 
+/// Unit vectors a cone is fitted to (`Region::cones`), through the two passes the fit makes.
+pub(crate) trait Directions {
+    /// Their sum.
+    fn sum(&self) -> Vec3A;
+    /// The smallest cosine of one to the unit `axis` (1 where there are none; NaN ignored).
+    fn least(&self, axis: Vec3A) -> f32;
+}
+
+/// Unit vectors one by one.
+#[derive(Clone)]
+pub(crate) struct Each<I>(pub(crate) I);
+
+impl<I: Iterator<Item = Vec3A> + Clone> Directions for Each<I> {
+    fn sum(&self) -> Vec3A {
+        self.0.clone().fold(Vec3A::ZERO, |s, n| s + n)
+    }
+
+    fn least(&self, axis: Vec3A) -> f32 {
+        self.0.clone().fold(1.0f32, |c, n| c.min(n.dot(axis)))
+    }
+}
+
 /// The axis (normalised sum) of unit vectors and the smallest cosine of one to it; `None`
 /// where they point every way or are not finite.
-fn cone(v: impl Iterator<Item = Vec3A> + Clone) -> Option<(Vec3A, f32)> {
-    let sum = v.clone().fold(Vec3A::ZERO, |s, n| s + n);
+#[inline(always)]
+fn cone(v: &impl Directions) -> Option<(Vec3A, f32)> {
+    let sum = v.sum();
     let len = sum.length();
     if len.is_nan() || len <= 1e-3 {
         return None;
     }
     let axis = sum / len;
-    let c = v.fold(1.0f32, |c, n| c.min(n.dot(axis)));
+    let c = v.least(axis).min(1.0);
     (!c.is_nan()).then_some((axis, c.clamp(-1.0, 1.0)))
 }
 
@@ -257,6 +302,145 @@ pub(crate) struct Selection {
     /// tested once per lookup).
     seen: Vec<u32>,
     stamp: u32,
+    /// The lights near the last regions looked up (`Nearby`).
+    near: Nearby,
+}
+
+/// The tree lights that can reach some point of a sphere, kept between the lookups of one
+/// band's tiles: neighbouring tiles' regions mostly fall inside one such sphere, and a region
+/// inside it needs only these lights' own tests, not a walk of the tree. Two spheres: the
+/// `inner` one, a few tiles across, listed from the `outer` one, listed from the tree.
+#[derive(Clone, Debug, Default)]
+struct Nearby {
+    /// `LightTree::id` of the tree the lists come from.
+    tree: u64,
+    outer: List,
+    inner: List,
+}
+
+/// The lights that can reach a sphere.
+#[derive(Clone, Debug, Default)]
+struct List {
+    centre: Vec3A,
+    radius: f32,
+    /// Whether the list holds the sphere's lights; false before the first lookup and where
+    /// too many lights reach the sphere for the list to pay (then its regions walk the tree).
+    listed: bool,
+    /// The sphere's narrow spot lights, tested per region all at once (`Cones::reaching`),
+    /// and its other lights.
+    cones: Cones,
+    lights: Vec<u32>,
+}
+
+impl List {
+    /// Whether the sphere holds the sphere `(centre, radius)`.
+    fn holds(&self, (centre, radius): (Vec3A, f32)) -> bool {
+        self.radius > 0.0 && centre.distance(self.centre) + radius <= self.radius
+    }
+}
+
+/// Spot lights as lanes: apex, axis and widened half-angle, for the one test a `Nearby` list
+/// runs over all of them per region (whether a cone can reach a sphere).
+#[derive(Clone, Debug, Default)]
+struct Cones {
+    at: [Vec<f32>; 3],
+    axis: [Vec<f32>; 3],
+    cos: Vec<f32>,
+    sin: Vec<f32>,
+    index: Vec<u32>,
+    intensity: Vec<Vec3A>,
+}
+
+impl Cones {
+    fn clear(&mut self) {
+        for v in self.at.iter_mut().chain(&mut self.axis) {
+            v.clear();
+        }
+        self.cos.clear();
+        self.sin.clear();
+        self.index.clear();
+        self.intensity.clear();
+    }
+
+    /// Appends entry `k` of `from`.
+    fn copy(&mut self, from: &Cones, k: usize) {
+        for j in 0..3 {
+            self.at[j].push(from.at[j][k]);
+            self.axis[j].push(from.axis[j][k]);
+        }
+        self.cos.push(from.cos[k]);
+        self.sin.push(from.sin[k]);
+        self.index.push(from.index[k]);
+        self.intensity.push(from.intensity[k]);
+    }
+
+    fn push(&mut self, index: u32, (at, axis, intensity): (Vec3A, Vec3A, Vec3A), cone: Angle) {
+        for k in 0..3 {
+            self.at[k].push(at[k]);
+            self.axis[k].push(axis[k]);
+        }
+        self.cos.push(cone.cos);
+        self.sin.push(cone.sin);
+        self.index.push(index);
+        self.intensity.push(intensity);
+    }
+
+    /// Calls `keep` with the entry of each light that can light some point of the sphere `(centre, radius)`
+    /// (radius widened for rounding) with a normal in the cone `normals` (its axis and the
+    /// angle past which a light is behind every normal, `Region::behind`): the tests of
+    /// `light_bound` but for the materials, for all the lights at once.
+    ///
+    /// With `d` from the apex to the centre, the cone of half-angle `a` misses the sphere iff
+    /// `d` is longer than `r` and the angle from the axis to `d` is more than `a` plus the
+    /// sphere's half-angle `asin(r / |d|)`: times `|d|`, `d.S < cos(a) sqrt(|d|^2 - r^2) -
+    /// sin(a) r` (the cones are narrow: `a` is below 60 degrees, so the sum is below `PI`).
+    /// The light is behind the normals iff every direction from the sphere to it is more than
+    /// the angle `b` from their axis `n`: `-d.n < cos(b) sqrt(|d|^2 - r^2) - sin(b) r`, where
+    /// the sum of `b` and the sphere's half-angle is below `PI`.
+    #[inline(always)]
+    fn reaching(
+        &self,
+        (centre, radius): (Vec3A, f32),
+        normals: Option<(Vec3A, Angle)>,
+        mut keep: impl FnMut(usize),
+    ) {
+        const CHUNK: usize = 16;
+        let r = radius * (1.0 + 1e-3) + pad(centre);
+        let r2 = r * r;
+        // No cone of normals: no light is behind them (`cos(b) = -2` fails the sum's test).
+        let (n, b) = normals.unwrap_or((
+            Vec3A::ZERO,
+            Angle {
+                cos: -2.0,
+                sin: 0.0,
+            },
+        ));
+        let count = self.index.len();
+        let mut start = 0;
+        while start < count {
+            let end = (start + CHUNK).min(count);
+            let mut reach = [false; CHUNK];
+            let at = |k: usize| &self.at[k][start..end];
+            let axis = |k: usize| &self.axis[k][start..end];
+            let (x, y, z) = (at(0), at(1), at(2));
+            let (ax, ay, az) = (axis(0), axis(1), axis(2));
+            let (cos, sin) = (&self.cos[start..end], &self.sin[start..end]);
+            for k in 0..end - start {
+                let d = [centre.x - x[k], centre.y - y[k], centre.z - z[k]];
+                let d2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+                let along = d[0] * ax[k] + d[1] * ay[k] + d[2] * az[k];
+                let across = (d2 - r2).max(0.0).sqrt();
+                let outside = along < cos[k] * across - sin[k] * r;
+                let facing = d[0] * n.x + d[1] * n.y + d[2] * n.z;
+                let behind = across > -b.cos * d2.sqrt() && -facing < b.cos * across - b.sin * r;
+                reach[k] = !(d2 > r2 && (outside || behind));
+            }
+            for k in (0..end - start).filter(|&k| reach[k]) {
+                keep(start + k);
+            }
+            start = end;
+        }
+    }
 }
 
 impl Selection {
@@ -268,6 +452,15 @@ impl Selection {
             self.seen = vec![0; n];
             self.stamp = 0;
         }
+        self.stamp = self.stamp.wrapping_add(1);
+        if self.stamp == 0 {
+            self.seen.fill(0);
+            self.stamp = 1;
+        }
+    }
+
+    /// Forgets which lights were tested in this lookup.
+    fn restart(&mut self) {
         self.stamp = self.stamp.wrapping_add(1);
         if self.stamp == 0 {
             self.seen.fill(0);
@@ -331,7 +524,24 @@ pub struct LightTree {
     typed: Vec<u32>,
     /// Each of `Plan::lights`' cone half-angle widened by `MARGIN` (spot lights).
     cones: Vec<Option<Angle>>,
+    /// Tells this tree's `Nearby` lists from another's.
+    id: u64,
+    /// The smallest radius of a `Nearby` sphere, where the lists pay: the tree's lights are
+    /// mostly narrow spot lights (whose cones miss most spheres). `None`: every lookup walks
+    /// the tree.
+    near: Option<f32>,
 }
+
+/// `Nearby::inner` spheres are this many times the radius of the region that starts them.
+const NEAR_SCALE: f32 = 6.0;
+/// `Nearby::outer` spheres are this many times the inner one they are made for, and at
+/// least `OUTER_LEAST` times `LightTree::near`.
+const OUTER_SCALE: f32 = 4.0;
+const OUTER_LEAST: f32 = 4.0;
+/// An outer list is kept only while it holds at most this many lights.
+const OUTER_LIGHTS: usize = 256;
+/// `LightTree::near` is set only with at most this many point and wide spot lights.
+const NEAR_OTHERS: usize = 8;
 
 /// What one light reaches from: its position (none for directional lights) and emission, and
 /// the box of the scene points it can light (one piece of it for a narrow spot light).
@@ -371,6 +581,7 @@ impl LightTree {
         });
         let mut directional = Vec::new();
         let mut sources = Vec::new();
+        let (mut narrow, mut others) = (0, 0);
         for (i, l) in lights.iter().enumerate() {
             let index = i as u32;
             match l.light {
@@ -379,15 +590,18 @@ impl LightTree {
                     position,
                     intensity,
                     attenuation,
-                } => sources.push(Source {
-                    index,
-                    position,
-                    key: position,
-                    lit: everywhere,
-                    axis: Vec3A::Z,
-                    emit: std::f32::consts::PI,
-                    peak: intensity.max_element(),
-                    attenuation,
+                } => sources.push({
+                    others += 1;
+                    Source {
+                        index,
+                        position,
+                        key: position,
+                        lit: everywhere,
+                        axis: Vec3A::Z,
+                        emit: std::f32::consts::PI,
+                        peak: intensity.max_element(),
+                        attenuation,
+                    }
                 }),
                 Light::Spot {
                     position,
@@ -408,7 +622,15 @@ impl LightTree {
                         attenuation,
                     };
                     match scene {
-                        Some(_) => cone_pieces(&spot, everywhere, &mut sources),
+                        Some(_) => {
+                            let before = sources.len();
+                            cone_pieces(&spot, everywhere, &mut sources);
+                            if spot.emit + MARGIN < NARROW {
+                                narrow += 1;
+                            } else {
+                                others += sources.len() - before;
+                            }
+                        }
                         None => sources.push(spot),
                     }
                 }
@@ -431,6 +653,11 @@ impl LightTree {
                     _ => None,
                 })
                 .collect(),
+            id: TREES.fetch_add(1, Ordering::Relaxed),
+            near: scene
+                .filter(|_| narrow > 0 && others <= NEAR_OTHERS)
+                .map(|(lo, hi)| (hi - lo).length() / 64.0)
+                .filter(|r| r.is_finite() && *r > 0.0),
         };
         if !sources.is_empty() {
             tree.nodes.push(node_of(&sources));
@@ -506,6 +733,41 @@ impl LightTree {
             return;
         }
         let (centre, radius) = region.sphere();
+        if !self.nodes.is_empty() {
+            if self.nearby(lights, (centre, radius), out) {
+                let (near, kept, bound) = (&out.near.inner, &mut out.lights, &mut out.bound);
+                let mut test = |i: u32| {
+                    if let Some(b) = light_bound(
+                        &lights[i as usize].light,
+                        self.cones[i as usize],
+                        region,
+                        (centre, radius),
+                        (material, cutoff > 0.0),
+                    ) {
+                        if b < cutoff {
+                            *bound += b;
+                        } else {
+                            kept.push(i);
+                        }
+                    }
+                };
+                near.lights.iter().for_each(|&i| test(i));
+                let normals = region.behind.map(|b| (region.axis, b));
+                let cones = &near.cones;
+                if cutoff > 0.0 {
+                    cones.reaching((centre, radius), normals, |k| test(cones.index[k]));
+                } else {
+                    // The exact tests are `reaching`'s but for the materials'.
+                    cones.reaching((centre, radius), normals, |k| {
+                        if (cones.intensity[k] * material).max_element() > 0.0 {
+                            kept.push(cones.index[k]);
+                        }
+                    });
+                }
+            } else {
+                self.walk(lights, region, (centre, radius), (material, cutoff), out);
+            }
+        }
         for &i in &self.directional {
             if let Light::Directional {
                 to_light,
@@ -528,46 +790,137 @@ impl LightTree {
                 out.lights.push(i);
             }
         }
-        if !self.nodes.is_empty() {
-            let mut stack = [0u32; 64];
-            let mut top = 1;
-            while top > 0 {
-                top -= 1;
-                let node = &self.nodes[stack[top] as usize];
-                if self.prune(node, region, (centre, radius), material, cutoff, out) {
-                    continue;
-                }
-                if node.count == 0 {
-                    stack[top] = node.first;
-                    stack[top + 1] = node.first + 1;
-                    top += 2;
-                    continue;
-                }
-                let range = node.first as usize..(node.first + node.count) as usize;
-                for (&i, &lit) in self.order[range.clone()].iter().zip(&self.lit[range]) {
-                    if !overlaps(lit, (region.lo, region.hi)) || !out.first(i) {
-                        continue;
-                    }
-                    if let Some(b) = light_bound(
-                        &lights[i as usize].light,
-                        self.cones[i as usize],
-                        region,
-                        (centre, radius),
-                        (material, cutoff > 0.0),
-                    ) {
-                        if b < cutoff {
-                            out.bound += b;
-                        } else {
-                            out.lights.push(i);
-                        }
-                    }
-                }
-            }
-        }
         if typed {
             out.lights.sort_unstable_by_key(|&i| self.rank[i as usize]);
         } else {
             out.lights.sort_unstable();
+        }
+    }
+
+    /// Whether `out.near.inner` lists the lights that can reach the sphere of a region (a
+    /// sphere holding it), making new lists when it does not hold the region; false where the
+    /// tree keeps no lists or too many lights reach them (then the region walks the tree).
+    fn nearby(&self, lights: &[SceneLight], sphere: (Vec3A, f32), out: &mut Selection) -> bool {
+        if out.near.tree == self.id && out.near.inner.holds(sphere) {
+            return out.near.inner.listed;
+        }
+        let Some(least) = self.near else {
+            return false;
+        };
+        let centre = sphere.0;
+        let radius = (sphere.1 * NEAR_SCALE).max(least);
+        if !(centre.is_finite() && radius.is_finite()) {
+            return false;
+        }
+        if !(out.near.tree == self.id && out.near.outer.holds((centre, radius))) {
+            let outer = (radius * OUTER_SCALE).max(least * OUTER_LEAST);
+            self.list_outer(lights, (centre, outer), out);
+            if !out.near.outer.listed {
+                // A sphere too crowded to list is kept at the inner one's size: the regions
+                // inside it walk the tree without trying again.
+                out.near.outer.radius = radius;
+            }
+        }
+        let near = &mut out.near;
+        let (outer, inner) = (&near.outer, &mut near.inner);
+        inner.cones.clear();
+        inner.lights.clear();
+        (inner.centre, inner.listed) = (centre, outer.listed);
+        if !outer.listed {
+            inner.radius = sphere.1;
+            return false;
+        }
+        inner.radius = radius;
+        inner.lights.extend_from_slice(&outer.lights);
+        outer.cones.reaching((centre, radius), None, |k| {
+            inner.cones.copy(&outer.cones, k)
+        });
+        true
+    }
+
+    /// Lists in `out.near.outer` the lights that can reach the sphere `(centre, radius)`,
+    /// from the tree; `listed` is false where more than `OUTER_LIGHTS` do.
+    fn list_outer(
+        &self,
+        lights: &[SceneLight],
+        (centre, radius): (Vec3A, f32),
+        out: &mut Selection,
+    ) {
+        // Every region in the sphere is in its box: the lights that can reach the box's
+        // points (by the pieces of their cones) and the sphere (by the exact tests with no
+        // normals, materials or cutoff) are all it needs.
+        let padded = radius * (1.0 + 1e-4) + pad(centre);
+        let mut wide = Region::empty(false);
+        (wide.lo, wide.hi) = (centre - Vec3A::splat(padded), centre + Vec3A::splat(padded));
+        wide.diffuse = Vec3A::ONE;
+        self.walk(lights, &wide, (centre, padded), (Vec3A::ONE, 0.0), out);
+        let listed = out.lights.len() <= OUTER_LIGHTS;
+        out.near.tree = self.id;
+        let list = &mut out.near.outer;
+        (list.centre, list.radius, list.listed) = (centre, radius, listed);
+        list.cones.clear();
+        list.lights.clear();
+        for &i in out.lights.iter().filter(|_| listed) {
+            match (lights[i as usize].light, self.cones[i as usize]) {
+                (
+                    Light::Spot {
+                        position,
+                        axis,
+                        intensity,
+                        ..
+                    },
+                    Some(cone),
+                ) if cone.cos > 0.5 => list.cones.push(i, (position, axis, intensity), cone),
+                _ => list.lights.push(i),
+            }
+        }
+        out.lights.clear();
+        out.restart();
+    }
+
+    /// The tree's lights that can light some hit of `region` (in the tree's order), into
+    /// `out.lights`; with `cutoff > 0`, also without those whose bound is below it.
+    fn walk(
+        &self,
+        lights: &[SceneLight],
+        region: &Region,
+        (centre, radius): (Vec3A, f32),
+        (material, cutoff): (Vec3A, f32),
+        out: &mut Selection,
+    ) {
+        let mut stack = [0u32; 64];
+        let mut top = 1;
+        while top > 0 {
+            top -= 1;
+            let node = &self.nodes[stack[top] as usize];
+            if self.prune(node, region, (centre, radius), material, cutoff, out) {
+                continue;
+            }
+            if node.count == 0 {
+                stack[top] = node.first;
+                stack[top + 1] = node.first + 1;
+                top += 2;
+                continue;
+            }
+            let range = node.first as usize..(node.first + node.count) as usize;
+            for (&i, &lit) in self.order[range.clone()].iter().zip(&self.lit[range]) {
+                if !overlaps(lit, (region.lo, region.hi)) || !out.first(i) {
+                    continue;
+                }
+                if let Some(b) = light_bound(
+                    &lights[i as usize].light,
+                    self.cones[i as usize],
+                    region,
+                    (centre, radius),
+                    (material, cutoff > 0.0),
+                ) {
+                    if b < cutoff {
+                        out.bound += b;
+                    } else {
+                        out.lights.push(i);
+                    }
+                }
+            }
         }
     }
 
@@ -916,6 +1269,119 @@ fn point_box_distance(p: Vec3A, b: (Vec3A, Vec3A)) -> f32 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// 150 narrow spot lights above and below the box from -1 to 1, aimed at random points
+    /// of it.
+    fn narrow_spots() -> Vec<SceneLight> {
+        let mut x = 0x9E37_79B9_7F4A_7C15u64;
+        let mut next = move || {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            (x >> 40) as f32 / (1u64 << 24) as f32
+        };
+        (0..150)
+            .map(|index| {
+                let height = if index % 3 == 0 {
+                    -2.0 - next()
+                } else {
+                    2.0 + next()
+                };
+                let position = Vec3A::new(next() * 6.0 - 3.0, height, next() * 6.0 - 3.0);
+                let aim = Vec3A::new(next(), next(), next()) * 2.0 - Vec3A::ONE;
+                SceneLight {
+                    light: Light::Spot {
+                        position,
+                        axis: (aim - position).normalize(),
+                        intensity: Vec3A::ONE,
+                        attenuation: [1.0, 0.0, 0.0],
+                        cos_cutoff: (4.0 + 10.0 * next()).to_radians().cos(),
+                        exponent: 1.0,
+                    },
+                    cast_shadows: false,
+                    index,
+                }
+            })
+            .collect()
+    }
+
+    #[test]
+    fn nearby_lists_keep_every_light_the_walk_keeps() {
+        let lights = narrow_spots();
+        let tree = LightTree::build(&lights, Some((Vec3A::splat(-1.0), Vec3A::ONE)));
+        assert!(tree.near.is_some());
+        let walking = LightTree {
+            near: None,
+            ..tree.clone()
+        };
+        let (mut listed, mut lists, mut outers, mut selected, mut below) = (0, 0, 0, 0, 0);
+        let mut cached = Selection::default();
+        let mut walked = Selection::default();
+        for row in 0..4 {
+            let (mut centre, mut outer) = (Vec3A::NAN, Vec3A::NAN);
+            for k in 0..200 {
+                // One band's tiles left to right: a few hits on a wavy floor.
+                let x0 = -1.0 + 2.0 * k as f32 / 200.0;
+                let z0 = -0.8 + 0.5 * row as f32;
+                let points: Vec<Vec3A> = (0..6)
+                    .map(|j| {
+                        let (x, z) = (x0 + 0.002 * j as f32, z0 + 0.003 * (j % 3) as f32);
+                        Vec3A::new(x, -0.5 + 0.1 * (3.0 * x).sin() * z, z)
+                    })
+                    .collect();
+                let mut region = Region::empty(false);
+                for &p in &points {
+                    region.add(p, (Vec3A::splat(0.5), Vec3A::splat(0.3)), (20.0, false));
+                }
+                let eye = Vec3A::new(0.0, 3.0, 6.0);
+                region.cones(
+                    Each(points.iter().map(|_| Vec3A::Y)),
+                    Each(points.iter().map(|&p| (eye - p).normalize())),
+                );
+                tree.select(&lights, &region, 0.0, false, &mut cached);
+                walking.select(&lights, &region, 0.0, false, &mut walked);
+                let near = &cached.near;
+                listed += usize::from(near.inner.listed);
+                if near.inner.centre != centre {
+                    (lists, centre) = (lists + 1, near.inner.centre);
+                }
+                if near.outer.centre != outer {
+                    (outers, outer) = (outers + 1, near.outer.centre);
+                }
+                selected += cached.lights.len();
+                below += cached.lights.iter().filter(|&&i| i % 3 == 0).count();
+                for i in &walked.lights {
+                    assert!(cached.lights.contains(i), "row {row}, tile {k}: light {i}");
+                }
+                // Any other light the list keeps lights no hit: it is outside the cone or
+                // behind the floor.
+                for &i in cached.lights.iter().filter(|i| !walked.lights.contains(i)) {
+                    let Light::Spot {
+                        position,
+                        axis,
+                        cos_cutoff,
+                        ..
+                    } = lights[i as usize].light
+                    else {
+                        unreachable!()
+                    };
+                    for &p in &points {
+                        let cos = (p - position).normalize().dot(axis);
+                        let lit = cos >= cos_cutoff && (position - p).dot(Vec3A::Y) > 0.0;
+                        assert!(!lit, "row {row}, tile {k}: light {i} at {p}");
+                    }
+                }
+            }
+        }
+        // The lists were used, each by several tiles (and each outer list by several inner
+        // ones), and the tiles were lit.
+        assert!(listed > 700, "{listed} of 800 tiles used lists");
+        assert!(lists < 800 / 3, "{lists} lists for 800 tiles");
+        assert!(outers < lists / 2, "{outers} outer lists for {lists}");
+        assert!(selected > 800, "{selected} lights over 800 tiles");
+        // The lights below the floor are behind every hit.
+        assert_eq!(below, 0);
+    }
 
     #[test]
     fn the_power_bound_is_above_the_power_and_falls_with_it() {

@@ -10,7 +10,7 @@ use glam::{DMat4, DVec3, Vec3A};
 use crate::accel::bvh::BuildQuality;
 use crate::accel::geometry::Geometry;
 use crate::render::film::Frame;
-use crate::render::lights::{LightTree, Region, Selection};
+use crate::render::lights::{Each, LightTree, Region, Selection};
 use crate::render::plan::{Options, Outputs};
 use crate::render::{render, render_with, General, Progress, Stats};
 use crate::scene::instance::Instance;
@@ -84,7 +84,9 @@ fn quad() -> Arc<Mesh> {
 /// Three spheres on a floor before a mirror wall, lit by `n` random point and narrow spot
 /// lights (some behind the scene, some casting shadows) and two directional lights; one
 /// sphere has no `kd` or `ks`.
-fn scene(seed: u64, n: usize) -> (Geometry, Vec<LightSpec>, Vec<MaterialSpec>) {
+/// The test scene with `n` random point and spot lights, or (`narrow`) `n` spot lights of 2 to
+/// 25 degrees, the lights whose lookups keep `Nearby` lists.
+fn scene(seed: u64, n: usize, narrow: bool) -> (Geometry, Vec<LightSpec>, Vec<MaterialSpec>) {
     let mut rng = Rng(seed | 1);
     let (ball, floor) = (sphere(), quad());
     let at = |m: DMat4, mesh: &Arc<Mesh>| Instance {
@@ -156,7 +158,7 @@ fn scene(seed: u64, n: usize) -> (Geometry, Vec<LightSpec>, Vec<MaterialSpec>) {
             rng.range(0.0, 1.0),
             rng.range(0.0, 1.0),
         ];
-        let kind = if i % 2 == 0 {
+        let kind = if i % 2 == 0 && !narrow {
             LightKind::Point {
                 position: position.to_array(),
                 attenuation,
@@ -230,8 +232,14 @@ fn bits(v: &[f32]) -> Vec<u32> {
 
 #[test]
 fn culling_leaves_every_path_bit_identical() {
-    for seed in [1u64, 7, 42] {
-        let s = scene(seed, 120);
+    for (seed, narrow) in [
+        (1u64, false),
+        (7, false),
+        (42, false),
+        (5, true),
+        (13, true),
+    ] {
+        let s = scene(seed, 120, narrow);
         let n = s.1.len();
         let lanes = Options {
             max_depth: 0,
@@ -295,8 +303,14 @@ fn culling_leaves_every_path_bit_identical() {
 
 #[test]
 fn the_cutoff_error_stays_within_its_bound() {
-    for seed in [3u64, 11, 29, 64] {
-        let s = scene(seed, 200);
+    for (seed, narrow) in [
+        (3u64, false),
+        (11, false),
+        (29, false),
+        (64, false),
+        (8, true),
+    ] {
+        let s = scene(seed, 200, narrow);
         let n = s.1.len();
         let (exact, se) = shot(&s, &options(&["color"], n), true, false);
         let mut last = 0.0f32;
@@ -439,8 +453,8 @@ fn every_skipped_light_stays_within_its_bound_at_every_hit() {
             region.add(p.as_vec3a(), (kd, ks), (ns, phong));
         }
         region.cones(
-            hits.iter().map(|h| h.1.as_vec3a()),
-            hits.iter().map(|h| h.2.as_vec3a()),
+            Each(hits.iter().map(|h| h.1.as_vec3a())),
+            Each(hits.iter().map(|h| h.2.as_vec3a())),
         );
         let lights: Vec<SceneLight> = (0..60)
             .map(|i| {

@@ -13,7 +13,7 @@ use crate::accel::geometry::Geometry;
 use crate::accel::triangle::{new_ray, Hit};
 use crate::render::adaptive::PixelSum;
 use crate::render::film::Band;
-use crate::render::lights::{Region, Selection};
+use crate::render::lights::{Each, Region, Selection};
 use crate::render::plan::{Plan, TERM_EMISSIVE};
 use crate::render::sample;
 use crate::render::shadows::TileShadows;
@@ -288,8 +288,8 @@ pub(crate) fn run_pass<K: Kernel>(
     if !region.is_empty() {
         let hits = buf.prepared[..n].iter().flatten();
         region.cones(
-            hits.clone().map(|p| p.surf.at.normal),
-            hits.map(|p| p.surf.at.to_eye),
+            Each(hits.clone().map(|p| p.surf.at.normal)),
+            Each(hits.map(|p| p.surf.at.to_eye)),
         );
         ctx.select(&region, lights, counts);
     }
@@ -505,12 +505,8 @@ fn shade_batched<K: Kernel>(
         if plan.cull_lights {
             for (batch, _) in batches.iter_mut() {
                 batch.resolve(ctx.simd, k);
-                batch.bound(&mut region);
             }
-            region.cones(
-                batches.iter().flat_map(|(b, _)| b.normals()),
-                batches.iter().flat_map(|(b, _)| b.to_eye()),
-            );
+            Batch::bound_all(ctx.simd, batches, &mut region);
         }
         ctx.select(&region, lights, counts);
     }

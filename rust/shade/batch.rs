@@ -11,12 +11,14 @@
 //! lanes' `pow01` against `powf`, see `num/real.rs`). Kernel flags stay compile-time constants
 //! here too: a kernel without specular does not compute the lobe at all.
 
+use std::marker::PhantomData;
+
 use glam::Vec3A;
 
 use crate::num::lanes::Lanes;
 use crate::num::real::{Real, Vector, Wide, V3};
 use crate::num::simd::{LaneFn, Simd};
-use crate::render::lights::Region;
+use crate::render::lights::{Directions, Region};
 use crate::render::plan::{Plan, Spectral};
 use crate::scene::material::{Material, SpecularModel, NO_ROW};
 use crate::shade::kernel::Kernel;
@@ -376,14 +378,155 @@ impl Batch {
         }
     }
 
-    /// The lanes' unit shading normals (after `resolve`).
-    pub(crate) fn normals(&self) -> impl Iterator<Item = Vec3A> + Clone + '_ {
-        (0..self.len).map(|l| at(&self.normal, l))
+    /// Adds the lanes of `batches` (resolved) to `region`: their points and materials, and
+    /// the cones of their normals and directions to the eye (`Region::cones`), a lane array at
+    /// a time.
+    pub(crate) fn bound_all<T>(simd: Simd, batches: &[(Batch, T)], region: &mut Region) {
+        simd.run(BoundBatches { batches, region });
     }
 
-    /// The lanes' unit directions to the eye (after `resolve`).
-    pub(crate) fn to_eye(&self) -> impl Iterator<Item = Vec3A> + Clone + '_ {
-        (0..self.len).map(|l| at(&self.to_eye, l))
+    /// The lanes in use, as a mask.
+    #[inline(always)]
+    fn live<V: Lanes>(&self) -> V {
+        const LANE: F8 = [0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0];
+        V::load(&LANE).lt(V::splat(self.len as f32))
+    }
+}
+
+/// `Batch::bound_all` as code over the lanes.
+struct BoundBatches<'a, T> {
+    batches: &'a [(Batch, T)],
+    region: &'a mut Region,
+}
+
+impl<T> LaneFn for BoundBatches<'_, T> {
+    type Output = ();
+    #[inline(always)]
+    fn run<V: Wide>(self) {
+        bound_lanes::<V, T>(self.batches, self.region);
+    }
+}
+
+/// `BoundBatches` over lanes `V`.
+#[inline(always)]
+fn bound_lanes<V: Lanes, T>(batches: &[(Batch, T)], region: &mut Region) {
+    let (inf, zero) = (V::splat(f32::INFINITY), V::splat(0.0));
+    let (mut lo, mut hi) = ([inf; 3], [V::splat(f32::NEG_INFINITY); 3]);
+    let (mut kd, mut ks, mut ns) = ([zero; 3], [zero; 3], inf);
+    let mut phong = 0;
+    for (b, _) in batches {
+        debug_assert_eq!(b.raw, 0, "resolve the batch first");
+        if b.ext.is_some() {
+            // Lanes with lobes beyond Blinn-Phong's bound their materials their own way.
+            b.bound(region);
+            continue;
+        }
+        let live = b.live::<V>();
+        for c in 0..3 {
+            let p = V::load(&b.point[c]);
+            lo[c] = lo[c].min(V::select(live, p, inf));
+            hi[c] = hi[c].max(V::select(live, p, V::splat(f32::NEG_INFINITY)));
+            kd[c] = kd[c].max(V::select(live, V::load(&b.diffuse[c]), zero));
+            ks[c] = ks[c].max(V::select(live, V::load(&b.specular[c]), zero));
+        }
+        // As `Region::add`: a NaN or negative exponent counts as 0.
+        let n = V::load(&b.shininess);
+        let n = V::select(Lanes::le(zero, n), n, zero);
+        ns = ns.min(V::select(live, n, inf));
+        phong |= b.phong & ((1u32 << b.len) - 1);
+    }
+    let (min, max) = (
+        f32::min as fn(f32, f32) -> f32,
+        f32::max as fn(f32, f32) -> f32,
+    );
+    region.add_box(
+        (
+            across3(lo, min, f32::INFINITY),
+            across3(hi, max, f32::NEG_INFINITY),
+        ),
+        (across3(kd, max, 0.0), across3(ks, max, 0.0)),
+        (across(ns, min, f32::INFINITY), phong != 0),
+    );
+    region.cones(
+        LaneDirections::<V, T> {
+            batches,
+            eye: false,
+            lanes: PhantomData,
+        },
+        LaneDirections::<V, T> {
+            batches,
+            eye: true,
+            lanes: PhantomData,
+        },
+    );
+}
+
+/// `f` folded over the lanes of `v`, from `start`.
+#[inline(always)]
+fn across<V: Lanes>(v: V, f: fn(f32, f32) -> f32, start: f32) -> f32 {
+    let mut a = [0.0; WIDTH];
+    v.store(&mut a);
+    a.into_iter().fold(start, f)
+}
+
+/// `across` for each component.
+#[inline(always)]
+fn across3<V: Lanes>(v: [V; 3], f: fn(f32, f32) -> f32, start: f32) -> Vec3A {
+    Vec3A::new(
+        across(v[0], f, start),
+        across(v[1], f, start),
+        across(v[2], f, start),
+    )
+}
+
+/// The unit shading normals (or, `eye`, directions to the eye) of batches' lanes, for
+/// `Region::cones`, a lane array at a time.
+struct LaneDirections<'a, V, T> {
+    batches: &'a [(Batch, T)],
+    eye: bool,
+    lanes: PhantomData<V>,
+}
+
+impl<V: Lanes, T> LaneDirections<'_, V, T> {
+    #[inline(always)]
+    fn of<'b>(&self, b: &'b Batch) -> &'b [F8; 3] {
+        if self.eye {
+            &b.to_eye
+        } else {
+            &b.normal
+        }
+    }
+}
+
+impl<V: Lanes, T> Directions for LaneDirections<'_, V, T> {
+    #[inline(always)]
+    fn sum(&self) -> Vec3A {
+        let zero = V::splat(0.0);
+        let mut sum = [zero; 3];
+        for (b, _) in self.batches {
+            let (live, d) = (b.live::<V>(), self.of(b));
+            for c in 0..3 {
+                sum[c] = sum[c].add(V::select(live, V::load(&d[c]), zero));
+            }
+        }
+        across3(sum, |a, b| a + b, 0.0)
+    }
+
+    #[inline(always)]
+    fn least(&self, axis: Vec3A) -> f32 {
+        let one = V::splat(1.0);
+        let mut least = one;
+        for (b, _) in self.batches {
+            let d = self.of(b);
+            let dot = V::load(&d[0])
+                .mul(V::splat(axis.x))
+                .add(V::load(&d[1]).mul(V::splat(axis.y)))
+                .add(V::load(&d[2]).mul(V::splat(axis.z)));
+            // Lanes not in use and NaN are left out, as `Each` leaves NaN out.
+            let keep = Lanes::eq(dot, dot).and(b.live::<V>());
+            least = least.min(V::select(keep, dot, one));
+        }
+        across(least, f32::min, 1.0)
     }
 }
 

@@ -11,7 +11,7 @@ use obvhs::ray::Ray;
 use crate::accel::geometry::Geometry;
 use crate::accel::triangle::{new_ray, offset_origin, Hit};
 use crate::num::simd::Simd;
-use crate::render::lights::{LightTree, Region, Selection};
+use crate::render::lights::{Each, LightTree, Region, Selection};
 use crate::render::plan::{
     Plan, Spectral, TERM_AMBIENT, TERM_DIFFUSE, TERM_EMISSIVE, TERM_LIGHT0, TERM_REFLECTED,
     TERM_SPECULAR,
@@ -411,7 +411,10 @@ impl<K: Kernel> Ctx<'_, K> {
         let mut region = Region::empty(self.plan.light_cutoff > 0.0);
         let at = &hit.surf.at;
         hit.bound(&mut region);
-        region.cones(std::iter::once(at.normal), std::iter::once(at.to_eye));
+        region.cones(
+            Each(std::iter::once(at.normal)),
+            Each(std::iter::once(at.to_eye)),
+        );
         let d = depth as usize;
         if counts.bounces.len() <= d {
             counts.bounces.resize_with(d + 1, Selection::default);
