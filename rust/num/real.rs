@@ -30,7 +30,7 @@ pub trait Real: Copy {
     /// The result of a comparison: `bool`, or a lane mask.
     type Mask: Copy + std::fmt::Debug;
     /// The scalar of one lane: the type of constants and light parameters.
-    type Scalar: Copy;
+    type Scalar: Copy + PartialEq + From<f32>;
     /// Squared lengths below this have no usable direction (see the module table).
     const TINY_LEN2: Self::Scalar;
     /// Relative shortening of shadow rays toward a light at a finite distance.

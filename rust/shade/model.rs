@@ -137,8 +137,30 @@ pub fn spot_falloff<R: Real, V: Vector<R = R>>(
         // No lane in the cone: the light is skipped, its power never needed.
         return (R::c(0.0), inside);
     }
-    let fspot = R::pow01(cos.max(R::c(0.0)).min(R::c(1.0)), R::splat(exponent));
-    (fspot, inside)
+    let cos = cos.max(R::c(0.0)).min(R::c(1.0));
+    (power(cos, exponent), inside)
+}
+
+/// `x^e` for `x` in [0, 1] and one exponent `e >= 0` for every lane: by multiplication for
+/// the exponents 0 to 4 (the common spot falloffs; at most two roundings, closer to the exact
+/// power than `pow01`'s logarithm and exponential, and cheaper), else `pow01`.
+#[inline(always)]
+pub fn power<R: Real>(x: R, e: R::Scalar) -> R {
+    let is = |n: f32| e == R::Scalar::from(n);
+    if is(0.0) {
+        R::c(1.0)
+    } else if is(1.0) {
+        x
+    } else if is(2.0) {
+        x.mul(x)
+    } else if is(3.0) {
+        x.mul(x).mul(x)
+    } else if is(4.0) {
+        let x2 = x.mul(x);
+        x2.mul(x2)
+    } else {
+        R::pow01(x, R::splat(e))
+    }
 }
 
 /// What `point` receives from `light` in the lanes of `live` (`None` for ambient lights).
