@@ -650,6 +650,27 @@ mod tests {
     use super::*;
     use crate::num::real::V3;
 
+    #[test]
+    fn small_whole_powers_are_within_two_roundings_of_the_exact_power() {
+        for i in 0..=2000 {
+            let x = i as f32 / 2000.0;
+            for e in [0.0f32, 1.0, 2.0, 3.0, 4.0, 2.5, 7.0] {
+                let exact = (x as f64).powf(e as f64);
+                let p = power(x, e) as f64;
+                // Multiplication rounds at most twice; pow01 (for 2.5 and 7) a little more.
+                let ulps = if e.fract() == 0.0 && e <= 4.0 {
+                    2.0
+                } else {
+                    64.0
+                };
+                let tol = ulps * f32::EPSILON as f64 * exact + 1e-40;
+                assert!((p - exact).abs() <= tol, "{x}^{e}: {p} against {exact}");
+            }
+        }
+        assert_eq!(power(0.0f32, 0.0), 1.0);
+        assert_eq!(power(0.3f64, 2.0), 0.3 * 0.3);
+    }
+
     struct Lit;
     impl<V: Vector> Occluder<V> for Lit {
         fn unoccluded(&mut self, _: &ShadingPoint<V>, _: &Reach<V>, lit: u32) -> u32 {
