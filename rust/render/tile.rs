@@ -520,7 +520,7 @@ fn shade_batched<K: Kernel>(
                 shadows.record(ctx, (b, light), lanes, lit, counts);
                 lit
             };
-            shade::shade(ctx.simd, k, (plan, lights), batch, &mut record);
+            shade::record(ctx.simd, k, (plan, lights), batch, &mut record);
         }
         shadows.trace(geometry, |slot| {
             plan.positions[plan.lights[lights[slot] as usize].index]

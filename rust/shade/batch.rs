@@ -312,7 +312,28 @@ pub(crate) fn shade<K: Kernel>(
         lights,
         b,
         occluded,
+        records: false,
     })
+}
+
+/// The occlusion queries `shade` would make for batch `b`, made through `occluded` (whose
+/// answers are ignored) without the shading: the lanes and rays are the ones `shade` asks
+/// about, since the loop is the same up to the query (`Occluder::records`).
+pub(crate) fn record<K: Kernel>(
+    simd: Simd,
+    k: K,
+    (plan, lights): (&Plan, &[u32]),
+    b: &Batch,
+    occluded: &mut Occluded,
+) {
+    simd.run(ShadeBatch {
+        k,
+        plan,
+        lights,
+        b,
+        occluded,
+        records: true,
+    });
 }
 
 /// `shade_lanes` as code over the lanes.
@@ -322,13 +343,16 @@ struct ShadeBatch<'a, 'o, K> {
     lights: &'a [u32],
     b: &'a Batch,
     occluded: &'a mut Occluded<'o>,
+    /// Only the occlusion queries (`record`).
+    records: bool,
 }
 
 impl<K: Kernel> LaneFn for ShadeBatch<'_, '_, K> {
     type Output = [F8; 3];
     #[inline(always)]
     fn run<V: Wide>(self) -> [F8; 3] {
-        shade_lanes::<V, K>(self.k, (self.plan, self.lights), self.b, self.occluded)
+        let occluded = (self.occluded, self.records);
+        shade_lanes::<V, K>(self.k, (self.plan, self.lights), self.b, occluded)
     }
 }
 
@@ -535,6 +559,8 @@ impl<V: Lanes, T> Directions for LaneDirections<'_, V, T> {
 struct Shadows<'a, 'b> {
     occluded: &'a mut Occluded<'b>,
     light: usize,
+    /// Only the queries: the light loop stops at each light's (`record`).
+    records: bool,
 }
 
 impl<V: Wide> Occluder<V3<V>> for Shadows<'_, '_> {
@@ -549,6 +575,11 @@ impl<V: Wide> Occluder<V3<V>> for Shadows<'_, '_> {
         Lanes::store(reach.distance, &mut rays.distance);
         (self.occluded)(self.light, &rays, lit)
     }
+
+    #[inline(always)]
+    fn records(&self) -> bool {
+        self.records
+    }
 }
 
 #[inline(always)]
@@ -556,7 +587,7 @@ fn shade_lanes<V: Wide, K: Kernel>(
     k: K,
     (plan, lights): (&Plan, &[u32]),
     b: &Batch,
-    occluded: &mut Occluded,
+    (occluded, records): (&mut Occluded, bool),
 ) -> [F8; 3] {
     let s = resolve::<V, K>(k, b);
     let mut c = Coefficients {
@@ -569,7 +600,11 @@ fn shade_lanes<V: Wide, K: Kernel>(
         paired: None,
     };
     let color = load::<V>(&b.base);
-    let mut shadows = Shadows { occluded, light: 0 };
+    let mut shadows = Shadows {
+        occluded,
+        light: 0,
+        records,
+    };
     // Kernels that resolve coefficients per hit also read lobes and spectral pairs; the light
     // loop is compiled for the lobes this batch holds (`model::with_lobes`).
     if !k.varying() {
@@ -598,10 +633,13 @@ fn sum_lights<const M: u8, V: Wide, K: Kernel>(
     let live = V::mask((1u32 << b.len) - 1);
     for (slot, &i) in lights.iter().enumerate() {
         let l = &plan.lights[i as usize];
+        let cast = k.shadows() && l.cast_shadows;
+        if shadows.records && !cast {
+            continue;
+        }
         let Some(reach) = model::reach(&l.light, s.point, live) else {
             continue;
         };
-        let cast = k.shadows() && l.cast_shadows;
         shadows.light = slot;
         if let Some(sp) = spectral {
             let ([d, sp_s], w) = b.pairs::<V>(sp, l.index);

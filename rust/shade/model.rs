@@ -352,6 +352,12 @@ impl<V: Vector> Term<V> {
 pub trait Occluder<V: Vector> {
     /// Bits of `lit` left lit after the shadow rays.
     fn unoccluded(&mut self, p: &ShadingPoint<V>, reach: &Reach<V>, lit: u32) -> u32;
+
+    /// Whether the occluder only records the queries (a pass whose colours are dropped): then
+    /// `light_term` stops at each light's query.
+    fn records(&self) -> bool {
+        false
+    }
 }
 
 /// Bits of a lobe set: which lobes beyond Blinn-Phong's a light loop is compiled with.
@@ -438,6 +444,9 @@ pub fn light_term<const M: u8, R: Real, V: Vector<R = R>, O: Occluder<V>>(
         if bits == 0 && gooch == 0 {
             return None;
         }
+    }
+    if occluder.records() {
+        return None;
     }
     let lit = R::mask(bits);
     // Closures here would not inherit the kernel's target features (their intrinsics would be
