@@ -24,6 +24,8 @@ import sys
 from pathlib import Path
 
 CASES = ("plain", "terms", "shadows", "mirror", "spp4", "spots200")
+# Also available: ``shadows_<kind>`` with only the bunny's directional, point or spot light casting.
+EXTRA = ("shadows_directional", "shadows_point", "shadows_spot")
 
 WORKER = r"""
 import dataclasses, math, sys, time
@@ -64,6 +66,14 @@ narrow = spots(load_bench("bunny")[0])
 shadowed, _, _ = load_bench("bunny")
 shadowed.lights = [dataclasses.replace(l, cast_shadows=True) if hasattr(l, "cast_shadows") else l
                    for l in shadowed.lights]
+def casting(kind):
+    scene, _, _ = load_bench("bunny")
+    scene.lights = [dataclasses.replace(l, cast_shadows=True)
+                    if type(l).__name__.lower() == kind + "light" else l for l in scene.lights]
+    return scene
+
+
+alone = {kind: casting(kind) for kind in ("directional", "point", "spot")}
 mirror, _, _ = load_bench("bunny")
 mirror.set_material(0, pt.Material(diffuse=0.6, specular=0.3, reflectivity=0.3))
 cases = {
@@ -74,6 +84,8 @@ cases = {
     "spp4": lambda: pt.render(s, c, threads=threads, spp=4),
     "spots200": lambda: pt.render(narrow, c, threads=threads),
 }
+for kind, scene in alone.items():
+    cases["shadows_" + kind] = lambda scene=scene: pt.render(scene, c, threads=threads)
 for f in cases.values():
     f()
 print("ready", flush=True)
