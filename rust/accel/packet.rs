@@ -96,15 +96,6 @@ pub(crate) struct PacketBvh {
 }
 
 impl PacketBvh {
-    /// The largest coordinate size of anything in the tree (0 when empty).
-    fn magnitude(&self) -> f32 {
-        self.nodes.first().map_or(0.0, |n| {
-            (0..3)
-                .map(|k| n.min[k].abs().max(n.max[k].abs()))
-                .fold(0.0, f32::max)
-        })
-    }
-
     /// Converts obvhs's binary tree (node 0 the root, children at `first_index` and the next),
     /// and returns the leaf order: slot `i` holds primitive `order[i]` of `bvh2`. Depth-first
     /// order, so a subtree's nodes, and its triangles, are contiguous in memory.
@@ -461,9 +452,6 @@ impl LaneFn for OcclusionPacket<'_, '_> {
     #[inline(always)]
     fn run<V: Wide>(self) {
         let mut p = Packet::new::<V>(self.rays, true, self.apex);
-        if self.apex.is_none() {
-            p.parallel(self.scene.bvh.magnitude());
-        }
         obvhs::fast_stack!((u32, u32), (48, 96), self.scene.bvh.depth + 1, stack, {
             p.traverse::<V>(self.scene, &mut stack)
         });
@@ -549,26 +537,6 @@ struct Packet<'a> {
     /// The box around every ray's segment `[tmin, tmax]` when all are bounded (shadow rays
     /// toward point and spot lights, which end at the light): a node outside it meets no ray.
     segments: Option<([f32; 3], [f32; 3])>,
-    /// The prism around rays that share one direction (shadow rays toward a directional
-    /// light), when they do.
-    beam: Option<Beam>,
-}
-
-/// The prism around parallel rays: in the packet's permuted axes, every point of ray `i` has
-/// the same `x - kx z` and `y - ky z` as its origin (`k` the shared direction's `d[kx] /
-/// d[kz]` and `d[ky] / d[kz]`, at most 1 in size), and its `z`, measured along the rays
-/// (`sign` times `z`), runs from where the ray starts. A node is culled for the whole packet
-/// when its box's range of `x - kx z` (or `y - ky z`) misses the rays' range, or it lies
-/// wholly behind every ray's start or beyond every ray's end, by more than `pad` (the rounding
-/// of those differences at the scene's magnitude, widened far beyond it).
-#[derive(Clone, Copy, Debug)]
-struct Beam {
-    k: [f32; 2],
-    across_x: [f32; 2],
-    across_y: [f32; 2],
-    sign: f32,
-    along: [f32; 2],
-    pad: f32,
 }
 
 /// The bounding pyramid of a packet whose rays share an origin: in the packet's permuted axes,
@@ -797,7 +765,6 @@ impl<'a> Packet<'a> {
             any_hit,
             occluded: [0; CHUNKS],
             segments: None,
-            beam: None,
         };
         // Permuted directions, for the shears.
         let (mut dx, mut dy, mut dz) = (zero, zero, zero);
@@ -916,72 +883,6 @@ impl<'a> Packet<'a> {
         self.frustum = Some(f);
     }
 
-    /// The prism of occlusion rays that all run along one direction (`Beam`), for a scene whose
-    /// coordinates are at most `magnitude` in size; none when the directions differ in any bit
-    /// or a ray starts behind its origin.
-    fn parallel(&mut self, magnitude: f32) {
-        let [kx, ky, kz] = self.perm;
-        let d = self.rays[0].direction;
-        let same = |r: &Ray| {
-            r.direction.to_array().map(f32::to_bits) == d.to_array().map(f32::to_bits)
-                && r.tmin >= 0.0
-        };
-        if d[kz] == 0.0 || !self.rays.iter().all(same) {
-            return;
-        }
-        let k = [d[kx] / d[kz], d[ky] / d[kz]];
-        let sign = d[kz].signum();
-        let mut b = Beam {
-            k,
-            across_x: [f32::INFINITY, f32::NEG_INFINITY],
-            across_y: [f32::INFINITY, f32::NEG_INFINITY],
-            sign,
-            along: [f32::INFINITY, f32::NEG_INFINITY],
-            pad: 0.0,
-        };
-        let mut largest = magnitude;
-        for r in self.rays {
-            let o = r.origin;
-            let (x, y) = (o[kx] - k[0] * o[kz], o[ky] - k[1] * o[kz]);
-            b.across_x = [b.across_x[0].min(x), b.across_x[1].max(x)];
-            b.across_y = [b.across_y[0].min(y), b.across_y[1].max(y)];
-            let start = (o[kz] + r.tmin * d[kz]) * sign;
-            let end = (o[kz] + r.tmax * d[kz]) * sign;
-            b.along = [b.along[0].min(start), b.along[1].max(end)];
-            largest = largest.max(o.abs().max_element());
-        }
-        // Each difference rounds at most a few times at `3 * largest` (|k| <= 1).
-        b.pad = 1e-5 * largest + f32::MIN_POSITIVE;
-        if [b.across_x, b.across_y, b.along]
-            .iter()
-            .flatten()
-            .all(|v| !v.is_nan())
-            && largest.is_finite()
-        {
-            self.beam = Some(b);
-        }
-    }
-
-    /// True when no ray of the packet can meet `node`'s box (`beam`).
-    #[inline(always)]
-    fn outside_beam(&self, b: &Beam, node: &Node) -> bool {
-        let [kx, ky, kz] = self.perm;
-        let (z0, z1) = (node.min[kz], node.max[kz]);
-        let (along0, along1) = if b.sign > 0.0 { (z0, z1) } else { (-z1, -z0) };
-        if along1 < b.along[0] - b.pad || along0 > b.along[1] + b.pad {
-            return true;
-        }
-        // The box's range of a - k z over its corners.
-        let misses = |a0: f32, a1: f32, k: f32, [r0, r1]: [f32; 2]| {
-            let (kz0, kz1) = (k * z0, k * z1);
-            let lo = a0 - kz0.max(kz1);
-            let hi = a1 - kz0.min(kz1);
-            hi < r0 - b.pad || lo > r1 + b.pad
-        };
-        misses(node.min[kx], node.max[kx], b.k[0], b.across_x)
-            || misses(node.min[ky], node.max[ky], b.k[1], b.across_y)
-    }
-
     /// True when no ray of the packet can meet `node`'s box before its best hit (`frustum`).
     #[inline(always)]
     fn outside(&self, f: &Frustum, node: &Node) -> bool {
@@ -1033,10 +934,7 @@ impl<'a> Packet<'a> {
         }
         let mut c = from / LANES;
         let mut mask = self.slab::<V>(c, node) & (!0u32 << (from % LANES));
-        if mask == 0
-            && (self.frustum.is_some_and(|f| self.outside(&f, node))
-                || self.beam.is_some_and(|b| self.outside_beam(&b, node)))
-        {
+        if mask == 0 && self.frustum.is_some_and(|f| self.outside(&f, node)) {
             return None;
         }
         while mask == 0 {
