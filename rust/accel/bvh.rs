@@ -847,10 +847,11 @@ mod packet_tests {
         let bvh = Bvh::build(&tris, BuildQuality::Fast);
         let mut rng = Rng(7);
         let light = Vec3A::new(2.5, 3.0, -1.0);
-        let mut sets: [(Vec<Ray>, Option<Vec3A>); 3] = [
+        let mut sets: [(Vec<Ray>, Option<Vec3A>); 4] = [
             (Vec::new(), None),
             (Vec::new(), Some(light)),
             (Vec::new(), Some(light)),
+            (Vec::new(), None),
         ];
         for i in 0..1500 {
             let p = Vec3A::new(rng.f32() - 0.5, rng.f32() - 0.5, rng.f32() - 0.5) * 2.6;
@@ -875,6 +876,28 @@ mod packet_tests {
                 }
             }
             sets[set].0.push(r);
+        }
+        // Parallel rays from clusters of points, as a tile's toward a directional light, along
+        // directions with each sign of their major axis, some starting past their origin or
+        // ending short.
+        for cluster in 0..40 {
+            let centre = Vec3A::new(rng.f32() - 0.5, rng.f32() - 0.5, rng.f32() - 0.5) * 2.4;
+            let d = [
+                Vec3A::new(0.3, 1.0, -0.2),
+                Vec3A::new(-0.7, -0.2, 0.68),
+                Vec3A::new(0.1, -0.3, -1.0),
+            ][cluster % 3]
+                .normalize();
+            for j in 0..64 {
+                let p =
+                    centre + Vec3A::new(rng.f32() - 0.5, rng.f32() - 0.5, rng.f32() - 0.5) * 0.15;
+                let (tmin, tmax) = match j % 9 {
+                    0 => (0.05, f32::INFINITY),
+                    1 => (0.0, 0.4),
+                    _ => (0.0, f32::INFINITY),
+                };
+                sets[3].0.push(new_ray(p, d, tmin, tmax));
+            }
         }
         for (rays, toward) in &sets {
             let single: Vec<bool> = rays.iter().map(|r| bvh.occluded(r)).collect();
