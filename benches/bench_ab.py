@@ -12,7 +12,8 @@ Cases: the benchmark bunny at 1080p (``bench_scene.py``), plain (lanes), per-ter
 mirror (one hit at a time), three shadow-casting lights, 4 spp, and ``spots200``: its ambient light
 and 200 narrow spot lights (6-degree half-angle cones on a dome, aimed at random points of its box:
 the scene of the criterion ``lights`` group, same generator), the many-lights case of issue 17
-that a build before light selection shades at every hit.
+that a build before light selection shades at every hit. ``shadows_directional``, ``shadows_point``
+and ``shadows_spot`` (not run unless named in ``--cases``) have only that one light casting.
 """
 
 from __future__ import annotations
@@ -24,8 +25,6 @@ import sys
 from pathlib import Path
 
 CASES = ("plain", "terms", "shadows", "mirror", "spp4", "spots200")
-# Also available: ``shadows_<kind>`` with only the bunny's directional, point or spot light casting.
-EXTRA = ("shadows_directional", "shadows_point", "shadows_spot")
 
 WORKER = r"""
 import dataclasses, math, sys, time
