@@ -737,18 +737,11 @@ impl LightTree {
             if self.nearby(lights, (centre, radius), out) {
                 let (near, kept, bound) = (&out.near.inner, &mut out.lights, &mut out.bound);
                 let mut test = |i: u32| {
-                    if let Some(b) = light_bound(
-                        &lights[i as usize].light,
-                        self.cones[i as usize],
-                        region,
-                        (centre, radius),
-                        (material, cutoff > 0.0),
-                    ) {
-                        if b < cutoff {
-                            *bound += b;
-                        } else {
-                            kept.push(i);
-                        }
+                    let light = (&lights[i as usize].light, self.cones[i as usize]);
+                    if let Some(b) =
+                        light_bound(light, region, (centre, radius), (material, cutoff))
+                    {
+                        keep_or_bound(i, b, cutoff, (kept, bound));
                     }
                 };
                 near.lights.iter().for_each(|&i| test(i));
@@ -907,18 +900,9 @@ impl LightTree {
                 if !overlaps(lit, (region.lo, region.hi)) || !out.first(i) {
                     continue;
                 }
-                if let Some(b) = light_bound(
-                    &lights[i as usize].light,
-                    self.cones[i as usize],
-                    region,
-                    (centre, radius),
-                    (material, cutoff > 0.0),
-                ) {
-                    if b < cutoff {
-                        out.bound += b;
-                    } else {
-                        out.lights.push(i);
-                    }
+                let light = (&lights[i as usize].light, self.cones[i as usize]);
+                if let Some(b) = light_bound(light, region, (centre, radius), (material, cutoff)) {
+                    keep_or_bound(i, b, cutoff, (&mut out.lights, &mut out.bound));
                 }
             }
         }
@@ -1103,15 +1087,27 @@ fn overlaps((alo, ahi): (Vec3A, Vec3A), (blo, bhi): (Vec3A, Vec3A)) -> bool {
     alo.cmple(bhi).all() && blo.cmple(ahi).all()
 }
 
+/// Light `i` with bound `b` over a region: skipped under the cutoff (its bound added to
+/// `bound`), else kept.
+#[inline(always)]
+fn keep_or_bound(i: u32, b: f32, cutoff: f32, (kept, bound): (&mut Vec<u32>, &mut f32)) {
+    if b < cutoff {
+        *bound += b;
+    } else {
+        kept.push(i);
+    }
+}
+
 /// The bound of one point or spot light's term over `region` (`None`: exactly 0 everywhere);
-/// `cone` is a spot light's widened half-angle.
+/// `cone` is a spot light's widened half-angle; the bound is tight (not only the exact tests)
+/// with a `cutoff` above 0.
 fn light_bound(
-    light: &Light,
-    cone: Option<Angle>,
+    (light, cone): (&Light, Option<Angle>),
     region: &Region,
     (centre, radius): (Vec3A, f32),
-    (material, tight): (Vec3A, bool),
+    (material, cutoff): (Vec3A, f32),
 ) -> Option<f32> {
+    let tight = cutoff > 0.0;
     let (position, intensity, attenuation, axis) = match *light {
         Light::Point {
             position,
