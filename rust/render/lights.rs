@@ -364,14 +364,13 @@ impl Cones {
 
     /// Appends entry `k` of `from`.
     fn copy(&mut self, from: &Cones, k: usize) {
-        for j in 0..3 {
-            self.at[j].push(from.at[j][k]);
-            self.axis[j].push(from.axis[j][k]);
-        }
-        self.cos.push(from.cos[k]);
-        self.sin.push(from.sin[k]);
-        self.index.push(from.index[k]);
-        self.intensity.push(from.intensity[k]);
+        let v = |a: &[Vec<f32>; 3]| Vec3A::new(a[0][k], a[1][k], a[2][k]);
+        let cone = Angle {
+            cos: from.cos[k],
+            sin: from.sin[k],
+        };
+        let entry = (v(&from.at), v(&from.axis), from.intensity[k]);
+        self.push(from.index[k], entry, cone);
     }
 
     fn push(&mut self, index: u32, (at, axis, intensity): (Vec3A, Vec3A, Vec3A), cone: Angle) {
@@ -385,10 +384,10 @@ impl Cones {
         self.intensity.push(intensity);
     }
 
-    /// Calls `keep` with the entry of each light that can light some point of the sphere `(centre, radius)`
-    /// (radius widened for rounding) with a normal in the cone `normals` (its axis and the
-    /// angle past which a light is behind every normal, `Region::behind`): the tests of
-    /// `light_bound` but for the materials, for all the lights at once.
+    /// Calls `keep` with the entry of each light that can light some point of the sphere
+    /// `(centre, radius)` (radius widened for rounding) with a normal in the cone `normals`
+    /// (its axis and the angle past which a light is behind every normal, `Region::behind`):
+    /// the tests of `light_bound` but for the materials, for all the lights at once.
     ///
     /// With `d` from the apex to the centre, the cone of half-angle `a` misses the sphere iff
     /// `d` is longer than `r` and the angle from the axis to `d` is more than `a` plus the
@@ -590,9 +589,9 @@ impl LightTree {
                     position,
                     intensity,
                     attenuation,
-                } => sources.push({
+                } => {
                     others += 1;
-                    Source {
+                    sources.push(Source {
                         index,
                         position,
                         key: position,
@@ -601,8 +600,8 @@ impl LightTree {
                         emit: std::f32::consts::PI,
                         peak: intensity.max_element(),
                         attenuation,
-                    }
-                }),
+                    });
+                }
                 Light::Spot {
                     position,
                     axis,

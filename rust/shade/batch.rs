@@ -459,17 +459,13 @@ fn bound_lanes<V: Lanes, T>(batches: &[(Batch, T)], region: &mut Region) {
         ns = ns.min(V::select(live, n, inf));
         phong |= b.phong & ((1u32 << b.len) - 1);
     }
-    let (min, max) = (
-        f32::min as fn(f32, f32) -> f32,
-        f32::max as fn(f32, f32) -> f32,
-    );
     region.add_box(
         (
-            across3(lo, min, f32::INFINITY),
-            across3(hi, max, f32::NEG_INFINITY),
+            across3(lo, f32::min, f32::INFINITY),
+            across3(hi, f32::max, f32::NEG_INFINITY),
         ),
-        (across3(kd, max, 0.0), across3(ks, max, 0.0)),
-        (across(ns, min, f32::INFINITY), phong != 0),
+        (across3(kd, f32::max, 0.0), across3(ks, f32::max, 0.0)),
+        (across(ns, f32::min, f32::INFINITY), phong != 0),
     );
     region.cones(
         LaneDirections::<V, T> {
