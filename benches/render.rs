@@ -6,7 +6,9 @@
 //! each compiled copy), `trace_moller_trumbore` (obvhs's own test, the baseline of the
 //! watertight one's cost). `shadows_*`: the scene's lights casting, shadow rays in packets
 //! against one at a time. `cameras_*`: the benchmark camera as look-at and as the K and pose
-//! it equals (the same image, checked bit for bit), in alternating rounds. `instances_*`: 400
+//! it equals (the same image, checked bit for bit), in alternating rounds. `mirrors_*`: the
+//! mirror scene of `tests/test_effects.py` at 1080p without reflections, with them (bounces in
+//! packets, shaded in batches) and with them one hit at a time. `instances_*`: 400
 //! Spot cows (a 20x20 herd) and 1,000 bunnies (a 10x10x10 grid), one mesh stored once under
 //! the tree over instances against the same scene flattened into one BVH, images checked first.
 //!
@@ -404,6 +406,85 @@ fn benches(c: &mut Criterion) {
         ] {
             time_render(&mut group, &format!("{name}{round}"), threads, || {
                 render(&geometry, camera, p, &progress).unwrap()
+            });
+        }
+    }
+    group.finish();
+
+    // Mirror rays: the mirror scene of `tests/test_effects.py` at 1080p (a mirror square and a
+    // glowing square above it), without reflections (`max_depth` 0), with them (each bounce of a
+    // tile traced as one packet and shaded in batches), and with them shaded one hit at a time
+    // (a per-term output asked for, each mirror ray alone), in alternating rounds.
+    let square = |size: f32, z: f32| {
+        let v = [[-1.0, -1.0], [1.0, -1.0], [1.0, 1.0], [-1.0, 1.0]]
+            .iter()
+            .flat_map(|[x, y]| [x * size, y * size, z])
+            .collect::<Vec<f32>>();
+        Arc::new(Mesh::new(&v, &[0, 1, 2, 0, 2, 3], None).unwrap())
+    };
+    let room = [square(3.0, 0.0), square(0.6, 1.0)].map(|mesh| Instance {
+        mesh,
+        world_from_object: DMat4::IDENTITY,
+    });
+    let room_geometry =
+        with_threads(threads, || Geometry::build(&room, BuildQuality::Fast)).unwrap();
+    let glowing = |ke: [f64; 3], kr: f64| MaterialSpec {
+        emissive: ke,
+        ambient: [0.0; 3],
+        diffuse: [0.0; 3],
+        specular: [0.0; 3],
+        reflectivity: [kr; 3],
+        ..MaterialSpec::default()
+    };
+    let room_spec = |max_depth: u32, outputs: &[&str]| RenderSpec {
+        camera: CameraSpec::look_at(
+            [0.0, -2.5, 3.0],
+            [0.0, 0.5, 0.0],
+            [0.0, 1.0, 0.0],
+            55.0,
+            1920,
+            1080,
+        ),
+        lights: vec![],
+        materials: vec![glowing([0.1; 3], 0.6), glowing([0.8, 0.2, 0.1], 0.0)],
+        options: Options {
+            background: [0.0; 3],
+            max_depth,
+            outputs: Outputs::parse(outputs, 0).unwrap(),
+            ..Options::default()
+        },
+    };
+    let rooms = [
+        ("no_reflections", room_spec(0, &["color"])),
+        ("reflections", room_spec(1, &["color"])),
+        ("reflections_one_hit", room_spec(1, &["color", "reflected"])),
+    ]
+    .map(|(name, spec)| {
+        let (camera, plan) = place(&spec, &room_geometry).unwrap();
+        (name, camera, plan)
+    });
+    let frames = rooms.each_ref().map(|(_, camera, plan)| {
+        with_threads(threads, || render(&room_geometry, camera, plan, &progress))
+            .unwrap()
+            .0
+    });
+    assert!(
+        bits(&frames[1]) == bits(&frames[2]),
+        "mirror packets change the image"
+    );
+    assert!(
+        bits(&frames[0]) != bits(&frames[1]),
+        "the mirror reflects nothing"
+    );
+    let mut group = c.benchmark_group(format!("mirrors_1080p_t{threads}"));
+    group
+        .sample_size(15)
+        .measurement_time(Duration::from_secs(4))
+        .warm_up_time(Duration::from_secs(1));
+    for round in ["", "_again"] {
+        for (name, camera, plan) in &rooms {
+            time_render(&mut group, &format!("{name}{round}"), threads, || {
+                render(&room_geometry, camera, plan, &progress).unwrap()
             });
         }
     }

@@ -200,6 +200,58 @@ def test_mirror_plane_reflects_the_object_above_it():
     np.testing.assert_allclose(f0.color[f0.instance_id == 0], 0.1, rtol=1e-6)
 
 
+def mirror_room(shared: bool, lit: bool) -> tuple[pt.Scene, pt.Camera]:
+    """The default scene with a mirror floor, a slightly mirrored cow and a mirror wall behind it
+    facing the floor at an angle, so rays bounce between mirrors; the cow twice (one mesh stored
+    once, as instances) when ``shared``. Unless ``lit``, every material has only emissive and
+    ambient terms (the textured cow's ambient colour varies per hit)."""
+    scene, camera = pt.default_scene(96, 72)
+    cow, material, t = scene.instances[0]
+    unlit = {} if lit else dict(diffuse=0.0, specular=0.0, emissive=0.05)
+    scene.set_material(0, dataclasses.replace(material, reflectivity=(0.2, 0.25, 0.3), **unlit))
+    floor = pt.Material.preset("matte", (0.5, 0.5, 0.6), reflectivity=0.5)
+    scene.set_material(1, dataclasses.replace(floor, **unlit))
+    wall = np.eye(4)
+    wall[:3, :3] = [[1, 0, 0], [0, 0.3, -0.95], [0, 0.95, 0.3]]
+    wall[:3, 3] = (0.0, 0.6, 1.6)
+    scene.add_mesh(quad(2.0), pt.Material(**{"diffuse": 0.2, "specular": 0.3, "reflectivity": 0.7, **unlit}), transform=wall)
+    if shared:
+        moved = t.copy()
+        moved[:3, 3] += (-1.2, 0.0, 0.6)
+        scene.add_mesh(cow, scene.instances[0][1], transform=moved)
+    point = scene.lights[2]
+    scene.lights[2] = pt.PointLight(point.position, point.intensity, point.attenuation, cast_shadows=True)
+    return scene, camera
+
+
+@pytest.mark.parametrize("layout", ["bvh2", "cwbvh"])
+@pytest.mark.parametrize("shared", [False, True])
+@pytest.mark.parametrize("spp", [1, 4])
+@pytest.mark.parametrize("lit", [False, True])
+def test_mirror_bounces_traced_in_packets_shade_as_one_hit_at_a_time(layout, shared, spp, lit):
+    # A colour-only render shades in batches and traces each bounce's mirror rays of a tile
+    # together; asking for a per-term output shades one hit at a time, each mirror ray alone.
+    # They trace the same rays. Unlit, the colours are the same bit for bit; lit, the lanes'
+    # light sum rounds differently from the one-hit path's in the last bit (as without mirrors).
+    scene, camera = mirror_room(shared, lit)
+    kw = dict(spp=spp, layout=layout, max_depth=3)
+    batched = pt.render(scene, camera, outputs=["color", "depth"], **kw)
+    one = pt.render(scene, camera, outputs=["color", "depth", "reflected"], **kw)
+    assert batched.stats["reflection_rays"] > 0.5 * camera.width * camera.height * spp
+    for rays in ("reflection_rays", "shadow_rays", "camera_rays"):
+        assert batched.stats[rays] == one.stats[rays], rays
+    assert (one["reflected"].max(axis=-1) > 0.02).mean() > 0.3
+    np.testing.assert_array_equal(batched.depth, one.depth)
+    if lit:
+        np.testing.assert_allclose(batched.color, one.color, rtol=2e-6, atol=1e-7)
+    else:
+        np.testing.assert_array_equal(batched.color.view(np.uint32), one.color.view(np.uint32))
+    # Deeper bounces change the image (rays do bounce between the mirrors).
+    two = pt.render(scene, camera, outputs=["color"], spp=spp, layout=layout, max_depth=2)
+    assert two.stats["reflection_rays"] < batched.stats["reflection_rays"]
+    assert np.abs(two.color - batched.color).max() > 1e-3
+
+
 @pytest.mark.parametrize("spp", [1, 4])
 @pytest.mark.parametrize("mirror", [False, True])
 def test_per_term_and_per_light_outputs_sum_to_color(spp, mirror):

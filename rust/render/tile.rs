@@ -21,8 +21,8 @@ use crate::render::stats::Stats;
 use crate::scene::camera::Camera;
 use crate::shade::batch::{self as shade, Batch, ShadowLanes};
 use crate::shade::kernel::Kernel;
-use crate::shade::model::saturate;
-use crate::shade::point::{surface, Ctx, HitOn, Prepared, Secondary, Surface};
+use crate::shade::model::{self, saturate};
+use crate::shade::point::{mirror_ray, surface, Ctx, HitOn, Prepared, Secondary, Surface};
 use crate::shade::varying;
 
 /// Side of a square tile in pixels; also the height of a band.
@@ -60,6 +60,8 @@ pub(crate) struct TileBuffers {
     lights: Selection,
     /// The one-hit path's shaded hits, prepared (by job).
     prepared: [Option<Prepared>; TILE_PIXELS],
+    /// The mirror rays of each bounce (`max_depth` of them once a pass has mirrors).
+    waves: Vec<Wave>,
 }
 
 impl TileBuffers {
@@ -75,6 +77,7 @@ impl TileBuffers {
             shadows: TileShadows::default(),
             lights: Selection::default(),
             prepared: [None; TILE_PIXELS],
+            waves: Vec::new(),
         }
     }
 }
@@ -247,25 +250,13 @@ pub(crate) fn run_pass<K: Kernel>(
     let t0 = Instant::now();
     if !tile.visible {
         buf.hits[..n].fill(None);
-    } else if plan.packets {
-        // One packet: the rays are coherent (`Geometry::closest_hits`, through the tree over
-        // instances too; the same hits as `closest_hit` ray by ray).
-        geometry.closest_hits(&buf.rays[..n], &mut buf.hits[..n]);
-    } else if let Some(bvh) = geometry.flat_bvh() {
-        // `layout="cwbvh"`: one ray at a time over the compressed wide BVH.
-        for (ray, hit) in buf.rays[..n].iter().zip(buf.hits.iter_mut()) {
-            *hit = bvh.closest_hit(ray);
-        }
     } else {
-        // Shared meshes: every ray through the BVH over instances.
-        for (ray, hit) in buf.rays[..n].iter().zip(buf.hits.iter_mut()) {
-            *hit = geometry.closest_hit(ray);
-        }
+        trace(ctx, &buf.rays[..n], &mut buf.hits[..n]);
     }
     let t1 = Instant::now();
     stats.trace += t1 - t0;
     stats.camera_rays += n as u64;
-    if !k.terms() && !k.reflections() {
+    if !k.terms() {
         shade_batched(ctx, band, tile, width, jobs, aux, buf, counts);
         stats.shade += t1.elapsed();
         stats.samples += jobs.iter().filter(|j| j.sample != CENTRE).count() as u64;
@@ -405,11 +396,10 @@ fn next_lane<'a>(all: &'a mut Vec<(Batch, Slots)>, count: &mut usize) -> &'a mut
     &mut all[*count - 1]
 }
 
-/// `run_pass`'s shading for kernels without per-term outputs or reflections: the hits'
-/// shading points eight at a time through `shade::shade` (the same light sum as `Ctx::shade`
-/// over lanes), then each job's colour into its pixel's sum, in job order. With shadows and
-/// packets (`Plan::packets`), the pass's shadow rays are traced together between a recording
-/// and a shading pass (`shadows.rs`); without packets, one at a time.
+/// `run_pass`'s shading for kernels without per-term outputs: the hits' shading points eight
+/// at a time through `shade::shade` (the same light sum as `Ctx::shade` over lanes), their
+/// mirror rays bounce by bounce (`shade_hits`), then each job's colour into its pixel's sum, in
+/// job order.
 #[allow(clippy::too_many_arguments)]
 fn shade_batched<K: Kernel>(
     ctx: &Ctx<K>,
@@ -421,21 +411,135 @@ fn shade_batched<K: Kernel>(
     buf: &mut TileBuffers,
     counts: &mut Secondary,
 ) {
+    let n = jobs.len();
+    if ctx.k.reflections() && buf.waves.len() < ctx.plan.max_depth as usize {
+        buf.waves
+            .resize_with(ctx.plan.max_depth as usize, Default::default);
+    }
+    let centre = jobs
+        .iter()
+        .enumerate()
+        .filter(|(_, j)| j.sample == CENTRE)
+        .fold(0, |m, (i, _)| m | 1 << i);
+    let level = Level {
+        rays: &buf.rays[..n],
+        hits: &buf.hits[..n],
+        cone: Cone::All(ctx.plan.cone.0),
+        depth: 0,
+        skip: centre,
+    };
+    let aux = aux.then_some(Aux {
+        band,
+        tile,
+        width,
+        jobs,
+    });
+    let scratch = (&mut buf.batches, &mut buf.shadows, &mut buf.lights);
+    let colors = shade_hits(ctx, level, aux, scratch, &mut buf.waves, counts);
+    for (j, job) in jobs.iter().enumerate() {
+        if job.sample != CENTRE {
+            let sum = &mut buf.sums[job.pixel as usize];
+            sum.add(colors[j]);
+            sum.hits += u32::from(buf.hits[j].is_some());
+        }
+    }
+}
+
+/// One bounce of a tile's mirror rays: the rays (traced together), their hits, and the lights
+/// of those hits, kept from tile to tile as the camera rays' are.
+pub(crate) struct Wave {
+    rays: [Ray; TILE_PIXELS],
+    hits: [Option<Hit>; TILE_PIXELS],
+    /// The entry of the bounce before (the job, for the first bounce) each ray leaves.
+    parent: [u8; TILE_PIXELS],
+    /// The width of each ray's cone at its origin.
+    cone: [f32; TILE_PIXELS],
+    lights: Selection,
+}
+
+impl Default for Wave {
+    fn default() -> Self {
+        Wave {
+            rays: [new_ray(Vec3A::ZERO, Vec3A::Z, 0.0, f32::INFINITY); TILE_PIXELS],
+            hits: [None; TILE_PIXELS],
+            parent: [0; TILE_PIXELS],
+            cone: [0.0; TILE_PIXELS],
+            lights: Selection::default(),
+        }
+    }
+}
+
+/// The width of the rays' cones at their origins.
+#[derive(Clone, Copy)]
+enum Cone<'a> {
+    /// One for every ray (camera rays).
+    All(f32),
+    /// One per ray (mirror rays).
+    Each(&'a [f32]),
+}
+
+/// The rays of one bounce and their hits.
+struct Level<'a> {
+    rays: &'a [Ray],
+    hits: &'a [Option<Hit>],
+    cone: Cone<'a>,
+    /// 0 for camera rays.
+    depth: u32,
+    /// Entries that add no colour (bit per entry): centre rays.
+    skip: u64,
+}
+
+impl Level<'_> {
+    /// The width of ray `j`'s cone at its hit `t`.
+    #[inline(always)]
+    fn width(&self, plan: &Plan, j: usize, t: f32) -> f32 {
+        let at = match self.cone {
+            Cone::All(c) => c,
+            Cone::Each(c) => c[j],
+        };
+        at + plan.cone.1 * t
+    }
+}
+
+/// Where the camera rays' auxiliary outputs go.
+struct Aux<'a, 'b> {
+    band: &'a mut Band<'b>,
+    tile: &'a Tile,
+    width: usize,
+    jobs: &'a [Job],
+}
+
+/// The colour of each entry of `level` (background on a miss): the hits' local colours in
+/// batches, with the pass's shadow rays traced together between a recording and a shading pass
+/// (`shadows.rs`; one at a time without packets), and for hits on mirrors the next bounce:
+/// their mirror rays traced as one packet (`waves[0]`, its deeper bounces in the rest), shaded
+/// the same way and blended in (`model::mirror_blend`), as `Ctx::shade` does one hit at a time.
+fn shade_hits<K: Kernel>(
+    ctx: &Ctx<K>,
+    level: Level<'_>,
+    mut aux: Option<Aux<'_, '_>>,
+    (all, shadows, lights): (&mut Vec<(Batch, Slots)>, &mut TileShadows, &mut Selection),
+    waves: &mut [Wave],
+    counts: &mut Secondary,
+) -> [Vec3A; TILE_PIXELS] {
     let (k, geometry, plan) = (ctx.k, ctx.geometry, ctx.plan);
     // The pass's batches, filled in place: the tile buffers keep them (and any lobe or
     // spectral storage a batch grew) from pass to pass, so no batch is built and moved per pass.
-    let mut all = std::mem::take(&mut buf.batches);
     let mut count = 0;
+    // The hits on mirrors (bit per entry) and their reflectivity.
+    let (mut mirrors, mut kr) = (0u64, [Vec3A::ZERO; TILE_PIXELS]);
     // Hits on a flat BVH are resolved into shading points in lanes, unless the auxiliary
     // outputs need each one's surface here.
-    let flat = geometry.flat_bvh().filter(|_| !aux);
-    for (j, job) in jobs.iter().enumerate() {
-        let Some(hit) = &buf.hits[j] else {
+    let flat = geometry.flat_bvh().filter(|_| aux.is_none());
+    for (j, hit) in level.hits.iter().enumerate() {
+        let Some(hit) = hit else {
             continue;
         };
-        let ray = &buf.rays[j];
-        if let Some(bvh) = flat {
-            if job.sample == CENTRE {
+        let ray = &level.rays[j];
+        let skip = level.skip & (1 << j) != 0;
+        let width = level.width(plan, j, hit.t);
+        let reflects = if let Some(bvh) = flat {
+            if skip {
                 continue;
             }
             let (instance, face) = geometry.locate(hit.triangle);
@@ -452,25 +556,21 @@ fn shade_batched<K: Kernel>(
                     tri,
                     bary: (hit.u, hit.v),
                     dir: ray.direction,
-                    width: plan.cone.0 + plan.cone.1 * hit.t,
+                    width,
                 })
             });
             let m = varied.as_ref().unwrap_or(&plan.materials[instance]);
-            let (batch, slot) = next_lane(&mut all, &mut count);
+            let (batch, slot) = next_lane(all, &mut count);
             slot[batch.len] = j;
             batch.push_hit(tri, (hit.u, hit.v), ray.direction, normals, m, plan.ambient);
+            m.reflects().then_some(m.reflectivity)
         } else {
             let surf = surface(k, geometry, ray, hit);
-            if aux {
-                write_auxiliary(
-                    ctx,
-                    band,
-                    tile.offset(job.pixel as usize, width),
-                    (ray, hit),
-                    &surf,
-                );
+            if let Some(a) = &mut aux {
+                let p = a.tile.offset(a.jobs[j].pixel as usize, a.width);
+                write_auxiliary(ctx, a.band, p, (ray, hit), &surf);
             }
-            if job.sample == CENTRE {
+            if skip {
                 continue;
             }
             let varied = k.varying().then(|| {
@@ -480,12 +580,12 @@ fn shade_batched<K: Kernel>(
                     tri: &geometry.vertices(hit),
                     bary: (hit.u, hit.v),
                     dir: ray.direction,
-                    width: plan.cone.0 + plan.cone.1 * hit.t,
+                    width,
                 })
             });
             let m = varied.as_ref().unwrap_or(&plan.materials[surf.instance]);
             let at = &surf.at;
-            let (batch, slot) = next_lane(&mut all, &mut count);
+            let (batch, slot) = next_lane(all, &mut count);
             slot[batch.len] = j;
             batch.push(
                 at.point,
@@ -494,24 +594,33 @@ fn shade_batched<K: Kernel>(
                 m,
                 plan.ambient,
             );
+            m.reflects().then_some(m.reflectivity)
+        };
+        if let Some(r) = reflects.filter(|_| k.reflections()) {
+            mirrors |= 1 << j;
+            kr[j] = r;
         }
     }
     let batches = &mut all[..count];
-    let lights = &mut buf.lights;
     if !batches.is_empty() {
         // The lights that can reach the pass's hits (`lights.rs`), from the hits resolved in
-        // place: exactly the shading points the lanes shade.
+        // place: exactly the shading points the lanes shade. Mirrors read them too.
         let mut region = Region::empty(plan.light_cutoff > 0.0);
-        if plan.cull_lights {
+        if plan.cull_lights || mirrors != 0 {
             for (batch, _) in batches.iter_mut() {
                 batch.resolve(ctx.simd, k);
             }
+        }
+        if plan.cull_lights {
             Batch::bound_all(ctx.simd, batches, &mut region);
         }
-        ctx.select(&region, lights, counts);
+        if level.depth == 0 {
+            ctx.select(&region, lights, counts);
+        } else {
+            ctx.select_for(&region, lights, counts);
+        }
     }
     let lights = &lights.lights;
-    let shadows = &mut buf.shadows;
     let packets = k.shadows() && plan.packets && plan.shadow_packets;
     if packets {
         shadows.clear(batches.len(), lights.len());
@@ -548,12 +657,80 @@ fn shade_batched<K: Kernel>(
             colors[j] = saturate(Vec3A::new(out[0][l], out[1][l], out[2][l]));
         }
     }
-    buf.batches = all;
-    for (j, job) in jobs.iter().enumerate() {
-        if job.sample != CENTRE {
-            let sum = &mut buf.sums[job.pixel as usize];
-            sum.add(colors[j]);
-            sum.hits += u32::from(buf.hits[j].is_some());
+    if mirrors == 0 {
+        return colors;
+    }
+    // Mirror reflection: I = (1 - kr) I_local + kr I_reflected; past max_depth the reflected
+    // ray counts as escaped (background).
+    let Some((wave, deeper)) = waves
+        .split_first_mut()
+        .filter(|_| level.depth < plan.max_depth)
+    else {
+        let mut rest = mirrors;
+        while rest != 0 {
+            let j = rest.trailing_zeros() as usize;
+            rest &= rest - 1;
+            colors[j] = model::mirror_blend(colors[j], plan.background, kr[j]);
+        }
+        return colors;
+    };
+    let mut n = 0;
+    for (batch, slot) in all[..count].iter() {
+        for (l, &j) in slot[..batch.len].iter().enumerate() {
+            if mirrors & (1 << j) != 0 {
+                let t = level.hits[j].map_or(0.0, |h| h.t);
+                wave.rays[n] = mirror_ray(&batch.shading_point(l));
+                wave.parent[n] = j as u8;
+                wave.cone[n] = level.width(plan, j, t);
+                n += 1;
+            }
+        }
+    }
+    counts.reflection += n as u64;
+    let Wave {
+        rays,
+        hits,
+        parent,
+        cone,
+        lights: bounce_lights,
+    } = wave;
+    trace(ctx, &rays[..n], &mut hits[..n]);
+    let next = Level {
+        rays: &rays[..n],
+        hits: &hits[..n],
+        cone: Cone::Each(&cone[..n]),
+        depth: level.depth + 1,
+        skip: 0,
+    };
+    let reflected = shade_hits(
+        ctx,
+        next,
+        None,
+        (all, shadows, bounce_lights),
+        deeper,
+        counts,
+    );
+    for (e, &j) in parent[..n].iter().enumerate() {
+        let j = j as usize;
+        colors[j] = model::mirror_blend(colors[j], reflected[e], kr[j]);
+    }
+    colors
+}
+
+/// The closest hits of `rays`: one packet (`Geometry::closest_hits`, through the tree over
+/// instances too; the same hits as `closest_hit` ray by ray), or one ray at a time over the
+/// compressed wide BVH (`layout="cwbvh"`) or the BVH over instances.
+fn trace<K: Kernel>(ctx: &Ctx<K>, rays: &[Ray], hits: &mut [Option<Hit>]) {
+    let geometry = ctx.geometry;
+    if ctx.plan.packets {
+        geometry.closest_hits(rays, hits);
+    } else if let Some(bvh) = geometry.flat_bvh() {
+        for (ray, hit) in rays.iter().zip(hits.iter_mut()) {
+            *hit = bvh.closest_hit(ray);
+        }
+    } else {
+        for (ray, hit) in rays.iter().zip(hits.iter_mut()) {
+            *hit = geometry.closest_hit(ray);
         }
     }
 }

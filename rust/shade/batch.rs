@@ -386,6 +386,18 @@ impl Batch {
         }
     }
 
+    /// Lane `l`'s shading point (after `resolve`): what `render::surface` gives its hit.
+    #[inline(always)]
+    pub(crate) fn shading_point(&self, l: usize) -> ShadingPoint<Vec3A> {
+        debug_assert_eq!(self.raw & (1 << l), 0, "resolve the batch first");
+        ShadingPoint {
+            point: at(&self.point, l),
+            normal: at(&self.normal, l),
+            geometric: at(&self.geometric, l),
+            to_eye: at(&self.to_eye, l),
+        }
+    }
+
     /// Adds the lanes' points and materials to `region` (after `resolve`).
     pub(crate) fn bound(&self, region: &mut Region) {
         debug_assert_eq!(self.raw, 0, "resolve the batch first");

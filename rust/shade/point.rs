@@ -58,6 +58,18 @@ pub(crate) fn surface<K: Kernel>(k: K, geometry: &Geometry, ray: &Ray, hit: &Hit
     }
 }
 
+/// The mirror ray of a shading point (`model::mirror_ray`), leaving the surface on the
+/// viewer's side.
+#[inline(always)]
+pub(crate) fn mirror_ray(at: &ShadingPoint<Vec3A>) -> Ray {
+    new_ray(
+        offset_origin(at.point, at.geometric),
+        model::mirror_ray(at),
+        0.0,
+        f32::INFINITY,
+    )
+}
+
 /// A hit as texture lookups read it: the instance and face, the face's render-space vertices,
 /// the barycentrics, the unit ray direction and the ray cone's width at the hit.
 #[derive(Clone, Copy)]
@@ -240,7 +252,7 @@ impl<K: Kernel> Ctx<'_, K> {
     }
 
     /// `select` without counting a tile pass (mirror hits).
-    fn select_for(&self, region: &Region, out: &mut Selection, counts: &mut Secondary) {
+    pub(crate) fn select_for(&self, region: &Region, out: &mut Selection, counts: &mut Secondary) {
         let plan = self.plan;
         if plan.cull_lights {
             self.lights.select(
@@ -397,12 +409,7 @@ impl<K: Kernel> Ctx<'_, K> {
     /// `width` wide (a flat mirror's: curvature is not followed).
     fn mirror(&self, s: &Surface, (depth, width): (u32, f32), counts: &mut Secondary) -> Vec3A {
         counts.reflection += 1;
-        let ray = new_ray(
-            offset_origin(s.at.point, s.at.geometric),
-            model::mirror_ray(&s.at),
-            0.0,
-            f32::INFINITY,
-        );
+        let ray = mirror_ray(&s.at);
         let Some(hit) = self.geometry.closest_hit(&ray) else {
             return self.plan.background;
         };
