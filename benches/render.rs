@@ -181,6 +181,8 @@ fn selected(ids: &[String]) -> bool {
 
 fn benches(c: &mut Criterion) {
     let (threads, bench, geometry, spec) = setup();
+    // The single-ray rows trace the CWBVH, built on demand.
+    with_threads(threads, || geometry.single_rays());
     let (camera, plan) = place(&spec, &geometry).unwrap();
     let camera = &camera;
     let progress = Progress::default();

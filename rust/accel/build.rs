@@ -46,22 +46,25 @@ pub(crate) fn build(
     tris: &[[Vec3A; 3]],
     kept: &[u32],
     params: BvhBuildParams,
-) -> (CwBvh, PacketBvh, Vec<u32>) {
+    cwbvh: bool,
+) -> (Option<CwBvh>, PacketBvh, Vec<u32>) {
     let chunk = if kept.len() <= SPLIT_ABOVE {
         kept.len()
     } else {
         CHUNK
     };
-    build_in_parts(tris, kept, params, chunk)
+    build_in_parts(tris, kept, (params, cwbvh), chunk)
 }
 
 /// `build` with parts of at most `chunk` triangles.
+/// The CWBVH only when `cwbvh` (without it the build skips obvhs's conversion, about half of
+/// its time).
 fn build_in_parts(
     tris: &[[Vec3A; 3]],
     kept: &[u32],
-    params: BvhBuildParams,
+    (params, cwbvh): (BvhBuildParams, bool),
     chunk: usize,
-) -> (CwBvh, PacketBvh, Vec<u32>) {
+) -> (Option<CwBvh>, PacketBvh, Vec<u32>) {
     let gather = |ids: &[u32]| -> Vec<Triangle> {
         ids.iter()
             .map(|&i| {
@@ -73,17 +76,20 @@ fn build_in_parts(
     // Both trees of one build, in the packet tree's leaf order; the CWBVH names the slot of
     // each of its primitives (the first, when spatial splits repeat a triangle).
     let trees = |prims: &[Triangle]| {
-        let (mut cwbvh, bvh2) = build_trees(prims, params);
+        let bvh2 = build_bvh2(prims, params);
+        let mut wide = cwbvh.then(|| to_cwbvh(&bvh2, params));
         let (packet, order) = PacketBvh::new(&bvh2);
         drop(bvh2);
-        let mut slot_of_prim = vec![u32::MAX; prims.len()];
-        for (slot, &p) in order.iter().enumerate().rev() {
-            slot_of_prim[p as usize] = slot as u32;
+        if let Some(wide) = &mut wide {
+            let mut slot_of_prim = vec![u32::MAX; prims.len()];
+            for (slot, &p) in order.iter().enumerate().rev() {
+                slot_of_prim[p as usize] = slot as u32;
+            }
+            for p in &mut wide.primitive_indices {
+                *p = slot_of_prim[*p as usize];
+            }
         }
-        for p in &mut cwbvh.primitive_indices {
-            *p = slot_of_prim[*p as usize];
-        }
-        (cwbvh, packet, order)
+        (wide, packet, order)
     };
     if kept.len() <= chunk {
         let all: Vec<u32> = (0..kept.len() as u32).collect();
@@ -106,7 +112,7 @@ fn build_in_parts(
     split(&mut records, levels, part);
     let order: Vec<u32> = records.iter().map(|r| r.1).collect();
     drop(records);
-    let parts: Vec<(CwBvh, PacketBvh, Vec<u32>)> = order
+    let parts: Vec<(Option<CwBvh>, PacketBvh, Vec<u32>)> = order
         .par_chunks(part)
         .map(|ids| {
             let (mut bvh, packet, mut leaves) = trees(&gather(ids));
@@ -116,7 +122,9 @@ fn build_in_parts(
             // obvhs reserves one node per triangle; a part keeps about one in six. The
             // allocator hands out memory the part's builder just touched, so unused capacity
             // is resident: without this the parts of the 4M knot would hold 280 MB more.
-            bvh.nodes.shrink_to_fit();
+            if let Some(bvh) = &mut bvh {
+                bvh.nodes.shrink_to_fit();
+            }
             (bvh, packet, leaves)
         })
         .collect();
@@ -128,7 +136,7 @@ fn build_in_parts(
     for (cwbvh, packet, leaves) in parts {
         packets.push((packet, order.len() as u32));
         order.extend_from_slice(&leaves);
-        cwbvhs.push(cwbvh);
+        cwbvhs.extend(cwbvh);
     }
     // The parts' builders are freed by now, and the packet join frees each part as it copies
     // it: handing those pages back before each join allocates its whole tree keeps the two
@@ -136,7 +144,7 @@ fn build_in_parts(
     release_free_memory();
     let packet = PacketBvh::join(packets);
     release_free_memory();
-    (join(cwbvhs), packet, order)
+    (cwbvh.then(|| join(cwbvhs)), packet, order)
 }
 
 /// Hands memory the build freed back to the operating system (called before the joins of a
@@ -331,10 +339,9 @@ fn merge_node(children: &[Aabb]) -> (CwBvhNode, [usize; 8]) {
     (node, ranks)
 }
 
-/// obvhs's `build_cwbvh_from_tris` without its debug-build validation (which dominates test time
-/// on real meshes); tests call `CwBvh::validate` themselves on small inputs. Also returns the
-/// binary BVH it converted (for `PacketBvh`).
-fn build_trees(prims: &[Triangle], params: BvhBuildParams) -> (CwBvh, Bvh2) {
+/// The binary BVH of obvhs's `build_cwbvh_from_tris` (PLOC, then reinsertion), which
+/// `PacketBvh` and `to_cwbvh` convert.
+fn build_bvh2(prims: &[Triangle], params: BvhBuildParams) -> Bvh2 {
     use obvhs::splits::split_aabbs_preset;
     let mut bvh2 = if params.pre_split {
         let mut aabbs: Vec<_> = prims.iter().map(|t| t.aabb()).collect();
@@ -361,8 +368,13 @@ fn build_trees(prims: &[Triangle], params: BvhBuildParams) -> (CwBvh, Bvh2) {
     };
     bvh2.uses_spatial_splits = params.pre_split;
     ReinsertionOptimizer::default().run(&mut bvh2, params.reinsertion_batch_ratio, None);
-    let cwbvh = bvh2_to_cwbvh(&bvh2, params.max_prims_per_leaf.clamp(1, 3), true, false);
-    (cwbvh, bvh2)
+    bvh2
+}
+
+/// obvhs's conversion to the CWBVH, without its debug-build validation (which dominates test
+/// time on real meshes); tests call `CwBvh::validate` themselves on small inputs.
+fn to_cwbvh(bvh2: &Bvh2, params: BvhBuildParams) -> CwBvh {
+    bvh2_to_cwbvh(bvh2, params.max_prims_per_leaf.clamp(1, 3), true, false)
 }
 
 #[cfg(test)]
@@ -406,14 +418,14 @@ mod tests {
             .collect();
         let params = BvhBuildParams::fast_build();
         // The CWBVH of a build with `primitive_indices` naming `prims` again, not slots.
-        let by_prim = |(cwbvh, _, order): &(CwBvh, PacketBvh, Vec<u32>)| {
-            let mut c = cwbvh.clone();
+        let by_prim = |(cwbvh, _, order): &(Option<CwBvh>, PacketBvh, Vec<u32>)| {
+            let mut c = cwbvh.clone().expect("built with the CWBVH");
             for p in &mut c.primitive_indices {
                 *p = order[*p as usize];
             }
             c
         };
-        let whole_build = build_in_parts(&tris, &kept, params, kept.len());
+        let whole_build = build_in_parts(&tris, &kept, (params, true), kept.len());
         let whole = by_prim(&whole_build);
         let mut rng = Rng(99);
         let rays: Vec<_> = (0..3000)
@@ -443,9 +455,9 @@ mod tests {
         let want = trace(&whole);
         assert!(want.iter().filter(|h| h.0 != u32::MAX).count() > 1000);
         for chunk in [kept.len() / 4 + 1, kept.len() / 60] {
-            let build = build_in_parts(&tris, &kept, params, chunk);
+            let build = build_in_parts(&tris, &kept, (params, true), chunk);
             // The joined packet tree finds what the whole one finds, ray by ray.
-            let packet_hits = |(_, p, order): &(CwBvh, PacketBvh, Vec<u32>)| {
+            let packet_hits = |(_, p, order): &(Option<CwBvh>, PacketBvh, Vec<u32>)| {
                 let ids: Vec<u32> = order.iter().map(|&p| kept[p as usize]).collect();
                 let leaf_tris: Vec<_> = ids.iter().map(|&i| tris[i as usize]).collect();
                 let mut hits = vec![None; rays.len()];
@@ -460,7 +472,7 @@ mod tests {
                 "chunk {chunk}"
             );
             // Both trees name every slot once.
-            let mut slots = build.0.primitive_indices.clone();
+            let mut slots = build.0.as_ref().unwrap().primitive_indices.clone();
             slots.sort_unstable();
             assert!(slots.iter().copied().eq(0..prims.len() as u32));
             let parts = by_prim(&build);

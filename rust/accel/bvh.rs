@@ -22,6 +22,7 @@
 //! `closer` (`triangle.rs`), and the CWBVH's quantized slab test is widened by
 //! `QUANTIZED_FAR` so that rounding never hides a tie.
 
+use std::sync::OnceLock;
 use std::time::{Duration, Instant};
 
 use glam::{UVec2, Vec3A, Vec4};
@@ -89,10 +90,22 @@ impl BuildQuality {
 }
 
 /// The BVH and its triangles in leaf order.
+///
+/// Every ray kind traces the binary packet tree: camera, shadow and mirror rays in packets,
+/// and a single ray as a packet of one. The CWBVH, obvhs's 8-wide tree, is built only for the
+/// paths that trace many rays one at a time (`layout="cwbvh"`, the one-hit path's shadow and
+/// mirror rays, shadow rays through instances, `precision="f64"`): `single_rays` builds it (or
+/// `Bvh::build` with it), and `closest_hit` and `occluded` use it once it exists. Both trees
+/// give the same answers, bit for bit.
 pub struct Bvh {
-    cwbvh: CwBvh,
-    /// The binary tree of the same build, for packets of camera rays (`closest_hits`).
+    /// Built on demand (`single_rays`); set once, never waited for, so a trace never blocks.
+    cwbvh: OnceLock<CwBvh>,
+    /// The binary tree, for packets of rays (`closest_hits`, `occluded_many`).
     packet: PacketBvh,
+    /// The preset it was built with (the CWBVH's, when built later).
+    quality: BuildQuality,
+    /// Bounds of every triangle, if any.
+    bounds: Option<Aabb>,
     /// Triangle vertices, in the packet tree's leaf order; CWBVH slot `s` holds
     /// `leaf_tris[cwbvh.primitive_indices[s]]`.
     leaf_tris: Vec<[Vec3A; 3]>,
@@ -167,23 +180,24 @@ pub(crate) fn intersect_node(node: &CwBvhNode, ray: &Ray, oct_inv4: u32) -> u32 
 const QUANTIZED_FAR: f32 = 1.0 + 1.0 / 16_384.0;
 
 impl Bvh {
-    /// Builds over `tris` (world space). Zero-area triangles are left out.
+    /// Builds both trees over `tris` (world space). Zero-area triangles are left out.
     pub fn build(tris: &[[Vec3A; 3]], quality: BuildQuality) -> Bvh {
-        Self::build_owned(tris.to_vec(), quality)
+        Self::build_owned(tris.to_vec(), quality, true)
     }
 
     /// `build`, taking the triangles: they become the leaf-order copy in place when every
-    /// one is kept (no zero-area ones, no spatial splits), so a large mesh is held once.
-    pub fn build_owned(mut tris: Vec<[Vec3A; 3]>, quality: BuildQuality) -> Bvh {
+    /// one is kept (no zero-area ones, no spatial splits), so a large mesh is held once. The
+    /// CWBVH only if `single_rays` (else on demand).
+    pub fn build_owned(mut tris: Vec<[Vec3A; 3]>, quality: BuildQuality, single_rays: bool) -> Bvh {
         let start = Instant::now();
         let kept: Vec<u32> = (0..tris.len() as u32)
             .into_par_iter()
             .filter(|&i| !is_degenerate(&tris[i as usize]))
             .collect();
         let (cwbvh, packet, order) = if kept.is_empty() {
-            (CwBvh::default(), PacketBvh::default(), Vec::new())
+            (Some(CwBvh::default()), PacketBvh::default(), Vec::new())
         } else {
-            build::build(&tris, &kept, quality.params())
+            build::build(&tris, &kept, quality.params(), single_rays)
         };
         let leaf_ids: Vec<u32> = order.iter().map(|&p| kept[p as usize]).collect();
         drop(order);
@@ -194,13 +208,43 @@ impl Bvh {
         } else {
             leaf_ids.iter().map(|&i| tris[i as usize]).collect()
         };
+        let bounds = packet.bounds();
+        let once = OnceLock::new();
+        if let Some(c) = cwbvh {
+            let _ = once.set(c);
+        }
         Bvh {
-            cwbvh,
+            cwbvh: once,
             packet,
+            quality,
+            bounds,
             leaf_tris,
             leaf_ids,
             build_time: start.elapsed(),
         }
+    }
+
+    /// The CWBVH for tracing many rays one at a time, built now from the leaf-order triangles
+    /// if it was not (one more build with the same preset; its leaves name the same slots).
+    /// Never blocks: two threads asking at once may both build it, and one copy is kept.
+    pub fn single_rays(&self) -> &CwBvh {
+        if let Some(c) = self.cwbvh.get() {
+            return c;
+        }
+        let all: Vec<u32> = (0..self.leaf_tris.len() as u32).collect();
+        let (cwbvh, _, order) = build::build(&self.leaf_tris, &all, self.quality.params(), true);
+        let mut cwbvh = cwbvh.expect("built with the CWBVH");
+        // Its leaves name slots of its own leaf order, whose entries are our slots.
+        for p in &mut cwbvh.primitive_indices {
+            *p = order[*p as usize];
+        }
+        let _ = self.cwbvh.set(cwbvh);
+        self.cwbvh.get().expect("just set")
+    }
+
+    /// Whether the CWBVH is built (`single_rays`).
+    pub fn has_single_rays(&self) -> bool {
+        self.cwbvh.get().is_some()
     }
 
     /// Number of triangles the BVH can hit (zero-area ones excluded).
@@ -214,13 +258,13 @@ impl Bvh {
     /// `origin` normal to `forward` (every direction of the pyramid has `d.forward > 0`).
     /// Conservative: true whenever unsure. Used to skip camera-ray tiles that see only background.
     pub fn may_hit_frustum(&self, origin: Vec3A, corners: [Vec3A; 4], forward: Vec3A) -> bool {
-        !self.cwbvh.nodes.is_empty()
-            && Self::box_may_hit_frustum(self.cwbvh.total_aabb, origin, corners, forward)
+        self.bounds
+            .is_some_and(|b| Self::box_may_hit_frustum(b, origin, corners, forward))
     }
 
     /// The bounds of everything in the tree, if anything is.
     pub fn bounds(&self) -> Option<Aabb> {
-        (!self.cwbvh.nodes.is_empty()).then_some(self.cwbvh.total_aabb)
+        self.bounds
     }
 
     /// `may_hit_frustum` for any box `b`.
@@ -285,22 +329,28 @@ impl Bvh {
     /// The closest hit along `ray` in `(ray.tmin, ray.tmax]`, if any.
     #[inline]
     pub fn closest_hit(&self, ray: &Ray) -> Option<Hit> {
-        if self.cwbvh.nodes.is_empty() {
+        let Some(cwbvh) = self.cwbvh.get() else {
+            // A packet of one ray: the same hit.
+            let mut hit = [None];
+            self.closest_hits(std::slice::from_ref(ray), &mut hit);
+            return hit[0];
+        };
+        if cwbvh.nodes.is_empty() {
             return None;
         }
         let shear = RayShear::new(ray.direction);
         // Nodes are culled at `cull_bound` of the best hit, not at its `t` (ties stay findable).
         let mut traverse_ray = *ray;
         let mut best: Option<Hit> = None;
-        let mut state = self.cwbvh.new_traversal(ray.direction);
+        let mut state = cwbvh.new_traversal(ray.direction);
         let mut node;
         obvhs::traverse!(
-            self.cwbvh,
+            cwbvh,
             node,
             state,
             intersect_node(node, &traverse_ray, state.oct_inv4),
             {
-                let slot = self.cwbvh.primitive_indices[state.primitive_id as usize];
+                let slot = cwbvh.primitive_indices[state.primitive_id as usize];
                 if let Some(c) = intersect(ray, &shear, &self.leaf_tris[slot as usize]) {
                     let id = self.leaf_ids[slot as usize];
                     let (best_t, best_id) =
@@ -347,13 +397,14 @@ impl Bvh {
     /// no barycentrics), over the same tree; `benches/render.rs` times it against `closest_hit`.
     #[doc(hidden)]
     pub fn closest_hit_moller_trumbore(&self, ray: &Ray) -> Option<f32> {
-        if self.cwbvh.nodes.is_empty() {
+        let cwbvh = self.single_rays();
+        if cwbvh.nodes.is_empty() {
             return None;
         }
         let mut hit = obvhs::ray::RayHit::none();
-        self.cwbvh
+        cwbvh
             .ray_traverse(*ray, &mut hit, |r, slot| {
-                let [v0, v1, v2] = self.leaf_tris[self.cwbvh.primitive_indices[slot] as usize];
+                let [v0, v1, v2] = self.leaf_tris[cwbvh.primitive_indices[slot] as usize];
                 Triangle { v0, v1, v2 }.intersect(r)
             })
             .then_some(hit.t)
@@ -387,20 +438,26 @@ impl Bvh {
     /// True when anything lies along `ray` in `(ray.tmin, ray.tmax]` (early exit on the first hit).
     #[inline]
     pub fn occluded(&self, ray: &Ray) -> bool {
-        if self.cwbvh.nodes.is_empty() {
+        let Some(cwbvh) = self.cwbvh.get() else {
+            // A packet of one ray: the same answer.
+            let mut blocked = [false];
+            self.occluded_many(std::slice::from_ref(ray), None, &mut blocked);
+            return blocked[0];
+        };
+        if cwbvh.nodes.is_empty() {
             return false;
         }
         let shear = RayShear::new(ray.direction);
-        let mut state = self.cwbvh.new_traversal(ray.direction);
+        let mut state = cwbvh.new_traversal(ray.direction);
         let mut node;
         let mut hit = false;
         obvhs::traverse!(
-            self.cwbvh,
+            cwbvh,
             node,
             state,
             intersect_node(node, ray, state.oct_inv4),
             {
-                let slot = self.cwbvh.primitive_indices[state.primitive_id as usize];
+                let slot = cwbvh.primitive_indices[state.primitive_id as usize];
                 if intersect(ray, &shear, &self.leaf_tris[slot as usize]).is_some() {
                     hit = true;
                     end_traversal(&mut state);
@@ -716,6 +773,49 @@ mod packet_tests {
                 new_ray(eye, d.normalize(), 0.0, f32::INFINITY)
             })
             .collect()
+    }
+
+    #[test]
+    fn the_cwbvh_built_on_demand_finds_what_the_packet_tree_finds() {
+        // Without its CWBVH a BVH answers single rays as packets of one; `single_rays` then
+        // builds the CWBVH from the leaf-order triangles (in parts, above `SPLIT_ABOVE`), and
+        // both answer as the BVH built with its CWBVH from the start, bit for bit.
+        for (n, quality) in [(40, BuildQuality::Fast), (260, BuildQuality::Fastest)] {
+            let tris = sphere_tris(n);
+            let eager = Bvh::build(&tris, quality);
+            let lazy = Bvh::build_owned(tris.clone(), quality, false);
+            assert!(eager.has_single_rays() && !lazy.has_single_rays());
+            assert_eq!(lazy.bounds().map(|b| b.min), eager.bounds().map(|b| b.min));
+            let mut rng = Rng(23);
+            let rays: Vec<Ray> = (0..4000)
+                .map(|k| {
+                    let o = point(&mut rng, 3.0);
+                    let d = (point(&mut rng, 0.9) - o).normalize();
+                    let tmax = if k % 3 == 0 { 2.0 } else { f32::INFINITY };
+                    new_ray(o, d, 0.0, tmax)
+                })
+                .collect();
+            let answers = |b: &Bvh| -> Vec<(Option<[u32; 5]>, bool)> {
+                rays.iter()
+                    .map(|r| (bits(&b.closest_hit(r)), b.occluded(r)))
+                    .collect()
+            };
+            let want = answers(&eager);
+            assert!(want.iter().filter(|a| a.0.is_some()).count() > 1000);
+            assert!(want.iter().any(|a| !a.1) && want.iter().any(|a| a.1));
+            assert_eq!(answers(&lazy), want, "as packets of one, {n}");
+            let built = lazy.single_rays();
+            assert!(lazy.has_single_rays());
+            assert_eq!(
+                built.primitive_indices.len(),
+                eager.single_rays().primitive_indices.len()
+            );
+            assert_eq!(
+                answers(&lazy),
+                want,
+                "through the CWBVH built on demand, {n}"
+            );
+        }
     }
 
     #[test]

@@ -98,6 +98,22 @@ impl Geometry {
         Self::build_with(instances, quality, true)
     }
 
+    /// Builds the trees for tracing many rays one at a time (`Bvh::single_rays`), if not yet
+    /// built: the flattened meshes' CWBVH and each shared mesh's, in parallel.
+    pub fn single_rays(&self) {
+        let instanced = self.instanced.as_ref();
+        rayon::join(
+            || {
+                self.bvh.single_rays();
+            },
+            || {
+                if let Some(i) = instanced {
+                    i.single_rays();
+                }
+            },
+        );
+    }
+
     /// Like `build`, but every instance is flattened into the one BVH, shared meshes too
     /// (tests compare the two layouts).
     #[doc(hidden)]
@@ -221,7 +237,7 @@ impl Geometry {
             next += inst.mesh.triangle_count() as u32;
         }
         first_triangle.push(next);
-        let bvh = Bvh::build_owned(tris, quality);
+        let bvh = Bvh::build_owned(tris, quality, false);
         let instanced = (!placed.is_empty()).then(|| {
             let shared: Vec<Arc<Mesh>> = meshes
                 .iter()
@@ -609,7 +625,12 @@ mod tests {
                 Geometry::build(&insts, quality).unwrap(),
                 Geometry::build_flat(&insts, quality).unwrap(),
             ] {
-                check_against_brute_force(&g, &flat(&g, &insts), 2000);
+                // Single rays as packets of one, then through the CWBVHs built on demand
+                // (fewer rays: the brute force dominates a debug run).
+                let tris = flat(&g, &insts);
+                check_against_brute_force(&g, &tris, 2000);
+                g.single_rays();
+                check_against_brute_force(&g, &tris, 400);
             }
         }
     }

@@ -80,7 +80,7 @@ impl Blas {
             .iter()
             .map(|f| [local(f[0]), local(f[1]), local(f[2])])
             .collect();
-        let bvh = Bvh::build_owned(tris, quality);
+        let bvh = Bvh::build_owned(tris, quality, false);
         Blas {
             bvh,
             object_from_local: DAffine3::from_translation(centre)
@@ -176,6 +176,13 @@ impl Instanced {
             placements,
             tlas: Tlas::build(&boxes),
         }
+    }
+
+    /// Builds every shared mesh's CWBVH for single rays (`Bvh::single_rays`), in parallel.
+    pub(crate) fn single_rays(&self) {
+        self.blases.par_iter().for_each(|b| {
+            b.bvh.single_rays();
+        });
     }
 
     /// Triangles stored in the BLASes (each shared mesh once, zero-area ones excluded).
@@ -621,6 +628,8 @@ mod tests {
             // triangle number (the first cow's) must win in both traversals.
             instances.push(instances[1].clone());
             let g = Geometry::build(&instances, BuildQuality::Fast).unwrap();
+            // Single rays through each shared mesh's CWBVH (not packets of one).
+            g.single_rays();
             let f32s = |p: DVec3| {
                 let q = g.to_render_space(p.to_array());
                 Vec3A::new(q[0] as f32, q[1] as f32, q[2] as f32)

@@ -46,7 +46,7 @@
 //! visited a leaf only add candidates that the tie-break orders the same way.
 
 use glam::Vec3A;
-use obvhs::{bvh2::Bvh2, faststack::FastStack, ray::Ray};
+use obvhs::{aabb::Aabb, bvh2::Bvh2, faststack::FastStack, ray::Ray};
 
 use crate::accel::triangle::{closer, cull_bound, intersect, Hit, RayShear, ROBUST_FAR};
 use crate::num::lanes::Lanes;
@@ -261,6 +261,12 @@ impl PacketBvh {
         let (low, high) = if d[axis] >= 0.0 { (0, 1) } else { (1, 0) };
         self.place(parts, left, first, base + low, level + 1);
         self.place(parts, right, first + half, base + high, level + 1);
+    }
+
+    /// The root's box (`None` for an empty tree).
+    pub(crate) fn bounds(&self) -> Option<Aabb> {
+        let root = self.nodes.first()?;
+        Some(Aabb::new(Vec3A::from(root.min), Vec3A::from(root.max)))
     }
 
     /// Closest hits of `rays` (any number; traced 64 at a time) into `hits`.

@@ -55,6 +55,16 @@ pub fn render_with<K: Kernel>(
     progress: &Progress,
 ) -> Result<(Frame, Stats)> {
     let start = Instant::now();
+    // The trees for rays traced one at a time, where a frame traces many (a single ray goes
+    // through the packet tree otherwise): `layout="cwbvh"`, the one-hit path's shadow and mirror
+    // rays, shadow rays one at a time, and shadow rays through instances.
+    let shadows = k.shadows();
+    if !plan.packets
+        || (k.terms() && (shadows || k.reflections()))
+        || (shadows && (!plan.shadow_packets || geometry.shared_mesh_count() > 0))
+    {
+        geometry.single_rays();
+    }
     let (width, height) = (camera.width as usize, camera.height as usize);
     let mut frame = Frame::new(width, height, &plan.outputs, plan.background.to_array());
     let mut bands = frame.bands(TILE);
