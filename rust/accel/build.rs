@@ -1,5 +1,6 @@
-//! Building a `Bvh`'s two trees: one PLOC build gives both the CWBVH and the packet tree, and
-//! large meshes are built in spatial parts, in parallel, joined under merge nodes.
+//! Building a `Bvh`'s trees: one PLOC build gives the packet tree and, when asked, the CWBVH
+//! (`Bvh::single_rays` asks for it on demand: it is about half of a build's time), and large
+//! meshes are built in spatial parts, in parallel, joined under merge nodes.
 //!
 //! Data flow: `bvh.rs` hands the non-degenerate triangles to `build`, which returns both trees
 //! and the leaf order the triangles are then stored in; `geometry.rs` calls

@@ -13,8 +13,10 @@
 //! stays the distance along the unit render-space ray and `tmin`/`tmax` carry over unchanged.
 //! The watertight test and the slab test take any non-zero direction.
 //!
-//! Single rays walk the TLAS's CWBVH (`closest_hit`, `occluded`); a packet of rays (the camera
-//! rays of a tile, `closest_hits`) descends its binary tree together, and at each instance it
+//! Single rays walk the TLAS's CWBVH (`closest_hit`, `occluded`; shadow rays toward instances go
+//! this way, and the renderer builds each BLAS's CWBVH for them, `single_rays`); a packet of rays
+//! (the camera rays of a tile, or one bounce of its mirror rays, `closest_hits`) descends its
+//! binary tree together, and at each instance it
 //! enters, the rays that enter the instance's box are carried into local space once and traced
 //! through the BLAS as one packet (`Bvh::closest_hits_in`, the same hits as `closest_hit`).
 //! Both keep the closest hit over instances by `closer` (distance, then the triangle's number

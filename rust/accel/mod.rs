@@ -6,9 +6,12 @@
 //! files depend on each other in one direction only, each on those listed before it:
 //!
 //! - `triangle`: `Hit`, ray constructors, the watertight test and the tie-break;
-//! - `packet`: the binary tree and the traversal of 8x8 packets of camera rays;
-//! - `build`: one PLOC build into both trees, large meshes in parallel parts;
-//! - `bvh`: `Bvh`, the triangles in leaf order, the CWBVH and its single-ray traversal;
+//! - `packet`: the binary tree and the traversal of packets of rays (8x8 camera tiles, a tile's
+//!   shadow or mirror rays, a single ray as a packet of one);
+//! - `build`: one PLOC build into the packet tree (and the CWBVH when asked), large meshes in
+//!   parallel parts;
+//! - `bvh`: `Bvh`, the triangles in leaf order, and the CWBVH built on demand with its
+//!   single-ray traversal;
 //! - `tlas`: the SAH tree over instance boxes, in the CWBVH and the packet layout;
 //! - `instanced`: meshes placed by several instances, stored once under a tree of instances;
 //! - `geometry`: `Geometry`, which places the instances and builds the trees.

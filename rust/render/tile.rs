@@ -1,7 +1,8 @@
 //! One tile's work: make its camera rays for a list of jobs (pixel, sample), trace them
-//! together (a packet over a flat BVH), shade the hits (eight at a time in lanes, or one at a
-//! time for per-term outputs and mirrors), add the colours to the pixels' sums, write the
-//! auxiliary outputs of centre rays, and write the tile's film. Nothing here allocates per
+//! together (a packet over a flat BVH), shade the hits (eight at a time in lanes, with each
+//! bounce's mirror rays traced as one packet; or one at a time for per-term outputs), add the
+//! colours to the pixels' sums, write the auxiliary outputs of centre rays, and write the tile's
+//! film. Nothing here allocates per
 //! pixel or returns `Result`.
 
 use std::time::Instant;

@@ -1,5 +1,6 @@
-//! Shading one hit at a time: the kernels with per-term outputs or mirror reflections (the
-//! recursion follows one ray at a time), and the shading points the auxiliary outputs read.
+//! Shading one hit at a time: the kernels with per-term outputs (their mirror rays recurse one
+//! ray at a time), and the shading points the auxiliary outputs read. Colour-only kernels with
+//! mirrors shade in batches and trace each bounce of a tile together (`render/tile.rs`).
 //!
 //! The sum is `model.rs`'s, in f32; `batch.rs` runs the same formulas eight hits at a time for
 //! every other kernel. Per-term outputs split the sum into its parts (emissive, ambient,
