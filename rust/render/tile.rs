@@ -448,7 +448,7 @@ fn shade_batched<K: Kernel>(
 
 /// One bounce of a tile's mirror rays: the rays (traced together), their hits, and the lights
 /// of those hits, kept from tile to tile as the camera rays' are.
-pub(crate) struct Wave {
+struct Wave {
     rays: [Ray; TILE_PIXELS],
     hits: [Option<Hit>; TILE_PIXELS],
     /// The entry of the bounce before (the job, for the first bounce) each ray leaves.
