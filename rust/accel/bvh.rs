@@ -182,13 +182,21 @@ const QUANTIZED_FAR: f32 = 1.0 + 1.0 / 16_384.0;
 impl Bvh {
     /// Builds both trees over `tris` (world space). Zero-area triangles are left out.
     pub fn build(tris: &[[Vec3A; 3]], quality: BuildQuality) -> Bvh {
-        Self::build_owned(tris.to_vec(), quality, true)
+        Self::build_owned(tris.to_vec(), quality, true, |i| tris[i as usize])
     }
 
-    /// `build`, taking the triangles: they become the leaf-order copy in place when every
-    /// one is kept (no zero-area ones, no spatial splits), so a large mesh is held once. The
-    /// CWBVH only if `single_rays` (else on demand).
-    pub fn build_owned(mut tris: Vec<[Vec3A; 3]>, quality: BuildQuality, single_rays: bool) -> Bvh {
+    /// `build`, taking the triangles: once the trees are built, their buffer is overwritten
+    /// with the leaf-order copy, made from `again`, which must give `tris[i]` bit for bit
+    /// (recomputed from the mesh it came from), so a large mesh is never held twice. Filling
+    /// it from a source in parallel costs a fraction of permuting `tris` in place, whose cycle
+    /// walk is one cache miss after another (half of the 4M-triangle knot's build). The CWBVH
+    /// only if `single_rays` (else on demand).
+    pub fn build_owned(
+        tris: Vec<[Vec3A; 3]>,
+        quality: BuildQuality,
+        single_rays: bool,
+        again: impl Fn(u32) -> [Vec3A; 3] + Sync,
+    ) -> Bvh {
         let start = Instant::now();
         let kept: Vec<u32> = (0..tris.len() as u32)
             .into_par_iter()
@@ -199,15 +207,17 @@ impl Bvh {
         } else {
             build::build(&tris, &kept, quality.params(), single_rays)
         };
-        let leaf_ids: Vec<u32> = order.iter().map(|&p| kept[p as usize]).collect();
+        let leaf_ids: Vec<u32> = order.par_iter().map(|&p| kept[p as usize]).collect();
         drop(order);
         drop(kept);
-        let leaf_tris = if is_permutation(&leaf_ids, tris.len()) {
-            gather_in_place(&mut tris, &leaf_ids);
-            tris
-        } else {
-            leaf_ids.iter().map(|&i| tris[i as usize]).collect()
-        };
+        // The leaf-order copy goes into the build's own buffer, whose pages are resident.
+        let mut leaf_tris = tris;
+        leaf_tris.resize(leaf_ids.len(), [Vec3A::ZERO; 3]);
+        leaf_tris.shrink_to_fit();
+        leaf_tris
+            .par_iter_mut()
+            .zip(&leaf_ids)
+            .for_each(|(t, &i)| *t = again(i));
         let bounds = packet.bounds();
         let once = OnceLock::new();
         if let Some(c) = cwbvh {
@@ -476,37 +486,6 @@ pub(crate) fn end_traversal(state: &mut Traversal) {
     state.stack.clear();
     state.current_group = UVec2::ZERO;
     state.primitive_group = UVec2::ZERO;
-}
-
-/// True when `ids` holds each of `0..n` exactly once.
-fn is_permutation(ids: &[u32], n: usize) -> bool {
-    let mut seen = vec![false; n];
-    ids.len() == n
-        && ids
-            .iter()
-            .all(|&i| !std::mem::replace(&mut seen[i as usize], true))
-}
-
-/// `v[i] = old v[ids[i]]` for a permutation `ids`, following its cycles (no second array).
-fn gather_in_place<T: Copy>(v: &mut [T], ids: &[u32]) {
-    let mut done = vec![false; v.len()];
-    for start in 0..v.len() {
-        if done[start] {
-            continue;
-        }
-        let first = v[start];
-        let mut j = start;
-        loop {
-            done[j] = true;
-            let k = ids[j] as usize;
-            if k == start {
-                v[j] = first;
-                break;
-            }
-            v[j] = v[k];
-            j = k;
-        }
-    }
 }
 
 #[cfg(test)]
@@ -783,7 +762,7 @@ mod packet_tests {
         for (n, quality) in [(40, BuildQuality::Fast), (260, BuildQuality::Fastest)] {
             let tris = sphere_tris(n);
             let eager = Bvh::build(&tris, quality);
-            let lazy = Bvh::build_owned(tris.clone(), quality, false);
+            let lazy = Bvh::build_owned(tris.clone(), quality, false, |i| tris[i as usize]);
             assert!(eager.has_single_rays() && !lazy.has_single_rays());
             assert_eq!(lazy.bounds().map(|b| b.min), eager.bounds().map(|b| b.min));
             let mut rng = Rng(23);

@@ -13,7 +13,7 @@
 use std::collections::HashMap;
 use std::sync::Arc;
 
-use glam::{DAffine3, DMat3, DVec3, Vec3A};
+use glam::{DAffine3, DMat3, DMat4, DVec3, Vec3, Vec3A};
 use obvhs::ray::Ray;
 use rayon::prelude::*;
 
@@ -173,6 +173,9 @@ impl Geometry {
         let (origin, scale) = normalising_frame([lo, hi].into_iter().filter(|_| lo.x <= hi.x));
         let render_from_world =
             DAffine3::from_scale(DVec3::splat(scale)) * DAffine3::from_translation(-origin);
+        // A flattened mesh's vertex in render space.
+        let render_point =
+            |m: DMat4, p: Vec3| to_f32((m.transform_point3(p.as_dvec3()) - origin) * scale);
         let shared_mesh: Vec<bool> = uses.iter().map(|&n| share && n > 1).collect();
         // Position of each shared mesh among the shared ones (its BLAS).
         let shared_index: Vec<usize> = shared_mesh
@@ -218,7 +221,7 @@ impl Geometry {
                     .mesh
                     .positions
                     .par_iter()
-                    .map(|p| to_f32((m.transform_point3(p.as_dvec3()) - origin) * scale))
+                    .map(|&p| render_point(m, p))
                     .collect();
                 tris.par_extend(inst.mesh.faces.par_iter().map(|f| {
                     [
@@ -237,7 +240,21 @@ impl Geometry {
             next += inst.mesh.triangle_count() as u32;
         }
         first_triangle.push(next);
-        let bvh = Bvh::build_owned(tris, quality, false);
+        // Triangle `t` of the flattened ones, from its instance's mesh (the same bits as the
+        // copy in `tris`): the BVH's leaf-order copy is made from it.
+        let flat_instances: Vec<&Instance> = instances
+            .iter()
+            .zip(&mesh_of)
+            .filter(|(_, &k)| !shared_mesh[k])
+            .map(|(inst, _)| inst)
+            .collect();
+        let flat_tri = |t: u32| {
+            let j = flat_first.partition_point(|&(first, _)| first <= t) - 1;
+            let inst = flat_instances[j];
+            let face = inst.mesh.faces[(t - flat_first[j].0) as usize];
+            face.map(|v| render_point(inst.world_from_object, inst.mesh.positions[v as usize]))
+        };
+        let bvh = Bvh::build_owned(tris, quality, false, flat_tri);
         let instanced = (!placed.is_empty()).then(|| {
             let shared: Vec<Arc<Mesh>> = meshes
                 .iter()

@@ -77,12 +77,9 @@ impl Blas {
             let p = (mesh.positions[i as usize].as_dvec3() - centre) * scale;
             Vec3A::new(p.x as f32, p.y as f32, p.z as f32)
         };
-        let tris: Vec<[Vec3A; 3]> = mesh
-            .faces
-            .iter()
-            .map(|f| [local(f[0]), local(f[1]), local(f[2])])
-            .collect();
-        let bvh = Bvh::build_owned(tris, quality, false);
+        let tri = |t: u32| mesh.faces[t as usize].map(local);
+        let tris: Vec<[Vec3A; 3]> = (0..mesh.faces.len() as u32).map(tri).collect();
+        let bvh = Bvh::build_owned(tris, quality, false, tri);
         Blas {
             bvh,
             object_from_local: DAffine3::from_translation(centre)
