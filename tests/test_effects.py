@@ -214,7 +214,8 @@ def mirror_room(shared: bool, lit: bool) -> tuple[pt.Scene, pt.Camera]:
     wall = np.eye(4)
     wall[:3, :3] = [[1, 0, 0], [0, 0.3, -0.95], [0, 0.95, 0.3]]
     wall[:3, 3] = (0.0, 0.6, 1.6)
-    scene.add_mesh(quad(2.0), pt.Material(**{"diffuse": 0.2, "specular": 0.3, "reflectivity": 0.7, **unlit}), transform=wall)
+    mirror_wall = pt.Material(**{"diffuse": 0.2, "specular": 0.3, "reflectivity": 0.7, **unlit})
+    scene.add_mesh(quad(2.0), mirror_wall, transform=wall)
     if shared:
         moved = t.copy()
         moved[:3, 3] += (-1.2, 0.0, 0.6)
