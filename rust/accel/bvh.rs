@@ -187,10 +187,10 @@ impl Bvh {
 
     /// `build`, taking the triangles: once the trees are built, their buffer is overwritten
     /// with the leaf-order copy, made from `again`, which must give `tris[i]` bit for bit
-    /// (recomputed from the mesh it came from), so a large mesh is never held twice. Filling
-    /// it from a source in parallel costs a fraction of permuting `tris` in place, whose cycle
-    /// walk is one cache miss after another (half of the 4M-triangle knot's build). The CWBVH
-    /// only if `single_rays` (else on demand).
+    /// (recomputed from the mesh it came from), so a large mesh is never held twice. Filled in
+    /// parallel from a source, the copy's loads are independent; permuting `tris` in place
+    /// would follow the permutation's cycles, one cache miss after another. The CWBVH only if
+    /// `single_rays` (else on demand).
     pub fn build_owned(
         tris: Vec<[Vec3A; 3]>,
         quality: BuildQuality,
