@@ -84,6 +84,21 @@ struct Node {
     axis: u16,
 }
 
+/// A node of obvhs's binary tree as `PacketBvh::with_leaves_of` walks it: 8 bytes.
+#[derive(Clone, Copy)]
+struct Link {
+    /// Inner node: index of its first child (the other follows it). Leaf: its first entry of
+    /// `primitive_indices`.
+    first: u32,
+    /// Primitives in the leaf (obvhs's binary leaves hold at most 255); 0 for an inner node.
+    count: u16,
+    /// Inner node: the axis along which the children's centroids differ most.
+    axis: u8,
+    /// Inner node: the second child has the lower centroid on `axis`.
+    swap: bool,
+}
+const _: () = assert!(std::mem::size_of::<Link>() == 8);
+
 /// The binary BVH for packets; its leaves' triangles are consecutive slots of `Bvh`'s leaf
 /// order, which is this tree's (the order of its leaves, depth first).
 #[derive(Default)]
@@ -105,67 +120,96 @@ impl PacketBvh {
 
     /// `new` with leaves of at most `leaf_max` primitives (the tree over instances: 1, one
     /// transform per leaf) and the leaves of `bvh2` kept whole.
+    ///
+    /// The walks follow a compact copy of the tree (`Link`, 8 bytes a node, made in one pass
+    /// over obvhs's 48-byte nodes whose loads do not depend on each other). A part of a large
+    /// build has about 130k nodes: 6 MB of `Bvh2Node`, 1 MB of links. Walking the nodes
+    /// themselves stalled on one dependent cache miss per node and was a quarter of the 4M
+    /// knot's build; the links stay in the core's cache. The kept nodes' boxes are read last.
     pub(crate) fn with_leaves_of(bvh2: &Bvh2, leaf_max: u32) -> (PacketBvh, Vec<u32>) {
-        // Triangles under each node (post-order, explicit stack).
         let b = &bvh2.nodes;
-        let mut under = vec![0u32; b.len()];
+        if b.is_empty() {
+            return (PacketBvh::default(), Vec::new());
+        }
+        let links: Vec<Link> = b
+            .iter()
+            .map(|n| {
+                if n.is_leaf() {
+                    debug_assert!(n.prim_count <= u16::MAX as u32);
+                    return Link {
+                        first: n.first_index,
+                        count: n.prim_count as u16,
+                        axis: 0,
+                        swap: false,
+                    };
+                }
+                let f = n.first_index as usize;
+                let d = b[f + 1].aabb.center() - b[f].aabb.center();
+                let axis = d.abs().max_position();
+                Link {
+                    first: n.first_index,
+                    count: 0,
+                    axis: axis as u8,
+                    swap: d[axis] < 0.0,
+                }
+            })
+            .collect();
+        // Triangles under each node (post-order, explicit stack).
+        let mut under = vec![0u32; links.len()];
         let mut todo = vec![(0usize, false)];
         while let Some((i, children_done)) = todo.pop() {
-            let (l, r) = (b[i].first_index as usize, b[i].first_index as usize + 1);
-            if b[i].is_leaf() {
-                under[i] = b[i].prim_count;
+            let n = links[i];
+            let (l, r) = (n.first as usize, n.first as usize + 1);
+            if n.count > 0 {
+                under[i] = n.count as u32;
             } else if children_done {
                 under[i] = under[l].saturating_add(under[r]);
             } else {
                 todo.extend([(i, true), (l, false), (r, false)]);
             }
         }
+        // The kept nodes, depth first, and the node of `bvh2` each comes from.
         let mut nodes = vec![Node::default()];
+        let mut source = vec![0u32];
         let mut order = Vec::with_capacity(bvh2.primitive_indices.len());
         let mut depth = 0;
         let mut todo = vec![(0usize, 0usize, 1usize)];
         let mut subtree = Vec::new();
         while let Some((from, to, level)) = todo.pop() {
             depth = depth.max(level);
-            let n = &b[from];
-            let (min, max) = (n.aabb.min.to_array(), n.aabb.max.to_array());
-            if n.is_leaf() || under[from] <= leaf_max {
+            let n = links[from];
+            if n.count > 0 || under[from] <= leaf_max {
                 // One leaf with every triangle of the subtree.
                 let first = order.len() as u32;
                 subtree.push(from);
                 while let Some(i) = subtree.pop() {
-                    let m = &b[i];
-                    if m.is_leaf() {
-                        let prims = m.first_index as usize..(m.first_index + m.prim_count) as usize;
+                    let m = links[i];
+                    if m.count > 0 {
+                        let prims = m.first as usize..m.first as usize + m.count as usize;
                         order.extend_from_slice(&bvh2.primitive_indices[prims]);
                     } else {
-                        subtree.extend([m.first_index as usize, m.first_index as usize + 1]);
+                        subtree.extend([m.first as usize, m.first as usize + 1]);
                     }
                 }
-                nodes[to] = Node {
-                    min,
-                    first,
-                    max,
-                    count: (order.len() as u32 - first) as u16,
-                    axis: 0,
-                };
+                nodes[to].first = first;
+                nodes[to].count = (order.len() as u32 - first) as u16;
             } else {
-                let (l, r) = (n.first_index as usize, n.first_index as usize + 1);
-                let d = bvh2.nodes[r].aabb.center() - bvh2.nodes[l].aabb.center();
-                let axis = d.abs().max_position();
-                let (low, high) = if d[axis] >= 0.0 { (l, r) } else { (r, l) };
+                // The child with the lower centroid on `axis` first.
+                let (l, r) = (n.first as usize, n.first as usize + 1);
+                let (low, high) = if n.swap { (r, l) } else { (l, r) };
                 let base = nodes.len();
                 nodes.extend([Node::default(); 2]);
-                nodes[to] = Node {
-                    min,
-                    first: base as u32,
-                    max,
-                    count: 0,
-                    axis: axis as u16,
-                };
+                source.extend([low as u32, high as u32]);
+                nodes[to].first = base as u32;
+                nodes[to].axis = n.axis as u16;
                 todo.push((high, base + 1, level + 1));
                 todo.push((low, base, level + 1));
             }
+        }
+        for (node, &from) in nodes.iter_mut().zip(&source) {
+            let aabb = &b[from as usize].aabb;
+            node.min = aabb.min.to_array();
+            node.max = aabb.max.to_array();
         }
         let bvh = PacketBvh {
             nodes,
