@@ -121,36 +121,25 @@ impl PacketBvh {
     /// `new` with leaves of at most `leaf_max` primitives (the tree over instances: 1, one
     /// transform per leaf) and the leaves of `bvh2` kept whole.
     ///
-    /// The walks follow a compact copy of the tree (`Link`, 8 bytes a node, made in one pass
-    /// over obvhs's 48-byte nodes whose loads do not depend on each other). A part of a large
-    /// build has about 130k nodes: 6 MB of `Bvh2Node`, 1 MB of links. Walking the nodes
-    /// themselves stalled on one dependent cache miss per node and was a quarter of the 4M
-    /// knot's build; the links stay in the core's cache. The kept nodes' boxes are read last.
+    /// The walks follow a compact copy of the tree (`Link`, 8 bytes a node, copied from obvhs's
+    /// 48-byte nodes in one sequential pass). A part of a large build has about 130k nodes:
+    /// 6 MB of `Bvh2Node`, 1 MB of links. Walking the nodes themselves stalled on one dependent
+    /// cache miss per node and was a quarter of the 4M knot's build. Boxes are read only for
+    /// the nodes kept, by loads that do not depend on each other.
     pub(crate) fn with_leaves_of(bvh2: &Bvh2, leaf_max: u32) -> (PacketBvh, Vec<u32>) {
         let b = &bvh2.nodes;
         if b.is_empty() {
             return (PacketBvh::default(), Vec::new());
         }
-        let links: Vec<Link> = b
+        let mut links: Vec<Link> = b
             .iter()
             .map(|n| {
-                if n.is_leaf() {
-                    debug_assert!(n.prim_count <= u16::MAX as u32);
-                    return Link {
-                        first: n.first_index,
-                        count: n.prim_count as u16,
-                        axis: 0,
-                        swap: false,
-                    };
-                }
-                let f = n.first_index as usize;
-                let d = b[f + 1].aabb.center() - b[f].aabb.center();
-                let axis = d.abs().max_position();
+                debug_assert!(n.prim_count <= u16::MAX as u32);
                 Link {
                     first: n.first_index,
-                    count: 0,
-                    axis: axis as u8,
-                    swap: d[axis] < 0.0,
+                    count: n.prim_count as u16,
+                    axis: 0,
+                    swap: false,
                 }
             })
             .collect();
@@ -168,6 +157,25 @@ impl PacketBvh {
                 todo.extend([(i, true), (l, false), (r, false)]);
             }
         }
+        // The inner nodes kept (those over more than `leaf_max` primitives): the axis along
+        // which their children's centroids differ most, and which child is lower on it. Only
+        // these need their children's boxes, about one inner node in six of a triangle tree.
+        let mut inner = Vec::new();
+        let mut todo = vec![0usize];
+        while let Some(i) = todo.pop() {
+            let n = links[i];
+            if n.count == 0 && under[i] > leaf_max {
+                inner.push(i);
+                todo.extend([n.first as usize, n.first as usize + 1]);
+            }
+        }
+        for &i in &inner {
+            let f = links[i].first as usize;
+            let d = b[f + 1].aabb.center() - b[f].aabb.center();
+            let axis = d.abs().max_position();
+            (links[i].axis, links[i].swap) = (axis as u8, d[axis] < 0.0);
+        }
+        drop(inner);
         // The kept nodes, depth first, and the node of `bvh2` each comes from.
         let mut nodes = vec![Node::default()];
         let mut source = vec![0u32];
