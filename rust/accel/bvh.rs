@@ -917,6 +917,61 @@ mod packet_tests {
     }
 
     #[test]
+    fn parallel_rays_match_single_rays() {
+        // Tiles of parallel rays (a directional light's, an orthographic camera's), which
+        // share no origin and so have no pyramid: across the sphere from outside, along
+        // directions with each sign of their major axis, and from inside it; some ranged.
+        let tris = sphere_tris(24);
+        let bvh = Bvh::build(&tris, BuildQuality::Fast);
+        let mut rng = Rng(23);
+        let mut rays = Vec::new();
+        for cluster in 0..80 {
+            let d = [
+                Vec3A::new(0.3, 1.0, -0.2),
+                Vec3A::new(-0.7, -0.2, 0.68),
+                Vec3A::new(0.1, -0.3, -1.0),
+                Vec3A::new(1.0, 0.0, 0.0),
+            ][cluster % 4]
+                .normalize();
+            let (u, v) = d.any_orthonormal_pair();
+            let inside = cluster % 5 == 0;
+            let centre = if inside {
+                point(&mut rng, 0.4)
+            } else {
+                point(&mut rng, 1.5) - 3.0 * d
+            };
+            let width = if inside { 0.3 } else { 0.5 };
+            for j in 0..64 {
+                let (x, y) = ((j % 8) as f32 / 8.0 - 0.5, (j / 8) as f32 / 8.0 - 0.5);
+                let (tmin, tmax) = match j % 11 {
+                    0 => (0.5, f32::INFINITY),
+                    1 => (0.0, 2.9),
+                    _ => (0.0, f32::INFINITY),
+                };
+                rays.push(new_ray(centre + width * (x * u + y * v), d, tmin, tmax));
+            }
+        }
+        // Tiles starting on the surface itself, as shadow rays do before their origin is
+        // offset: hits at distances near 0, in boxes that end about where the rays start.
+        for k in 0..20 {
+            let tri = tris[(k * 37) % tris.len()];
+            let d = (Vec3A::new(0.2, 0.9, 0.3) * if k % 2 == 0 { 1.0 } else { -1.0 }).normalize();
+            for _ in 0..64 {
+                let (a, b) = (rng.f32(), rng.f32());
+                let (a, b) = if a + b > 1.0 {
+                    (1.0 - a, 1.0 - b)
+                } else {
+                    (a, b)
+                };
+                let p = tri[0] + a * (tri[1] - tri[0]) + b * (tri[2] - tri[0]);
+                rays.push(new_ray(p, d, 0.0, f32::INFINITY));
+            }
+        }
+        let hits = assert_packets_match(&bvh, &rays);
+        assert!(hits > 1500 && hits < rays.len() - 800, "{hits}");
+    }
+
+    #[test]
     fn occlusion_packets_answer_as_single_rays() {
         // Shadow rays as shading makes them, from points around a sphere of triangles: along
         // one direction (unbounded), and toward a point light from the points themselves and
