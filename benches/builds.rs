@@ -85,10 +85,7 @@ fn knot(tris: usize) -> Vec<Instance> {
 }
 
 fn benches(c: &mut Criterion) {
-    let threads = std::env::var("PHONGTRACE_THREADS")
-        .ok()
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(2);
+    let threads = common::threads();
     let scenes = [
         ("bunny", load_bench().instances, 69_451),
         ("knot_1m", knot(1_000_000), 999_936),

@@ -18,6 +18,8 @@ use phongtrace::scene::place::{place, CameraSpec, LightKind, LightSpec, Material
 use phongtrace::scene::texture::{Filter, Image, Texture, Wrap};
 use phongtrace::{render, with_threads, BuildQuality, Geometry, Instance, Options, Progress};
 
+mod common;
+
 fn data(name: &str) -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
         .join("python/phongtrace/data")
@@ -53,10 +55,7 @@ fn spot_texture() -> Image {
 }
 
 fn benches(c: &mut Criterion) {
-    let threads = std::env::var("PHONGTRACE_THREADS")
-        .ok()
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(2);
+    let threads = common::threads();
     let loaded = obj::load(&data("spot.obj")).expect("the shipped Spot loads");
     let mesh = loaded.meshes.into_iter().next().expect("one object").mesh;
     assert!(mesh.uvs.is_some(), "the Spot has texture coordinates");

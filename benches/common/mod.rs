@@ -150,14 +150,19 @@ pub fn time_render(
     group.bench_function(name, |b| b.iter(|| with_threads(threads, &f)));
 }
 
-/// The worker count (`PHONGTRACE_THREADS`, default 2), the benchmark scene, its geometry (the
-/// `fast` preset) and its description.
-pub fn setup() -> (usize, Bench, Geometry, RenderSpec) {
-    let bench = load_bench();
-    let threads = std::env::var("PHONGTRACE_THREADS")
+/// The worker count the benches run with: `PHONGTRACE_THREADS`, default 2.
+pub fn threads() -> usize {
+    std::env::var("PHONGTRACE_THREADS")
         .ok()
         .and_then(|s| s.parse().ok())
-        .unwrap_or(2);
+        .unwrap_or(2)
+}
+
+/// The worker count (`threads`), the benchmark scene, its geometry (the `fast` preset) and its
+/// description.
+pub fn setup() -> (usize, Bench, Geometry, RenderSpec) {
+    let bench = load_bench();
+    let threads = threads();
     let geometry = with_threads(threads, || {
         Geometry::build(&bench.instances, BuildQuality::Fast)
     })

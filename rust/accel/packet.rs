@@ -123,9 +123,9 @@ impl PacketBvh {
     ///
     /// The walks follow a compact copy of the tree (`Link`, 8 bytes a node, copied from obvhs's
     /// 48-byte nodes in one sequential pass). A part of a large build has about 130k nodes:
-    /// 6 MB of `Bvh2Node`, 1 MB of links. Walking the nodes themselves stalled on one dependent
-    /// cache miss per node and was a quarter of the 4M knot's build. Boxes are read only for
-    /// the nodes kept, by loads that do not depend on each other.
+    /// 6 MB of `Bvh2Node`, 1 MB of links. Walking the nodes themselves waits on one dependent
+    /// cache miss per node (a quarter of the 4M knot's build, in a profile). Boxes are read
+    /// only for the nodes kept, by loads that do not depend on each other.
     pub(crate) fn with_leaves_of(bvh2: &Bvh2, leaf_max: u32) -> (PacketBvh, Vec<u32>) {
         let b = &bvh2.nodes;
         if b.is_empty() {
@@ -157,14 +157,17 @@ impl PacketBvh {
                 todo.extend([(i, true), (l, false), (r, false)]);
             }
         }
-        // The inner nodes kept (those over more than `leaf_max` primitives): the axis along
-        // which their children's centroids differ most, and which child is lower on it. Only
-        // these need their children's boxes, about one inner node in six of a triangle tree.
+        // A node stays an inner node when it is one in `bvh2` and holds more than `leaf_max`
+        // primitives; any other becomes a leaf with every primitive under it.
+        let stays_inner = |links: &[Link], i: usize| links[i].count == 0 && under[i] > leaf_max;
+        // The inner nodes kept: the axis along which their children's centroids differ most,
+        // and which child is lower on it. Only these need their children's boxes, about one
+        // inner node in six of a triangle tree.
         let mut inner = Vec::new();
         let mut todo = vec![0usize];
         while let Some(i) = todo.pop() {
-            let n = links[i];
-            if n.count == 0 && under[i] > leaf_max {
+            if stays_inner(&links, i) {
+                let n = links[i];
                 inner.push(i);
                 todo.extend([n.first as usize, n.first as usize + 1]);
             }
@@ -186,7 +189,7 @@ impl PacketBvh {
         while let Some((from, to, level)) = todo.pop() {
             depth = depth.max(level);
             let n = links[from];
-            if n.count > 0 || under[from] <= leaf_max {
+            if !stays_inner(&links, from) {
                 // One leaf with every triangle of the subtree.
                 let first = order.len() as u32;
                 subtree.push(from);
