@@ -849,7 +849,8 @@ impl<'a> Packet<'a> {
                 p.valid[c] |= 1 << l;
                 p.scalar[c] |= u32::from(!same) << l;
             }
-            one_origin &= r.origin.to_array().map(f32::to_bits) == o.to_array().map(f32::to_bits)
+            one_origin = one_origin
+                && (0..3).all(|k| r.origin[k].to_bits() == o[k].to_bits())
                 && r.tmin >= 0.0;
             p.okx[c][l] = r.origin[kx];
             p.oky[c][l] = r.origin[ky];
@@ -863,15 +864,24 @@ impl<'a> Packet<'a> {
             V::load(&dy[c]).div(dz).store(&mut p.sy[c]);
             V::splat(1.0).div(dz).store(&mut p.sz[c]);
         }
-        // The segments' box, widened by a relative margin so rounding never culls a hit.
-        if rays.iter().all(|r| r.tmax.is_finite()) {
-            let (mut lo, mut hi) = (Vec3A::INFINITY, Vec3A::NEG_INFINITY);
-            for r in rays {
-                for t in [r.tmin, r.tmax] {
-                    let p = r.origin + r.direction * t;
-                    (lo, hi) = (lo.min(p), hi.max(p));
+        // The segments' box (8 rays at a time, in permuted axes), widened by a relative margin
+        // so rounding never culls a hit.
+        let bounded = rays.iter().all(|r| r.tmax.is_finite());
+        if bounded {
+            let (mut lo, mut hi) = ([0.0f32; 3], [0.0f32; 3]);
+            let origins = [&p.okx, &p.oky, &p.okz];
+            let directions = [&dx, &dy, &dz];
+            for k in 0..3 {
+                let mut range = [V::splat(f32::INFINITY), V::splat(f32::NEG_INFINITY)];
+                for c in 0..p.chunks {
+                    let (o, d) = (V::load(&origins[k][c]), V::load(&directions[k][c]));
+                    let near = o.add(d.mul(V::load(&p.tmin[c])));
+                    let far = o.add(d.mul(V::load(&p.tmax[c])));
+                    range = [range[0].min(near.min(far)), range[1].max(near.max(far))];
                 }
+                [lo[perm[k]], hi[perm[k]]] = lanes_range(range);
             }
+            let (lo, hi) = (Vec3A::from(lo), Vec3A::from(hi));
             let pad = (hi - lo).max(lo.abs().max(hi.abs())) * 1e-5;
             p.segments = Some(((lo - pad).to_array(), (hi + pad).to_array()));
         }
@@ -895,8 +905,8 @@ impl<'a> Packet<'a> {
             }
             p.frustum = Some(f);
         }
-        if let (true, Some(apex)) = (any_hit, apex) {
-            p.converging(apex);
+        if let (true, true, Some(apex)) = (any_hit, bounded, apex) {
+            p.converging::<V>(apex, [&dx, &dy, &dz]);
         }
         p
     }
@@ -905,8 +915,10 @@ impl<'a> Packet<'a> {
     /// the rays' origins, with its reach the farthest origin along the packet's axis and its pad
     /// the farthest a ray strays from the segment between its origin and the apex (twice its
     /// distance from the apex's line, plus how far it runs past the apex, plus rounding). None
-    /// when some ray is unbounded or starts too near the apex for the pyramid to hold it.
-    fn converging(&mut self, apex: Vec3A) {
+    /// when a ray starts too near the apex for the pyramid to hold it. Computed 8 rays at a time
+    /// in the packet's permuted axes (`d`: the permuted directions); every ray is bounded.
+    #[inline(always)]
+    fn converging<V: Lanes>(&mut self, apex: Vec3A, d: [&[F8; CHUNKS]; 3]) {
         let [kx, ky, kz] = self.perm;
         let back = -self.rays[0].direction[kz].signum();
         let mut f = Frustum {
@@ -917,22 +929,50 @@ impl<'a> Packet<'a> {
             dz: 1.0,
             pad: 0.0,
         };
-        let (mut reach, mut near, mut stray) = (0.0f32, f32::INFINITY, 0.0f32);
-        for r in self.rays {
-            if !r.tmax.is_finite() {
-                return;
-            }
-            let v = r.origin - apex;
-            let z = v[kz] * back;
-            let (sx, sy) = (v[kx] / z, v[ky] / z);
-            f.slope_x = [f.slope_x[0].min(sx), f.slope_x[1].max(sx)];
-            f.slope_y = [f.slope_y[0].min(sy), f.slope_y[1].max(sy)];
-            let past = (r.origin + r.direction * r.tmax - apex)
-                .dot(r.direction)
-                .max(0.0);
-            stray = stray.max(2.0 * v.cross(r.direction).length() + past);
-            (reach, near) = (reach.max(z), near.min(z));
+        // Plain loops over the chunks: `array::map` closures here leave the lanes' operations
+        // uninlined, as calls.
+        let (ax, ay, az) = (V::splat(apex[kx]), V::splat(apex[ky]), V::splat(apex[kz]));
+        let (lo, hi) = (V::splat(f32::INFINITY), V::splat(f32::NEG_INFINITY));
+        let (mut slope_x, mut slope_y, mut z_range, mut stray) = ([lo, hi], [lo, hi], [lo, hi], hi);
+        let [d_x, d_y, d_z] = d;
+        for c in 0..self.chunks {
+            let (ox, oy, oz) = (
+                V::load(&self.okx[c]),
+                V::load(&self.oky[c]),
+                V::load(&self.okz[c]),
+            );
+            let (vx, vy, vz) = (ox.sub(ax), oy.sub(ay), oz.sub(az));
+            let z = vz.mul(V::splat(back));
+            let (sx, sy) = (vx.div(z), vy.div(z));
+            slope_x = [slope_x[0].min(sx), slope_x[1].max(sx)];
+            slope_y = [slope_y[0].min(sy), slope_y[1].max(sy)];
+            z_range = [z_range[0].min(z), z_range[1].max(z)];
+            let (dx, dy, dz) = (V::load(&d_x[c]), V::load(&d_y[c]), V::load(&d_z[c]));
+            let tmax = V::load(&self.tmax[c]);
+            // How far the ray's end lies past the apex, along the ray.
+            let (ex, ey, ez) = (
+                ox.add(dx.mul(tmax)).sub(ax),
+                oy.add(dy.mul(tmax)).sub(ay),
+                oz.add(dz.mul(tmax)).sub(az),
+            );
+            let past = ex
+                .mul(dx)
+                .add(ey.mul(dy))
+                .add(ez.mul(dz))
+                .max(V::splat(0.0));
+            // |v x d|: the origin's distance from the apex's line along the ray.
+            let (cx, cy, cz) = (
+                vy.mul(dz).sub(vz.mul(dy)),
+                vz.mul(dx).sub(vx.mul(dz)),
+                vx.mul(dy).sub(vy.mul(dx)),
+            );
+            let length = cx.mul(cx).add(cy.mul(cy)).add(cz.mul(cz)).sqrt();
+            stray = stray.max(V::splat(2.0).mul(length).add(past));
         }
+        f.slope_x = lanes_range(slope_x);
+        f.slope_y = lanes_range(slope_y);
+        let [near, reach] = lanes_range(z_range);
+        let [_, stray] = lanes_range([stray, stray]);
         f.pad = stray * 1.5 + 1e-6 * (apex.abs().max_element() + reach);
         if !(near > 4.0 * f.pad && f.slope_x[0].is_finite() && f.slope_x[1].is_finite()) {
             return;
@@ -1110,15 +1150,24 @@ impl<'a> Packet<'a> {
             [s(self.tmin[c][l]), s(self.tmax[c][l])],
         );
         let valid = (1u32 << leaf.count) - 1;
-        let mut take = test.t.le(s(self.t[c][l])).and_not(test.miss).bits() & valid;
-        if take != 0 {
-            let [t, u, v, magnitude] = test.candidates();
-            while take != 0 {
-                let j = take.trailing_zeros() as usize;
-                take &= take - 1;
-                let cull = cull_bound(t[j], magnitude[j]);
-                let slot = leaf.first + j as u32;
-                self.offer(c, l, [t[j], u[j], v[j], cull], leaf.ids[j], slot);
+        if self.any_hit {
+            // Any hit stops the ray: no distance to compare (so no division), and a hit found
+            // in lanes makes the exact tests of the edge pairs moot.
+            if valid & !test.miss.bits() != 0 {
+                self.offer(c, l, [0.0; 4], 0, 0);
+                return;
+            }
+        } else {
+            let mut take = test.t.le(s(self.t[c][l])).and_not(test.miss).bits() & valid;
+            if take != 0 {
+                let [t, u, v, magnitude] = test.candidates();
+                while take != 0 {
+                    let j = take.trailing_zeros() as usize;
+                    take &= take - 1;
+                    let cull = cull_bound(t[j], magnitude[j]);
+                    let slot = leaf.first + j as u32;
+                    self.offer(c, l, [t[j], u[j], v[j], cull], leaf.ids[j], slot);
+                }
             }
         }
         let mut rest = test.on_edge.bits() & valid;
@@ -1173,4 +1222,17 @@ impl<'a> Packet<'a> {
             });
         }
     }
+}
+
+/// The smallest lane of `lo` and the largest of `hi`.
+#[inline(always)]
+fn lanes_range<V: Lanes>([lo, hi]: [V; 2]) -> [f32; 2] {
+    let (mut a, mut b) = ([0.0; LANES], [0.0; LANES]);
+    lo.store(&mut a);
+    hi.store(&mut b);
+    let (mut lo, mut hi) = (f32::INFINITY, f32::NEG_INFINITY);
+    for l in 0..LANES {
+        (lo, hi) = (lo.min(a[l]), hi.max(b[l]));
+    }
+    [lo, hi]
 }

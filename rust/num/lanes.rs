@@ -326,7 +326,13 @@ mod avx {
         fn transpose(p: [Vec3A; 8]) -> [Self; 3] {
             let m = |l: usize| __m128::from(p[l]);
             unsafe {
-                let r = [0, 1, 2, 3].map(|l| _mm256_set_m128(m(l + 4), m(l)));
+                // Written out: `array::map` here is left a call, and `_mm256_set_m128` with it.
+                let r = [
+                    _mm256_set_m128(m(4), m(0)),
+                    _mm256_set_m128(m(5), m(1)),
+                    _mm256_set_m128(m(6), m(2)),
+                    _mm256_set_m128(m(7), m(3)),
+                ];
                 // [x0 x1 y0 y1 | x4 x5 y4 y5], [z0 z1 w0 w1 | z4 z5 w4 w5], and for 2, 3 and 6, 7.
                 let (a, b) = (
                     _mm256_unpacklo_ps(r[0], r[1]),
