@@ -23,6 +23,8 @@
 use glam::{DVec3, Vec3A};
 use obvhs::ray::Ray;
 
+use crate::num::lanes::Lanes;
+
 /// A closest hit: distance along the unit ray and barycentrics of vertices 1 and 2.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Hit {
@@ -49,6 +51,12 @@ pub fn new_ray(origin: Vec3A, direction: Vec3A, tmin: f32, tmax: f32) -> Ray {
     Ray::new(origin, direction + Vec3A::ZERO, tmin, tmax)
 }
 
+/// Below this magnitude `offset_origin` moves a coordinate by `FLOAT_SCALE n_i`, above it by
+/// `INT_SCALE n_i` units in the last place.
+const ORIGIN: f32 = 1.0 / 32.0;
+const FLOAT_SCALE: f32 = 1.0 / 65536.0;
+const INT_SCALE: f32 = 256.0;
+
 /// Origin for a secondary ray leaving a surface at `p` on the side of the unit normal `n`.
 ///
 /// Wachter and Binder, "A Fast and Robust Method for Avoiding Self-Intersection" (Ray Tracing
@@ -58,9 +66,6 @@ pub fn new_ray(origin: Vec3A, direction: Vec3A, tmin: f32, tmax: f32) -> Ray {
 /// 3e-5; at 1e5 about 2; it scales with the magnitude of the coordinates, not the scene.
 #[inline(always)]
 pub fn offset_origin(p: Vec3A, n: Vec3A) -> Vec3A {
-    const ORIGIN: f32 = 1.0 / 32.0;
-    const FLOAT_SCALE: f32 = 1.0 / 65536.0;
-    const INT_SCALE: f32 = 256.0;
     let bump = |p: f32, n: f32| {
         if p.abs() < ORIGIN {
             p + FLOAT_SCALE * n
@@ -72,6 +77,43 @@ pub fn offset_origin(p: Vec3A, n: Vec3A) -> Vec3A {
         }
     };
     Vec3A::new(bump(p.x, n.x), bump(p.y, n.y), bump(p.z, n.z))
+}
+
+/// Eight rays of `new_ray` in lanes, from `origin` along `direction` up to `tmax` (from 0): the
+/// same operations (`+0.0` on the direction, obvhs's safe inverse), so the same rays bit for
+/// bit. `[origin, direction, inverse direction]`, each `[x, y, z]`.
+#[inline(always)]
+pub(crate) fn new_rays<V: Lanes>(origin: [V; 3], direction: [V; 3]) -> [[V; 3]; 3] {
+    let mut d = direction;
+    let mut inv = direction;
+    for k in 0..3 {
+        d[k] = direction[k].add(V::splat(0.0));
+        // obvhs's `safe_inverse`: `signum(x) / eps` where `|x| <= eps`, else `1 / x`.
+        let sign = d[k].and(V::splat(-0.0)).or(V::splat(1.0));
+        inv[k] = V::select(
+            d[k].abs().le(V::splat(f32::EPSILON)),
+            sign.div(V::splat(f32::EPSILON)),
+            V::splat(1.0).div(d[k]),
+        );
+    }
+    [origin, d, inv]
+}
+
+/// `offset_origin` of eight points in lanes: the same operations, so the same origins bit for
+/// bit (a NaN step moves nothing, as `NaN as i32` is 0).
+#[inline(always)]
+pub(crate) fn offset_origins<V: Lanes>(p: [V; 3], n: [V; 3]) -> [V; 3] {
+    let mut out = p;
+    for k in 0..3 {
+        let (p, n) = (p[k], n[k]);
+        let near = p.abs().lt(V::splat(ORIGIN));
+        let small = p.add(V::splat(FLOAT_SCALE).mul(n));
+        let steps = V::splat(INT_SCALE).mul(n);
+        let steps = V::select(steps.eq(steps), steps, V::splat(0.0));
+        let steps = V::select(p.lt(V::splat(0.0)), V::splat(0.0).sub(steps), steps);
+        out[k] = V::select(near, small, p.step_bits(steps));
+    }
+    out
 }
 
 /// Per-ray constants of the watertight test: the axis permutation and the shear.

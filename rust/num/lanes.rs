@@ -50,6 +50,9 @@ pub(crate) trait Lanes: Copy {
     fn split_exponent(self) -> (Self, Self);
     /// `2^n` for integer-valued `n` in [-126, 127] (bit-built, exact).
     fn pow2i(self) -> Self;
+    /// The float whose bits are `self`'s plus `steps` truncated toward zero (as `steps as i32`
+    /// for `|steps| < 2^31`), wrapping: a move by that many units in the last place.
+    fn step_bits(self, steps: Self) -> Self;
     /// Eight points transposed: lane `l` of `[x, y, z]` holds `p[l]`'s coordinates.
     fn transpose(p: [Vec3A; 8]) -> [Self; 3];
 }
@@ -185,6 +188,12 @@ impl Lanes for Portable {
         self.map2(self, |n, _| f32::from_bits(((n as i32 + 127) as u32) << 23))
     }
     #[inline(always)]
+    fn step_bits(self, steps: Self) -> Self {
+        self.map2(steps, |a, s| {
+            f32::from_bits((a.to_bits() as i32).wrapping_add(s as i32) as u32)
+        })
+    }
+    #[inline(always)]
     fn transpose(p: [Vec3A; 8]) -> [Self; 3] {
         [0, 1, 2].map(|k| Portable(std::array::from_fn(|l| p[l][k])))
     }
@@ -318,6 +327,14 @@ mod avx {
                 Avx(_mm256_castsi256_ps(_mm256_slli_epi32::<23>(n)))
             }
         }
+        #[inline(always)]
+        fn step_bits(self, steps: Self) -> Self {
+            unsafe {
+                let bits = _mm256_castps_si256(self.0);
+                let steps = _mm256_cvttps_epi32(steps.0);
+                Avx(_mm256_castsi256_ps(_mm256_add_epi32(bits, steps)))
+            }
+        }
         /// Points `l` and `l + 4` side by side in one register per `l < 4`, then a 4x4
         /// transpose within each 128-bit half: 4 inserts and 7 shuffles instead of 24 scalar
         /// stores read back as 3 vectors, which makes the 4M-triangle knot's packet trace
@@ -396,6 +413,7 @@ mod tests {
                     x.abs().split_exponent().0,
                     x.abs().split_exponent().1,
                     V::load(&[-126.0, -1.0, 0.0, 1.0, 127.0, 3.0, -20.0, 5.0]).pow2i(),
+                    x.step_bits(V::load(&[255.9, -255.9, 3.0, -1.0, 0.5, -0.5, 256.0, -7.0])),
                 ];
                 let mut r = Vec::new();
                 for o in outs {

@@ -58,8 +58,14 @@ impl TileShadows {
         while rest != 0 {
             let lane = rest.trailing_zeros() as usize;
             rest &= rest - 1;
-            let (point, geometric, to_light, distance) = lanes.lane(lane);
-            self.rays[light].push(ctx.shadow_ray(point, geometric, to_light, distance));
+            let ray = match lanes.rays() {
+                Some(rays) => rays.ray(lane),
+                None => {
+                    let (point, geometric, to_light, distance) = lanes.lane(lane);
+                    ctx.shadow_ray(point, geometric, to_light, distance)
+                }
+            };
+            self.rays[light].push(ray);
             self.from[light].push((batch as u8, lane as u8));
             counts.shadow += 1;
         }

@@ -14,7 +14,9 @@
 use std::marker::PhantomData;
 
 use glam::Vec3A;
+use obvhs::ray::Ray;
 
+use crate::accel::triangle::{new_rays, offset_origins};
 use crate::num::lanes::Lanes;
 use crate::num::real::{Real, Vector, Wide, V3};
 use crate::num::simd::{LaneFn, Simd};
@@ -258,9 +260,63 @@ pub(crate) struct ShadowLanes {
     geometric: [F8; 3],
     to_light: [F8; 3],
     distance: F8,
+    /// In a recording pass (`record`), the rays themselves, made in lanes.
+    rays: Option<RayLanes>,
+}
+
+/// Eight occlusion rays as `Ctx::shadow_ray` makes them one by one (`model::shadow_ray`, then
+/// `offset_origin` and `new_ray`), made in lanes by the same operations, so the same rays bit
+/// for bit: shading hands a packet's rays over without a scalar pass per lane.
+pub(crate) struct RayLanes {
+    origin: [F8; 3],
+    direction: [F8; 3],
+    inv_direction: [F8; 3],
+    tmax: F8,
+}
+
+impl RayLanes {
+    #[inline(always)]
+    fn new<V: Wide>(p: &ShadingPoint<V3<V>>, reach: &Reach<V3<V>>) -> RayLanes {
+        Self::of(p.point, p.geometric, reach.to_light, reach.distance)
+    }
+
+    /// The rays from `point` (geometric normal `geometric`) toward lights at `distance` along
+    /// `to_light`.
+    #[inline(always)]
+    fn of<V: Wide>(point: V3<V>, geometric: V3<V>, to_light: V3<V>, distance: V) -> RayLanes {
+        let (side, tmax) = model::shadow_ray(geometric, to_light, distance);
+        let origin = offset_origins(point.0, side.0);
+        let [origin, direction, inv_direction] = new_rays(origin, to_light.0);
+        let mut rays = RayLanes {
+            origin: store(V3(origin)),
+            direction: store(V3(direction)),
+            inv_direction: store(V3(inv_direction)),
+            tmax: [0.0; WIDTH],
+        };
+        Lanes::store(tmax, &mut rays.tmax);
+        rays
+    }
+
+    /// Lane `l`'s ray.
+    #[inline(always)]
+    pub(crate) fn ray(&self, l: usize) -> Ray {
+        Ray {
+            origin: at(&self.origin, l),
+            direction: at(&self.direction, l),
+            inv_direction: at(&self.inv_direction, l),
+            tmin: 0.0,
+            tmax: self.tmax[l],
+        }
+    }
 }
 
 impl ShadowLanes {
+    /// The lanes' rays, in a recording pass.
+    #[inline(always)]
+    pub(crate) fn rays(&self) -> Option<&RayLanes> {
+        self.rays.as_ref()
+    }
+
     /// Lane `l`: `(point, geometric, to_light, distance)`.
     #[inline(always)]
     pub(crate) fn lane(&self, l: usize) -> (Vec3A, Vec3A, Vec3A, f32) {
@@ -579,6 +635,7 @@ impl<V: Wide> Occluder<V3<V>> for Shadows<'_, '_> {
             geometric: store(p.geometric),
             to_light: store(reach.to_light),
             distance: [0.0; WIDTH],
+            rays: self.records.then(|| RayLanes::new(p, reach)),
         };
         Lanes::store(reach.distance, &mut rays.distance);
         (self.occluded)(self.light, &rays, lit)
@@ -707,6 +764,7 @@ mod tests {
     use crate::scene::light::Light;
     use crate::scene::material::DiffuseModel;
     use crate::shade::kernel::Fixed;
+    use crate::shade::point::occlusion_ray;
 
     /// A small deterministic generator (xorshift), for inputs only.
     struct Rng(u64);
@@ -992,6 +1050,81 @@ mod tests {
                 // SAFETY: AVX2 was detected above.
                 let got = unsafe { avx(&x, &y) };
                 assert_eq!(got.map(f32::to_bits), want.map(f32::to_bits), "{x:?}");
+            }
+        }
+    }
+
+    #[test]
+    fn lane_occlusion_rays_are_the_single_rays() {
+        // Points near 0 (the absolute offset), negative and large coordinates (the ulp steps),
+        // directions with components at, below and just above obvhs's eps, -0.0, lights on
+        // the back side of the geometric normal, at a distance and at infinity.
+        let mut rng = Rng(29);
+        let scales = [1e-3f32, 0.02, 1.0, 40.0, 3e5];
+        let tiny = [
+            0.0,
+            -0.0,
+            f32::EPSILON,
+            -f32::EPSILON,
+            2.0 * f32::EPSILON,
+            1e-30,
+        ];
+        fn lanes<V: Wide>(inputs: &[[F8; 3]; 3], distance: &F8) -> RayLanes {
+            let load = |a: &[F8; 3]| V3([V::load(&a[0]), V::load(&a[1]), V::load(&a[2])]);
+            let [point, geometric, to_light] = [&inputs[0], &inputs[1], &inputs[2]].map(load);
+            RayLanes::of(point, geometric, to_light, V::load(distance))
+        }
+        #[cfg(target_arch = "x86_64")]
+        #[target_feature(enable = "avx2")]
+        unsafe fn avx(inputs: &[[F8; 3]; 3], distance: &F8) -> RayLanes {
+            lanes::<Avx>(inputs, distance)
+        }
+        let bits = |r: &Ray| {
+            let v =
+                [r.origin, r.direction, r.inv_direction].map(|v| v.to_array().map(f32::to_bits));
+            (v, r.tmin.to_bits(), r.tmax.to_bits())
+        };
+        for round in 0..400 {
+            let mut inputs = [[[0.0f32; WIDTH]; 3]; 3];
+            let mut distance = [0.0f32; WIDTH];
+            for l in 0..WIDTH {
+                let scale = scales[(round + l) % scales.len()];
+                let mut p =
+                    (Vec3A::new(rng.next(), rng.next(), rng.next()) * 2.0 - Vec3A::ONE) * scale;
+                let mut d = rng.direction();
+                if l % 3 == 0 {
+                    d[l % 3] = tiny[(round + l) % tiny.len()];
+                    d = d.normalize_or(Vec3A::Z);
+                    d[(round + l) % 3] = tiny[(round + 2 * l) % tiny.len()];
+                }
+                if l == 7 {
+                    p = Vec3A::new(-0.0, 0.03125, -0.03125);
+                }
+                let n = rng.direction();
+                for (k, v) in [p, n, d].iter().enumerate() {
+                    for a in 0..3 {
+                        inputs[k][a][l] = v[a];
+                    }
+                }
+                distance[l] = if l == 5 {
+                    f32::INFINITY
+                } else {
+                    rng.next() * 10.0 * scale
+                };
+            }
+            let mut copies = vec![lanes::<Portable>(&inputs, &distance)];
+            #[cfg(target_arch = "x86_64")]
+            if Simd::Avx2.available() {
+                // SAFETY: the CPU has AVX2 (checked above).
+                copies.push(unsafe { avx(&inputs, &distance) });
+            }
+            for rays in &copies {
+                for l in 0..WIDTH {
+                    let at =
+                        |k: usize| Vec3A::new(inputs[k][0][l], inputs[k][1][l], inputs[k][2][l]);
+                    let want = occlusion_ray(at(0), at(1), at(2), distance[l]);
+                    assert_eq!(bits(&rays.ray(l)), bits(&want), "round {round}, lane {l}");
+                }
             }
         }
     }

@@ -240,8 +240,7 @@ impl<K: Kernel> Ctx<'_, K> {
         to_light: Vec3A,
         distance: f32,
     ) -> Ray {
-        let (side, tmax) = model::shadow_ray(geometric, to_light, distance);
-        new_ray(offset_origin(point, side), to_light, 0.0, tmax)
+        occlusion_ray(point, geometric, to_light, distance)
     }
 
     /// The lights that can light some hit of `region` (all of them for benchmarks of the
@@ -433,4 +432,11 @@ impl<K: Kernel> Ctx<'_, K> {
         counts.bounces[d] = lights;
         color
     }
+}
+
+/// `Ctx::shadow_ray` (it needs nothing of the context); `batch::RayLanes` makes eight at once.
+#[inline(always)]
+pub(crate) fn occlusion_ray(point: Vec3A, geometric: Vec3A, to_light: Vec3A, distance: f32) -> Ray {
+    let (side, tmax) = model::shadow_ray(geometric, to_light, distance);
+    new_ray(offset_origin(point, side), to_light, 0.0, tmax)
 }
