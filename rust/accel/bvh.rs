@@ -284,13 +284,12 @@ impl Bvh {
         corners: [Vec3A; 4],
         forward: Vec3A,
     ) -> bool {
-        let box_corners = [0, 1, 2, 3, 4, 5, 6, 7].map(|i| {
-            Vec3A::new(
-                if i & 1 == 0 { b.min.x } else { b.max.x },
-                if i & 2 == 0 { b.min.y } else { b.max.y },
-                if i & 4 == 0 { b.min.z } else { b.max.z },
-            ) - origin
-        });
+        let mut box_corners = corners_of(b);
+        let mut lengths = [0.0f32; 8];
+        for (p, l) in box_corners.iter_mut().zip(&mut lengths) {
+            *p -= origin;
+            *l = p.length();
+        }
         let centre = corners.iter().fold(Vec3A::ZERO, |a, &c| a + c);
         let mut planes = [forward; 5];
         for i in 0..4 {
@@ -303,7 +302,8 @@ impl Bvh {
             let len = n.length();
             box_corners
                 .iter()
-                .all(|p| n.dot(*p) < -1e-6 * len * p.length())
+                .zip(&lengths)
+                .all(|(p, &l)| n.dot(*p) < -1e-6 * len * l)
         })
     }
 
@@ -312,13 +312,7 @@ impl Bvh {
     /// lies wholly outside one side of the prism they sweep, or behind the quadrilateral's
     /// plane (normal to `direction`). Conservative, with the same margin.
     pub fn box_may_hit_prism(b: Aabb, origins: [Vec3A; 4], direction: Vec3A) -> bool {
-        let box_corners = [0, 1, 2, 3, 4, 5, 6, 7].map(|i| {
-            Vec3A::new(
-                if i & 1 == 0 { b.min.x } else { b.max.x },
-                if i & 2 == 0 { b.min.y } else { b.max.y },
-                if i & 4 == 0 { b.min.z } else { b.max.z },
-            )
-        });
+        let box_corners = corners_of(b);
         let centre = origins.iter().fold(Vec3A::ZERO, |a, &c| a + c) * 0.25;
         let mut planes = [(direction, origins[0]); 5];
         for i in 0..4 {
@@ -486,6 +480,21 @@ pub(crate) fn end_traversal(state: &mut Traversal) {
     state.stack.clear();
     state.current_group = UVec2::ZERO;
     state.primitive_group = UVec2::ZERO;
+}
+
+/// The eight corners of `b` (bit 0 of the index picks x's max, bit 1 y's, bit 2 z's). A plain
+/// loop: `array::map` here is left a call, and the tiles' frustum tests run once per tile.
+#[inline(always)]
+fn corners_of(b: Aabb) -> [Vec3A; 8] {
+    let mut corners = [Vec3A::ZERO; 8];
+    for (i, c) in corners.iter_mut().enumerate() {
+        *c = Vec3A::new(
+            if i & 1 == 0 { b.min.x } else { b.max.x },
+            if i & 2 == 0 { b.min.y } else { b.max.y },
+            if i & 4 == 0 { b.min.z } else { b.max.z },
+        );
+    }
+    corners
 }
 
 #[cfg(test)]
