@@ -79,9 +79,9 @@ pub fn offset_origin(p: Vec3A, n: Vec3A) -> Vec3A {
     Vec3A::new(bump(p.x, n.x), bump(p.y, n.y), bump(p.z, n.z))
 }
 
-/// Eight rays of `new_ray` in lanes, from `origin` along `direction` up to `tmax` (from 0): the
-/// same operations (`+0.0` on the direction, obvhs's safe inverse), so the same rays bit for
-/// bit. `[origin, direction, inverse direction]`, each `[x, y, z]`.
+/// The origins, directions and inverse directions of eight rays of `new_ray` in lanes, each
+/// `[x, y, z]`: the same operations (`+0.0` on the direction, obvhs's safe inverse), so the same
+/// rays bit for bit (the caller adds the distances).
 #[inline(always)]
 pub(crate) fn new_rays<V: Lanes>(origin: [V; 3], direction: [V; 3]) -> [[V; 3]; 3] {
     let mut d = direction;
