@@ -29,11 +29,13 @@ use rayon::prelude::*;
 
 use crate::accel::packet::PacketBvh;
 
-/// Most triangles built as one part: 2^16, whose builder holds about 25 MB. Small parts also
+/// Most triangles built as one part: 2^15, whose builder holds about 12 MB. Small parts also
 /// leave less freed builder memory resident (the allocator keeps more of bigger parts'): a
 /// 1080p render of the 4M-triangle knot from Python (arrays, mesh, BVH, frame) peaks at less
-/// than half the memory of building it whole.
-pub const CHUNK: usize = 1 << 16;
+/// than half the memory of building it whole. Against parts of 2^16, the 1M-triangle knot
+/// builds in 0.90x the time and the 4M one in 0.96x, and both trace as fast (frames within 2%,
+/// alternated in one process).
+pub const CHUNK: usize = 1 << 15;
 
 /// Up to this many triangles the tree is built whole: their builder memory is small, and
 /// PLOC's top levels trace a little faster than median splits (the bunny's camera rays about
