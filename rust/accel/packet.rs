@@ -876,14 +876,12 @@ impl<'a> Packet<'a> {
             // `axes`' comparisons, in its order) and the same sign along it.
             let a = [direction[0].abs(), direction[1].abs(), direction[2].abs()];
             let x_over_y = a[0].gt(a[1]);
+            let x = x_over_y.and(a[0].gt(a[2]));
+            let y = a[1].gt(a[2]).and_not(x_over_y);
             let dominant = match kz {
-                0 => x_over_y.and(a[0].gt(a[2])),
-                1 => a[1].gt(a[2]).and_not(x_over_y),
-                _ => {
-                    let x = x_over_y.and(a[0].gt(a[2]));
-                    let y = a[1].gt(a[2]).and_not(x_over_y);
-                    zero_lanes.eq(zero_lanes).and_not(x.or(y))
-                }
+                0 => x,
+                1 => y,
+                _ => zero_lanes.eq(zero_lanes).and_not(x.or(y)),
             };
             let below = direction[kz].lt(zero_lanes);
             let same = if negative {
